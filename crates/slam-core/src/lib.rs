@@ -1,0 +1,46 @@
+//! # slam-core
+//!
+//! The foundation every SLAM back end of this workspace builds on:
+//!
+//! - [`pose`]: SE(2) poses ([`Pose2`]) and points ([`Point2`]) with compose, inverse,
+//!   between, point transforms and exp/log, each with analytic Jacobians;
+//! - [`angle`]: wrapping to (-pi, pi];
+//! - [`gaussian`]: [`Gaussian`] with checked (symmetric positive definite) covariance;
+//! - [`motion`]: the [`MotionModel`] trait and five models (odometry increment,
+//!   rot-trans-rot odometry, velocity, Ackermann, world translation);
+//! - [`measurement`]: the [`MeasurementModel`] trait and two models (range-bearing,
+//!   world-frame offset);
+//! - [`data`]: the types that flow between crates ([`Control`], [`Observation`], [`Step`],
+//!   [`Log`], [`Estimate`]), all serde;
+//! - [`slam`]: the [`OnlineSlam`] trait every online back end implements;
+//! - [`numdiff`]: the central-difference Jacobian checker used by every test.
+//!
+//! Angles are radians, wrapped to (-pi, pi]; covariances are symmetric positive definite;
+//! Jacobians are with respect to the vector coordinates `(x, y, theta)`.
+
+pub mod angle;
+pub mod data;
+pub mod error;
+pub mod gaussian;
+pub mod measurement;
+pub mod motion;
+pub mod numdiff;
+pub mod pose;
+pub mod slam;
+
+pub use angle::wrap_angle;
+pub use data::{
+    Control, Estimate, EstimatedLandmark, EstimatedPose, GroundTruth, LandmarkId, LandmarkPosition, Log, Metadata,
+    Observation, ReferencePose, Step,
+};
+pub use error::{CoreError, Result};
+pub use gaussian::Gaussian;
+pub use measurement::{
+    InverseMeasurement, MeasurementLinearization, MeasurementModel, MeasurementModelKind, RangeBearing, WorldOffset,
+};
+pub use motion::{
+    AckermannMotion, MotionLinearization, MotionModel, MotionModelKind, OdometryIncrement, RotTransRotOdometry,
+    VelocityMotion, WorldTranslation,
+};
+pub use pose::{Point2, Pose2};
+pub use slam::{BoxError, DynOnlineSlam, OnlineSlam, run_log};

@@ -1,0 +1,265 @@
+//! Measurement models: what a sensor at a pose sees of a landmark.
+//!
+//! Every model predicts `z = h(x, l)` (2-vector), linearizes it (`H_x = dh/dx`, 2x3,
+//! `H_l = dh/dl`, 2x2), inverts it for landmark initialization (`l = g(x, z)` with
+//! `dg/dx`, `dg/dz`), and forms the innovation `z - h` with angles wrapped.
+//! The EKF-SLAM use of these quantities is *Probabilistic Robotics* table 10.1
+//! (lines 12-16) and the landmark initialization is Durrant-Whyte & Bailey,
+//! *Simultaneous localization and mapping: part I*, IEEE RAM 2006.
+
+use nalgebra::{Matrix2, Matrix2x3, Vector2};
+use serde::{Deserialize, Serialize};
+
+use crate::angle::wrap_angle;
+use crate::error::{CoreError, Result, ensure_finite, ensure_positive};
+use crate::pose::{Point2, Pose2};
+
+/// A measurement model linearized at one pose and landmark.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeasurementLinearization {
+    /// The predicted measurement `h(x, l)`.
+    pub z: Vector2<f64>,
+    /// `dh/dx`, 2x3.
+    pub jac_pose: Matrix2x3<f64>,
+    /// `dh/dl`, 2x2.
+    pub jac_landmark: Matrix2<f64>,
+}
+
+/// The inverse model at one pose and measurement: where the landmark is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InverseMeasurement {
+    /// The landmark position `g(x, z)`.
+    pub landmark: Point2,
+    /// `dg/dx`, 2x3.
+    pub jac_pose: Matrix2x3<f64>,
+    /// `dg/dz`, 2x2.
+    pub jac_measurement: Matrix2<f64>,
+}
+
+/// A sensor that measures a 2-vector of a point landmark from the robot pose.
+pub trait MeasurementModel: std::fmt::Debug + Send + Sync {
+    /// Name of the model, for messages.
+    fn name(&self) -> &'static str;
+
+    /// Check the model's parameters.
+    fn validate(&self) -> Result<()>;
+
+    /// Prediction and Jacobians at `(pose, landmark)`. Errors on non-finite input or a
+    /// degenerate geometry (e.g. a landmark at the sensor origin for range-bearing).
+    fn linearize(&self, pose: &Pose2, landmark: &Point2) -> Result<MeasurementLinearization>;
+
+    /// Landmark position from a pose and a measurement, with Jacobians.
+    fn inverse(&self, pose: &Pose2, z: &Vector2<f64>) -> Result<InverseMeasurement>;
+
+    /// The innovation `z - z_pred`, angle components wrapped to (-pi, pi].
+    fn innovation(&self, z: &Vector2<f64>, z_pred: &Vector2<f64>) -> Vector2<f64>;
+
+    /// Measurement noise covariance `Q` (2x2).
+    fn noise(&self) -> Matrix2<f64>;
+
+    /// Indices of the measurement components that are angles (wrapped in differences).
+    fn angular_components(&self) -> &'static [usize];
+
+    /// The predicted measurement `h(x, l)`.
+    fn predict(&self, pose: &Pose2, landmark: &Point2) -> Result<Vector2<f64>> {
+        Ok(self.linearize(pose, landmark)?.z)
+    }
+}
+
+fn ensure_inputs_finite(pose: &Pose2, second: &Vector2<f64>, what: &str) -> Result<()> {
+    ensure_finite("pose", [pose.x, pose.y, pose.theta].iter())?;
+    ensure_finite(what, second.iter())
+}
+
+/// Range and bearing `z = (|q|, atan2(q_y, q_x))` of the landmark in the sensor frame,
+/// `q = (x * sensor_offset)^-1 l`, with independent Gaussian noise on both.
+/// A sensor mounted away from the robot origin (e.g. the Victoria Park laser, 3.78 m
+/// forward and 0.5 m to the side of the rear axle) is described by `sensor_offset`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RangeBearing {
+    /// Standard deviation of the range, metres.
+    pub sigma_range: f64,
+    /// Standard deviation of the bearing, radians.
+    pub sigma_bearing: f64,
+    /// Pose of the sensor in the robot frame (identity when the sensor is at the origin).
+    #[serde(default)]
+    pub sensor_offset: Pose2,
+}
+
+impl RangeBearing {
+    /// A sensor at the robot origin with the given noise.
+    pub fn new(sigma_range: f64, sigma_bearing: f64) -> Result<Self> {
+        Self::with_offset(sigma_range, sigma_bearing, Pose2::identity())
+    }
+
+    /// A sensor mounted at `sensor_offset` in the robot frame.
+    pub fn with_offset(sigma_range: f64, sigma_bearing: f64, sensor_offset: Pose2) -> Result<Self> {
+        let m = Self {
+            sigma_range,
+            sigma_bearing,
+            sensor_offset,
+        };
+        m.validate()?;
+        Ok(m)
+    }
+}
+
+impl MeasurementModel for RangeBearing {
+    fn name(&self) -> &'static str {
+        "range_bearing"
+    }
+    fn validate(&self) -> Result<()> {
+        ensure_positive("sigma_range", self.sigma_range)?;
+        ensure_positive("sigma_bearing", self.sigma_bearing)?;
+        ensure_finite("sensor_offset", self.sensor_offset.to_vector().iter())
+    }
+    fn linearize(&self, pose: &Pose2, landmark: &Point2) -> Result<MeasurementLinearization> {
+        ensure_inputs_finite(pose, &landmark.coords, "landmark")?;
+        let (sensor, j_sensor_pose, _) = pose.compose_with_jacobians(&self.sensor_offset);
+        let (q, j_q_sensor, j_q_l) = sensor.transform_to_with_jacobians(landmark);
+        let r2 = q.coords.norm_squared();
+        let r = r2.sqrt();
+        if r < 1e-9 {
+            return Err(CoreError::Degenerate {
+                what: format!(
+                    "landmark ({}, {}) coincides with the range-bearing sensor; bearing undefined",
+                    landmark.x, landmark.y
+                ),
+            });
+        }
+        let dz_dq = Matrix2::new(q.x / r, q.y / r, -q.y / r2, q.x / r2);
+        Ok(MeasurementLinearization {
+            z: Vector2::new(r, q.y.atan2(q.x)),
+            jac_pose: dz_dq * j_q_sensor * j_sensor_pose,
+            jac_landmark: dz_dq * j_q_l,
+        })
+    }
+    fn inverse(&self, pose: &Pose2, z: &Vector2<f64>) -> Result<InverseMeasurement> {
+        ensure_inputs_finite(pose, z, "range-bearing measurement")?;
+        if z[0] < 0.0 {
+            return Err(CoreError::InvalidParameter {
+                name: "range",
+                value: z[0],
+                reason: "a range cannot be negative",
+            });
+        }
+        let (s, c) = z[1].sin_cos();
+        let q = Point2::new(z[0] * c, z[0] * s);
+        let dq_dz = Matrix2::new(c, -z[0] * s, s, z[0] * c);
+        let (sensor, j_sensor_pose, _) = pose.compose_with_jacobians(&self.sensor_offset);
+        let (l, j_l_sensor, j_l_q) = sensor.transform_from_with_jacobians(&q);
+        Ok(InverseMeasurement {
+            landmark: l,
+            jac_pose: j_l_sensor * j_sensor_pose,
+            jac_measurement: j_l_q * dq_dz,
+        })
+    }
+    fn innovation(&self, z: &Vector2<f64>, z_pred: &Vector2<f64>) -> Vector2<f64> {
+        Vector2::new(z[0] - z_pred[0], wrap_angle(z[1] - z_pred[1]))
+    }
+    fn noise(&self) -> Matrix2<f64> {
+        Matrix2::new(self.sigma_range.powi(2), 0.0, 0.0, self.sigma_bearing.powi(2))
+    }
+    fn angular_components(&self) -> &'static [usize] {
+        &[1]
+    }
+}
+
+/// World-frame relative offset `z = l - t` (landmark minus robot position, not rotated
+/// into the robot frame), with independent Gaussian noise on both axes: the linear
+/// measurement of the classroom Omega/Xi exercise.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct WorldOffset {
+    /// Standard deviation of `dx`, metres.
+    pub sigma_x: f64,
+    /// Standard deviation of `dy`, metres.
+    pub sigma_y: f64,
+}
+
+impl WorldOffset {
+    /// A sensor with the given noise.
+    pub fn new(sigma_x: f64, sigma_y: f64) -> Result<Self> {
+        let m = Self { sigma_x, sigma_y };
+        m.validate()?;
+        Ok(m)
+    }
+}
+
+impl MeasurementModel for WorldOffset {
+    fn name(&self) -> &'static str {
+        "world_offset"
+    }
+    fn validate(&self) -> Result<()> {
+        ensure_positive("sigma_x", self.sigma_x)?;
+        ensure_positive("sigma_y", self.sigma_y)
+    }
+    fn linearize(&self, pose: &Pose2, landmark: &Point2) -> Result<MeasurementLinearization> {
+        ensure_inputs_finite(pose, &landmark.coords, "landmark")?;
+        Ok(MeasurementLinearization {
+            z: landmark.coords - pose.translation(),
+            jac_pose: Matrix2x3::new(-1.0, 0.0, 0.0, 0.0, -1.0, 0.0),
+            jac_landmark: Matrix2::identity(),
+        })
+    }
+    fn inverse(&self, pose: &Pose2, z: &Vector2<f64>) -> Result<InverseMeasurement> {
+        ensure_inputs_finite(pose, z, "world offset measurement")?;
+        Ok(InverseMeasurement {
+            landmark: Point2::from(pose.translation() + z),
+            jac_pose: Matrix2x3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0),
+            jac_measurement: Matrix2::identity(),
+        })
+    }
+    fn innovation(&self, z: &Vector2<f64>, z_pred: &Vector2<f64>) -> Vector2<f64> {
+        z - z_pred
+    }
+    fn noise(&self) -> Matrix2<f64> {
+        Matrix2::new(self.sigma_x.powi(2), 0.0, 0.0, self.sigma_y.powi(2))
+    }
+    fn angular_components(&self) -> &'static [usize] {
+        &[]
+    }
+}
+
+/// Any of the measurement models of this crate, as serializable data.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "model", rename_all = "snake_case")]
+pub enum MeasurementModelKind {
+    /// See [`RangeBearing`].
+    RangeBearing(RangeBearing),
+    /// See [`WorldOffset`].
+    WorldOffset(WorldOffset),
+}
+
+impl MeasurementModelKind {
+    /// The model behind this value, as a trait object.
+    pub fn as_model(&self) -> &dyn MeasurementModel {
+        match self {
+            MeasurementModelKind::RangeBearing(m) => m,
+            MeasurementModelKind::WorldOffset(m) => m,
+        }
+    }
+}
+
+impl MeasurementModel for MeasurementModelKind {
+    fn name(&self) -> &'static str {
+        self.as_model().name()
+    }
+    fn validate(&self) -> Result<()> {
+        self.as_model().validate()
+    }
+    fn linearize(&self, pose: &Pose2, landmark: &Point2) -> Result<MeasurementLinearization> {
+        self.as_model().linearize(pose, landmark)
+    }
+    fn inverse(&self, pose: &Pose2, z: &Vector2<f64>) -> Result<InverseMeasurement> {
+        self.as_model().inverse(pose, z)
+    }
+    fn innovation(&self, z: &Vector2<f64>, z_pred: &Vector2<f64>) -> Vector2<f64> {
+        self.as_model().innovation(z, z_pred)
+    }
+    fn noise(&self) -> Matrix2<f64> {
+        self.as_model().noise()
+    }
+    fn angular_components(&self) -> &'static [usize] {
+        self.as_model().angular_components()
+    }
+}
