@@ -25,7 +25,7 @@ pub use slam_fastslam as fastslam;
 pub use slam_graph as graph;
 pub use slam_sim as sim;
 
-pub mod data_dir;
+pub use slam_core::datasets;
 
 #[doc = include_str!("../README.md")]
 #[cfg(doctest)]

@@ -27,7 +27,7 @@ fn main() -> std::process::ExitCode {
 }
 
 fn print_info() {
-    let data = slam::data_dir::data_dir();
+    let data = slam::datasets::data_dir();
     println!(
         "slam {}: simultaneous localization and mapping toolkit",
         env!("CARGO_PKG_VERSION")

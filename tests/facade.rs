@@ -23,7 +23,7 @@ fn dead_reckoning_a_circle_through_the_facade_closes_the_loop() {
 
 #[test]
 fn data_dir_reports_a_missing_file_clearly() {
-    let err = slam::data_dir::dataset_file("no/such/file.g2o").unwrap_err();
+    let err = slam::datasets::dataset_path("no/such/file.g2o").unwrap_err();
     assert!(
         err.contains("no/such/file.g2o") && err.contains("SLAM_DATA_DIR"),
         "{err}"

@@ -13,6 +13,7 @@
 //! - [`data`]: the types that flow between crates ([`Control`], [`Observation`], [`Step`],
 //!   [`Log`], [`Estimate`]), all serde;
 //! - [`slam`]: the [`OnlineSlam`] trait every online back end implements;
+//! - [`datasets`]: where the public benchmark files are (`$SLAM_DATA_DIR`);
 //! - [`numdiff`]: the central-difference Jacobian checker used by every test.
 //!
 //! Angles are radians, wrapped to (-pi, pi]; covariances are symmetric positive definite;
@@ -20,6 +21,7 @@
 
 pub mod angle;
 pub mod data;
+pub mod datasets;
 pub mod error;
 pub mod gaussian;
 pub mod measurement;
