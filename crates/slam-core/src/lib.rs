@@ -8,8 +8,8 @@
 //! - [`gaussian`]: [`Gaussian`] with checked (symmetric positive definite) covariance;
 //! - [`motion`]: the [`MotionModel`] trait and five models (odometry increment,
 //!   rot-trans-rot odometry, velocity, Ackermann, world translation);
-//! - [`measurement`]: the [`MeasurementModel`] trait and two models (range-bearing,
-//!   world-frame offset);
+//! - [`measurement`]: the [`MeasurementModel`] trait and three models (range-bearing,
+//!   world-frame offset, robot-frame offset);
 //! - [`data`]: the types that flow between crates ([`Control`], [`Observation`], [`Step`],
 //!   [`Log`], [`Estimate`]), all serde;
 //! - [`slam`]: the [`OnlineSlam`] trait every online back end implements;
@@ -38,7 +38,8 @@ pub use data::{
 pub use error::{CoreError, Result};
 pub use gaussian::Gaussian;
 pub use measurement::{
-    InverseMeasurement, MeasurementLinearization, MeasurementModel, MeasurementModelKind, RangeBearing, WorldOffset,
+    InverseMeasurement, MeasurementLinearization, MeasurementModel, MeasurementModelKind, RangeBearing,
+    RobotFrameOffset, WorldOffset,
 };
 pub use motion::{
     AckermannMotion, MotionLinearization, MotionModel, MotionModelKind, OdometryIncrement, RotTransRotOdometry,

@@ -220,6 +220,65 @@ impl MeasurementModel for WorldOffset {
     }
 }
 
+/// Robot-frame landmark position `z = R^T (l - t)`: the landmark in the robot's body
+/// frame, with independent Gaussian noise on both axes. This is the measurement of iSAM's
+/// `LANDMARK` lines and g2o's `EDGE_SE2_XY` (Kaess, Ranganathan & Dellaert, *iSAM:
+/// incremental smoothing and mapping*, IEEE T-RO 24(6), 2008, section VI), e.g. the
+/// Victoria Park and City Trees tree detections.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RobotFrameOffset {
+    /// Standard deviation of the forward component, metres.
+    pub sigma_x: f64,
+    /// Standard deviation of the leftward component, metres.
+    pub sigma_y: f64,
+}
+
+impl RobotFrameOffset {
+    /// A sensor with the given noise.
+    pub fn new(sigma_x: f64, sigma_y: f64) -> Result<Self> {
+        let m = Self { sigma_x, sigma_y };
+        m.validate()?;
+        Ok(m)
+    }
+}
+
+impl MeasurementModel for RobotFrameOffset {
+    fn name(&self) -> &'static str {
+        "robot_frame_offset"
+    }
+    fn validate(&self) -> Result<()> {
+        ensure_positive("sigma_x", self.sigma_x)?;
+        ensure_positive("sigma_y", self.sigma_y)
+    }
+    fn linearize(&self, pose: &Pose2, landmark: &Point2) -> Result<MeasurementLinearization> {
+        ensure_inputs_finite(pose, &landmark.coords, "landmark")?;
+        let (q, jac_pose, jac_landmark) = pose.transform_to_with_jacobians(landmark);
+        Ok(MeasurementLinearization {
+            z: q.coords,
+            jac_pose,
+            jac_landmark,
+        })
+    }
+    fn inverse(&self, pose: &Pose2, z: &Vector2<f64>) -> Result<InverseMeasurement> {
+        ensure_inputs_finite(pose, z, "robot-frame offset measurement")?;
+        let (landmark, jac_pose, jac_measurement) = pose.transform_from_with_jacobians(&Point2::from(*z));
+        Ok(InverseMeasurement {
+            landmark,
+            jac_pose,
+            jac_measurement,
+        })
+    }
+    fn innovation(&self, z: &Vector2<f64>, z_pred: &Vector2<f64>) -> Vector2<f64> {
+        z - z_pred
+    }
+    fn noise(&self) -> Matrix2<f64> {
+        Matrix2::new(self.sigma_x.powi(2), 0.0, 0.0, self.sigma_y.powi(2))
+    }
+    fn angular_components(&self) -> &'static [usize] {
+        &[]
+    }
+}
+
 /// Any of the measurement models of this crate, as serializable data.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "model", rename_all = "snake_case")]
@@ -228,6 +287,8 @@ pub enum MeasurementModelKind {
     RangeBearing(RangeBearing),
     /// See [`WorldOffset`].
     WorldOffset(WorldOffset),
+    /// See [`RobotFrameOffset`].
+    RobotFrameOffset(RobotFrameOffset),
 }
 
 impl MeasurementModelKind {
@@ -236,6 +297,7 @@ impl MeasurementModelKind {
         match self {
             MeasurementModelKind::RangeBearing(m) => m,
             MeasurementModelKind::WorldOffset(m) => m,
+            MeasurementModelKind::RobotFrameOffset(m) => m,
         }
     }
 }

@@ -250,6 +250,7 @@ fn all_measurement_models() -> Vec<MeasurementModelKind> {
             RangeBearing::with_offset(0.3, 0.01, Pose2::new(3.78, 0.5, PI / 2.0)).unwrap(),
         ),
         MeasurementModelKind::WorldOffset(WorldOffset::new(1.0, 1.0).unwrap()),
+        MeasurementModelKind::RobotFrameOffset(RobotFrameOffset::new(0.6, 0.6).unwrap()),
     ]
 }
 
