@@ -1,4 +1,49 @@
-//! Data association for SLAM: which observation belongs to which landmark.
+//! # slam-assoc
 //!
-//! Strategies (known ids, nearest neighbour, Mahalanobis gating, GNN, JCBB, maximum
-//! likelihood) arrive with the association issue; this crate is the seam they plug into.
+//! Data association for SLAM: which observation belongs to which landmark, or to a new
+//! one. Every strategy implements one [`Associator`] trait, called with an
+//! [`AssociationProblem`] (the observations of a step and, per candidate landmark, the
+//! predicted measurement and innovation covariance; for JCBB optionally the back end's
+//! [`JointInnovation`]). EKF SLAM, FastSLAM (per particle) and a graph front end all call
+//! it, so a strategy is swapped with one line:
+//!
+//! - [`KnownIds`]: the observation's id;
+//! - [`NearestNeighbor`]: Euclidean distance in measurement space, gated;
+//! - [`Mahalanobis`]: individual compatibility against a chi-square [`Gate`];
+//! - [`Gnn`]: one-to-one minimum total Mahalanobis distance ([`min_cost_assignment`]);
+//! - [`Jcbb`]: joint compatibility branch and bound (Neira & Tardos 2001);
+//! - [`MaximumLikelihood`]: the most likely landmark or a new one below `p0`, or sampled;
+//! - [`CandidateTracker`]: provisional landmarks confirmed after k sightings, dropped when
+//!   missed m times in view.
+//!
+//! Innovations go through [`slam_core::MeasurementModel::innovation`], which wraps angles,
+//! so a bearing of `pi - 0.01` and a predicted `-pi + 0.01` are 0.02 rad apart.
+
+pub mod assignment;
+pub mod candidates;
+pub mod chi2;
+pub mod error;
+pub mod gate;
+pub mod gnn;
+pub mod jcbb;
+pub mod known;
+pub mod likelihood;
+pub mod mahalanobis;
+pub mod nearest;
+pub mod problem;
+
+pub use assignment::min_cost_assignment;
+pub use candidates::{CandidatePolicy, CandidateTracker, TrackStatus, TrackerEvents};
+pub use chi2::chi_square_quantile;
+pub use error::{AssocError, Result};
+pub use gate::Gate;
+pub use gnn::Gnn;
+pub use jcbb::Jcbb;
+pub use known::KnownIds;
+pub use likelihood::{LikelihoodSelection, MaximumLikelihood};
+pub use mahalanobis::Mahalanobis;
+pub use nearest::NearestNeighbor;
+pub use problem::{
+    Association, AssociationProblem, Associator, Candidate, JointInnovation, MEASUREMENT_DIM, Pairing,
+    PairwiseDistances,
+};

@@ -1,0 +1,91 @@
+//! The chi-square gate shared by the Mahalanobis, GNN and JCBB strategies.
+
+use crate::chi2::{chi_square_quantile, ensure_probability};
+use crate::error::{AssocError, Result};
+use crate::problem::{Association, MEASUREMENT_DIM, PairwiseDistances};
+
+/// Two thresholds on the squared Mahalanobis distance `d^2 = nu^T S^-1 nu`:
+/// a pairing is individually compatible when `d^2 < association`; an observation that is
+/// left unpaired starts a new landmark when its nearest `d^2` exceeds `new_landmark`, and
+/// is rejected as ambiguous otherwise (the two-gate scheme of Bailey's EKF-SLAM toolbox
+/// and of *Probabilistic Robotics* section 10.3.3).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gate {
+    /// Largest `d^2` of an individually compatible pairing.
+    pub association: f64,
+    /// Smallest nearest `d^2` at which an unpaired observation starts a landmark.
+    pub new_landmark: f64,
+}
+
+impl Gate {
+    /// Gates from probabilities: `association = chi2_{p_assoc}(2)`,
+    /// `new_landmark = chi2_{p_new}(2)`; `p_new >= p_assoc`.
+    pub fn from_probabilities(p_association: f64, p_new_landmark: f64) -> Result<Self> {
+        ensure_probability("association probability", p_association)?;
+        ensure_probability("new-landmark probability", p_new_landmark)?;
+        Self::from_thresholds(
+            chi_square_quantile(p_association, MEASUREMENT_DIM)?,
+            chi_square_quantile(p_new_landmark, MEASUREMENT_DIM)?,
+        )
+    }
+
+    /// Gates from squared-distance thresholds; `0 < association <= new_landmark`.
+    pub fn from_thresholds(association: f64, new_landmark: f64) -> Result<Self> {
+        if !(association.is_finite() && association > 0.0) {
+            return Err(AssocError::InvalidParameter {
+                name: "association gate",
+                value: association,
+                reason: "must be finite and > 0",
+            });
+        }
+        if !(new_landmark.is_finite() && new_landmark >= association) {
+            return Err(AssocError::InvalidParameter {
+                name: "new-landmark gate",
+                value: new_landmark,
+                reason: "must be finite and at least the association gate",
+            });
+        }
+        Ok(Self {
+            association,
+            new_landmark,
+        })
+    }
+
+    /// Whether a pairing with squared distance `d2` is individually compatible.
+    pub fn accepts(&self, d2: f64) -> bool {
+        d2 < self.association
+    }
+
+    /// The decision for observation `i` when no landmark was assigned to it.
+    pub fn unpaired(&self, distances: &PairwiseDistances, i: usize) -> Association {
+        match distances.nearest(i) {
+            Some((_, d2)) if d2 <= self.new_landmark => Association::Rejected,
+            _ => Association::New,
+        }
+    }
+}
+
+impl Default for Gate {
+    /// 95% association gate (5.99) and 99.9% new-landmark gate (13.8).
+    fn default() -> Self {
+        Self {
+            association: 5.991_464_547_107_979,
+            new_landmark: 13.815_510_557_964_274,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn default_matches_the_quantiles() {
+        let g = Gate::from_probabilities(0.95, 0.999).unwrap();
+        assert_relative_eq!(g.association, Gate::default().association, epsilon = 1e-9);
+        assert_relative_eq!(g.new_landmark, Gate::default().new_landmark, epsilon = 1e-9);
+        assert!(Gate::from_probabilities(0.99, 0.95).is_err());
+        assert!(Gate::from_thresholds(-1.0, 2.0).is_err());
+    }
+}

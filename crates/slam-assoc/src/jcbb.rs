@@ -1,0 +1,134 @@
+//! Joint compatibility branch and bound (Neira & Tardos, *Data association in stochastic
+//! mapping using the joint compatibility test*, IEEE T-RA 17(6):890-897, 2001).
+
+use crate::chi2::{chi_square_quantile, ensure_probability};
+use crate::error::Result;
+use crate::gate::Gate;
+use crate::problem::{Association, AssociationProblem, Associator, MEASUREMENT_DIM, Pairing, PairwiseDistances};
+
+/// JCBB: a depth-first search of the interpretation tree (observation `i` paired with
+/// each individually compatible, unused candidate, or with none), keeping only nodes
+/// whose hypothesis `H` is jointly compatible, `D^2_H = nu_H^T S_H^-1 nu_H <
+/// chi2_{p}(2 |H|)` (eq. 10-11 of the paper), and pruning a "none" branch that cannot
+/// reach as many pairings as the best hypothesis so far. The result has the most
+/// pairings, ties broken by the smallest `D^2_H`. `S_H` comes from the back end's
+/// [`crate::JointInnovation`] (EKF: the correlations through the pose), or block-diagonal
+/// when absent. Unpaired observations are decided by [`Gate::unpaired`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Jcbb {
+    gate: Gate,
+    joint_probability: f64,
+    /// `chi2_p(2k)` for k = 1, 2, ..., filled on demand.
+    joint_thresholds: Vec<f64>,
+}
+
+impl Default for Jcbb {
+    fn default() -> Self {
+        Self {
+            gate: Gate::default(),
+            joint_probability: 0.95,
+            joint_thresholds: Vec::new(),
+        }
+    }
+}
+
+impl Jcbb {
+    /// A strategy with individual gate `gate` and joint-compatibility probability
+    /// `joint_probability` (e.g. 0.95).
+    pub fn new(gate: Gate, joint_probability: f64) -> Result<Self> {
+        ensure_probability("joint compatibility probability", joint_probability)?;
+        Ok(Self {
+            gate,
+            joint_probability,
+            joint_thresholds: Vec::new(),
+        })
+    }
+
+    /// The joint gate for `pairs` pairings, `chi2_p(2 pairs)`.
+    fn joint_threshold(&mut self, pairs: usize) -> Result<f64> {
+        while self.joint_thresholds.len() < pairs {
+            let k = self.joint_thresholds.len() + 1;
+            self.joint_thresholds
+                .push(chi_square_quantile(self.joint_probability, MEASUREMENT_DIM * k)?);
+        }
+        Ok(self.joint_thresholds[pairs - 1])
+    }
+}
+
+/// The state of one branch-and-bound search.
+struct Search<'p, 'a> {
+    problem: &'p AssociationProblem<'a>,
+    /// Individually compatible candidates of each observation, nearest first.
+    compatible: Vec<Vec<usize>>,
+    used: Vec<bool>,
+    hypothesis: Vec<Pairing>,
+    best: Vec<Pairing>,
+    best_distance: f64,
+}
+
+impl Search<'_, '_> {
+    fn explore(&mut self, jcbb: &mut Jcbb, observation: usize, distance: f64) -> Result<()> {
+        let n = self.problem.observations.len();
+        if observation == n {
+            let better = self.hypothesis.len() > self.best.len()
+                || (self.hypothesis.len() == self.best.len() && distance < self.best_distance);
+            if better {
+                self.best.clone_from(&self.hypothesis);
+                self.best_distance = distance;
+            }
+            return Ok(());
+        }
+        for a in 0..self.compatible[observation].len() {
+            let candidate = self.compatible[observation][a];
+            if self.used[candidate] {
+                continue;
+            }
+            self.hypothesis.push(Pairing { observation, candidate });
+            let joint = self.problem.joint_distance(&self.hypothesis)?;
+            if joint < jcbb.joint_threshold(self.hypothesis.len())? {
+                self.used[candidate] = true;
+                self.explore(jcbb, observation + 1, joint)?;
+                self.used[candidate] = false;
+            }
+            self.hypothesis.pop();
+        }
+        // Leave this observation unpaired only if that can still tie the best count.
+        if self.hypothesis.len() + (n - observation - 1) >= self.best.len() {
+            self.explore(jcbb, observation + 1, distance)?;
+        }
+        Ok(())
+    }
+}
+
+fn compatible_candidates(d: &PairwiseDistances, gate: &Gate, observation: usize) -> Vec<usize> {
+    let mut c: Vec<usize> = (0..d.candidates)
+        .filter(|&j| gate.accepts(d.get(observation, j)))
+        .collect();
+    c.sort_by(|&a, &b| d.get(observation, a).total_cmp(&d.get(observation, b)));
+    c
+}
+
+impl Associator for Jcbb {
+    fn name(&self) -> &'static str {
+        "jcbb"
+    }
+
+    fn associate(&mut self, problem: &AssociationProblem<'_>) -> Result<Vec<Association>> {
+        let d = problem.distances()?;
+        let n = problem.observations.len();
+        let mut search = Search {
+            problem,
+            compatible: (0..n).map(|i| compatible_candidates(&d, &self.gate, i)).collect(),
+            used: vec![false; problem.candidates.len()],
+            hypothesis: Vec::with_capacity(n),
+            best: Vec::new(),
+            best_distance: 0.0,
+        };
+        search.explore(self, 0, 0.0)?;
+        let mut out: Vec<Association> = (0..n).map(|i| self.gate.unpaired(&d, i)).collect();
+        for p in &search.best {
+            out[p.observation] = Association::Landmark(problem.candidates[p.candidate].landmark);
+        }
+        Ok(out)
+    }
+}

@@ -1,0 +1,31 @@
+//! Association by the ids the observations carry (simulation, or datasets with ids).
+
+use crate::error::{AssocError, Result};
+use crate::problem::{Association, AssociationProblem, Associator};
+
+/// Uses each observation's [`slam_core::Observation::id`]: the candidate created for that id,
+/// or a new landmark when no candidate has it. An observation without an id is an error.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct KnownIds;
+
+impl Associator for KnownIds {
+    fn name(&self) -> &'static str {
+        "known"
+    }
+
+    fn associate(&mut self, problem: &AssociationProblem<'_>) -> Result<Vec<Association>> {
+        problem
+            .observations
+            .iter()
+            .enumerate()
+            .map(|(i, o)| {
+                let id = o.id.ok_or(AssocError::MissingId { observation: i })?;
+                Ok(problem
+                    .candidates
+                    .iter()
+                    .find(|c| c.id == Some(id))
+                    .map_or(Association::New, |c| Association::Landmark(c.landmark)))
+            })
+            .collect()
+    }
+}

@@ -1,0 +1,104 @@
+//! Maximum likelihood association for per-particle use (FastSLAM).
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::error::{AssocError, Result};
+use crate::problem::{Association, AssociationProblem, Associator};
+
+/// How [`MaximumLikelihood`] picks among the likelihoods.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LikelihoodSelection {
+    /// The most likely landmark (Montemerlo et al., *FastSLAM*, AAAI 2002, section 4.3).
+    Max,
+    /// A landmark drawn with probability proportional to its likelihood, "new" with weight
+    /// `p0` (data association sampling, Nieto, Guivant, Nebot & Thrun, *Real time data
+    /// association for FastSLAM*, ICRA 2003), from a seeded generator.
+    Sampled(Box<ChaCha8Rng>),
+}
+
+/// For each observation, the likelihood of every candidate,
+/// `p_j = exp(-d_j^2 / 2) / (2 pi sqrt(det S_j))`; a new landmark when every `p_j < p0`
+/// (the new-landmark likelihood of FastSLAM), otherwise the maximum (or a sample).
+/// Observations are decided independently.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MaximumLikelihood {
+    new_landmark_likelihood: f64,
+    selection: LikelihoodSelection,
+}
+
+impl MaximumLikelihood {
+    /// The maximum-likelihood strategy with new-landmark likelihood `p0 > 0`.
+    pub fn new(p0: f64) -> Result<Self> {
+        if !(p0.is_finite() && p0 > 0.0) {
+            return Err(AssocError::InvalidParameter {
+                name: "new-landmark likelihood p0",
+                value: p0,
+                reason: "must be finite and > 0",
+            });
+        }
+        Ok(Self {
+            new_landmark_likelihood: p0,
+            selection: LikelihoodSelection::Max,
+        })
+    }
+
+    /// The sampled variant with new-landmark weight `p0`, drawing from a generator seeded
+    /// with `seed`.
+    pub fn sampled(p0: f64, seed: u64) -> Result<Self> {
+        let mut s = Self::new(p0)?;
+        s.selection = LikelihoodSelection::Sampled(Box::new(ChaCha8Rng::seed_from_u64(seed)));
+        Ok(s)
+    }
+
+    /// The likelihood of observation `i` under candidate `j` given its squared distance.
+    fn likelihood(problem: &AssociationProblem<'_>, j: usize, d2: f64) -> f64 {
+        let det = problem.candidates[j].innovation_covariance.determinant();
+        (-0.5 * d2).exp() / (2.0 * std::f64::consts::PI * det.sqrt())
+    }
+}
+
+impl Associator for MaximumLikelihood {
+    fn name(&self) -> &'static str {
+        match self.selection {
+            LikelihoodSelection::Max => "ml",
+            LikelihoodSelection::Sampled(_) => "ml-sampled",
+        }
+    }
+
+    fn associate(&mut self, problem: &AssociationProblem<'_>) -> Result<Vec<Association>> {
+        let d = problem.distances()?;
+        let m = problem.candidates.len();
+        let p0 = self.new_landmark_likelihood;
+        let mut out = Vec::with_capacity(problem.observations.len());
+        for i in 0..problem.observations.len() {
+            let likelihoods: Vec<f64> = (0..m).map(|j| Self::likelihood(problem, j, d.get(i, j))).collect();
+            let choice = match &mut self.selection {
+                LikelihoodSelection::Max => likelihoods
+                    .iter()
+                    .copied()
+                    .enumerate()
+                    .max_by(|a, b| a.1.total_cmp(&b.1))
+                    .filter(|&(_, p)| p >= p0)
+                    .map(|(j, _)| j),
+                LikelihoodSelection::Sampled(rng) => {
+                    let total: f64 = likelihoods.iter().sum::<f64>() + p0;
+                    let mut u = rng.random::<f64>() * total;
+                    let mut pick = None;
+                    for (j, &p) in likelihoods.iter().enumerate() {
+                        if u < p {
+                            pick = Some(j);
+                            break;
+                        }
+                        u -= p;
+                    }
+                    pick
+                }
+            };
+            out.push(choice.map_or(Association::New, |j| {
+                Association::Landmark(problem.candidates[j].landmark)
+            }));
+        }
+        Ok(out)
+    }
+}

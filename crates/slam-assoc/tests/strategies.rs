@@ -1,0 +1,266 @@
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+//! Constructed cases: where nearest neighbour fails and Mahalanobis or JCBB succeeds,
+//! bearing wrap-around, the one-to-one guarantee of GNN, known ids, maximum likelihood.
+
+use std::f64::consts::PI;
+
+use nalgebra::{DMatrix, Matrix2, Vector2};
+use slam_assoc::{
+    Association, AssociationProblem, Associator, Candidate, Gate, Gnn, Jcbb, JointInnovation, KnownIds, Mahalanobis,
+    MaximumLikelihood, NearestNeighbor, Pairing,
+};
+use slam_core::{LandmarkId, MeasurementModel, Observation, RangeBearing, WorldOffset};
+
+fn obs(x: f64, y: f64) -> Observation {
+    Observation {
+        z: Vector2::new(x, y),
+        id: None,
+    }
+}
+
+fn cand(landmark: usize, x: f64, y: f64, s: Matrix2<f64>) -> Candidate {
+    Candidate {
+        landmark,
+        id: None,
+        predicted: Vector2::new(x, y),
+        innovation_covariance: s,
+    }
+}
+
+fn run(a: &mut dyn Associator, problem: &AssociationProblem<'_>) -> Vec<Association> {
+    a.associate(problem).unwrap()
+}
+
+fn problem<'a>(
+    observations: &'a [Observation],
+    candidates: &'a [Candidate],
+    model: &'a dyn MeasurementModel,
+    joint: Option<&'a dyn JointInnovation>,
+) -> AssociationProblem<'a> {
+    AssociationProblem {
+        observations,
+        candidates,
+        model,
+        joint,
+    }
+}
+
+/// Landmark 1 is uncertain along x (elongated S), landmark 2 is certain. The observation
+/// is Euclidean-nearest to 2, but 20 standard deviations from it and 0.8 from 1.
+#[test]
+fn nearest_neighbour_fails_where_mahalanobis_succeeds() {
+    let model = WorldOffset::new(0.01, 0.01).unwrap();
+    let candidates = [
+        cand(1, 0.0, 0.0, Matrix2::new(1.0, 0.0, 0.0, 0.01)),
+        cand(2, 1.0, 0.0, Matrix2::new(1e-4, 0.0, 0.0, 1e-4)),
+    ];
+    let observations = [obs(0.8, 0.0)];
+    let p = problem(&observations, &candidates, &model, None);
+    assert_eq!(
+        run(&mut NearestNeighbor::new(2.0).unwrap(), &p),
+        vec![Association::Landmark(2)]
+    );
+    assert_eq!(run(&mut Mahalanobis::default(), &p), vec![Association::Landmark(1)]);
+    assert_eq!(run(&mut Gnn::default(), &p), vec![Association::Landmark(1)]);
+    assert_eq!(run(&mut Jcbb::default(), &p), vec![Association::Landmark(1)]);
+}
+
+/// A shared pose error: the robot believes it is 0.6 m further left than it is, so both
+/// landmarks appear shifted by +0.6 m in x. Individually each observation is nearest
+/// to the wrong landmark (both to landmark 2); jointly, the shift explains both.
+struct SharedPoseError {
+    pose_variance: f64,
+    private_variance: f64,
+}
+
+impl JointInnovation for SharedPoseError {
+    fn joint_innovation_covariance(&self, pairings: &[Pairing]) -> DMatrix<f64> {
+        let k = pairings.len();
+        DMatrix::from_fn(2 * k, 2 * k, |r, c| {
+            if r % 2 != c % 2 {
+                return 0.0;
+            }
+            let same = pairings[r / 2] == pairings[c / 2];
+            self.pose_variance + if same { self.private_variance } else { 0.0 }
+        })
+    }
+}
+
+#[test]
+fn jcbb_uses_the_pose_correlation_where_nn_and_mahalanobis_fail() {
+    let model = WorldOffset::new(0.05, 0.05).unwrap();
+    let joint = SharedPoseError {
+        pose_variance: 0.5,
+        private_variance: 0.01,
+    };
+    let s = Matrix2::identity() * (joint.pose_variance + joint.private_variance);
+    let candidates = [cand(1, 0.0, 0.0, s), cand(2, 1.0, 0.0, s)];
+    let observations = [obs(0.6, 0.0), obs(1.6, 0.0)];
+    let with_joint = problem(&observations, &candidates, &model, Some(&joint));
+    let truth = vec![Association::Landmark(1), Association::Landmark(2)];
+    assert_eq!(
+        run(&mut NearestNeighbor::new(2.0).unwrap(), &with_joint),
+        vec![Association::Landmark(2), Association::Landmark(2)]
+    );
+    assert_eq!(
+        run(&mut Mahalanobis::default(), &with_joint),
+        vec![Association::Landmark(2), Association::Landmark(2)]
+    );
+    assert_eq!(run(&mut Jcbb::default(), &with_joint), truth);
+    // The joint distance of the true hypothesis is small, that of the crossed one is not.
+    let d_true = with_joint
+        .joint_distance(&[
+            Pairing {
+                observation: 0,
+                candidate: 0,
+            },
+            Pairing {
+                observation: 1,
+                candidate: 1,
+            },
+        ])
+        .unwrap();
+    assert!(d_true < 1.0, "{d_true}");
+}
+
+#[test]
+fn bearings_near_pi_associate() {
+    let model = RangeBearing::new(0.1, 0.02).unwrap();
+    let s = Matrix2::new(0.02, 0.0, 0.0, 0.001);
+    // Predicted bearing just below +pi; observed bearing just above -pi: 0.02 rad apart.
+    let candidates = [cand(0, 5.0, PI - 0.01, s), cand(1, 5.0, PI / 2.0, s)];
+    let observations = [obs(5.05, -PI + 0.01)];
+    let p = problem(&observations, &candidates, &model, None);
+    let d = p.distances().unwrap();
+    assert!(d.get(0, 0) < 1.0, "wrapped distance {}", d.get(0, 0));
+    assert!((d.innovation(0, 0)[1] - 0.02).abs() < 1e-12);
+    let expected = vec![Association::Landmark(0)];
+    assert_eq!(run(&mut NearestNeighbor::new(0.5).unwrap(), &p), expected);
+    assert_eq!(run(&mut Mahalanobis::default(), &p), expected);
+    assert_eq!(run(&mut Gnn::default(), &p), expected);
+    assert_eq!(run(&mut Jcbb::default(), &p), expected);
+    assert_eq!(run(&mut MaximumLikelihood::new(1e-3).unwrap(), &p), expected);
+}
+
+#[test]
+fn gnn_never_gives_one_landmark_to_two_observations() {
+    let model = WorldOffset::new(0.1, 0.1).unwrap();
+    let s = Matrix2::identity() * 0.25;
+    let candidates = [cand(10, 0.0, 0.0, s), cand(11, 1.0, 0.0, s)];
+    // Both observations are nearest to landmark 10; the second is still gated with 11.
+    let observations = [obs(0.1, 0.0), obs(0.4, 0.0)];
+    let p = problem(&observations, &candidates, &model, None);
+    assert_eq!(
+        run(&mut Mahalanobis::default(), &p),
+        vec![Association::Landmark(10), Association::Landmark(10)]
+    );
+    assert_eq!(
+        run(&mut Gnn::default(), &p),
+        vec![Association::Landmark(10), Association::Landmark(11)]
+    );
+    // With only one landmark, the farther observation is left unpaired and, being within
+    // the new-landmark gate, rejected as ambiguous.
+    let p1 = problem(&observations, &candidates[..1], &model, None);
+    assert_eq!(
+        run(&mut Gnn::default(), &p1),
+        vec![Association::Landmark(10), Association::Rejected]
+    );
+}
+
+#[test]
+fn far_observations_start_landmarks_and_middling_ones_are_rejected() {
+    let model = WorldOffset::new(0.1, 0.1).unwrap();
+    let candidates = [cand(0, 0.0, 0.0, Matrix2::identity())];
+    // d^2 = 9 (between 5.99 and 13.8) and 25.
+    let observations = [obs(3.0, 0.0), obs(5.0, 0.0), obs(0.5, 0.0)];
+    let p = problem(&observations, &candidates, &model, None);
+    let expected = vec![Association::Rejected, Association::New, Association::Landmark(0)];
+    assert_eq!(run(&mut Mahalanobis::new(Gate::default()), &p), expected);
+    assert_eq!(run(&mut Jcbb::default(), &p), expected);
+}
+
+#[test]
+fn known_ids_map_to_candidates_or_new_landmarks() {
+    let model = WorldOffset::new(0.1, 0.1).unwrap();
+    let mut c = cand(3, 0.0, 0.0, Matrix2::identity());
+    c.id = Some(LandmarkId(42));
+    let observations = [
+        Observation {
+            z: Vector2::new(100.0, 0.0),
+            id: Some(LandmarkId(42)),
+        },
+        Observation {
+            z: Vector2::zeros(),
+            id: Some(LandmarkId(7)),
+        },
+    ];
+    let p = problem(&observations, std::slice::from_ref(&c), &model, None);
+    assert_eq!(run(&mut KnownIds, &p), vec![Association::Landmark(3), Association::New]);
+    let anonymous = [obs(0.0, 0.0)];
+    let err = KnownIds
+        .associate(&problem(&anonymous, std::slice::from_ref(&c), &model, None))
+        .unwrap_err();
+    assert!(err.to_string().contains("observation 0"), "{err}");
+}
+
+#[test]
+fn bad_innovation_covariances_are_named() {
+    let model = WorldOffset::new(0.1, 0.1).unwrap();
+    let candidates = [cand(5, 0.0, 0.0, Matrix2::new(1.0, 2.0, 2.0, 1.0))];
+    let observations = [obs(0.0, 0.0)];
+    let err = Mahalanobis::default()
+        .associate(&problem(&observations, &candidates, &model, None))
+        .unwrap_err();
+    assert!(err.to_string().contains("landmark 5"), "{err}");
+    let nan = [obs(f64::NAN, 0.0)];
+    let s = [cand(5, 0.0, 0.0, Matrix2::identity())];
+    assert!(Gnn::default().associate(&problem(&nan, &s, &model, None)).is_err());
+}
+
+#[test]
+fn maximum_likelihood_picks_the_likeliest_and_starts_new_below_p0() {
+    let model = WorldOffset::new(0.1, 0.1).unwrap();
+    // Equal distance to both, but landmark 1 has the tighter covariance (higher density).
+    let candidates = [
+        cand(0, -1.0, 0.0, Matrix2::identity() * 4.0),
+        cand(1, 1.0, 0.0, Matrix2::identity()),
+    ];
+    let observations = [obs(0.0, 0.0), obs(40.0, 0.0)];
+    let p = problem(&observations, &candidates, &model, None);
+    assert_eq!(
+        run(&mut MaximumLikelihood::new(1e-4).unwrap(), &p),
+        vec![Association::Landmark(1), Association::New]
+    );
+}
+
+#[test]
+fn sampled_likelihood_is_seeded_and_proportional() {
+    let model = WorldOffset::new(0.1, 0.1).unwrap();
+    let s = Matrix2::identity();
+    let candidates = [cand(0, 0.0, 0.0, s), cand(1, 1.0, 0.0, s)];
+    let observations = [obs(0.0, 0.0)];
+    let p = problem(&observations, &candidates, &model, None);
+    let p0 = 0.05;
+    let density = |d2: f64| (-0.5 * d2).exp() / (2.0 * PI);
+    let weights = [density(0.0), density(1.0), p0];
+    let total: f64 = weights.iter().sum();
+    let mut a = MaximumLikelihood::sampled(p0, 3).unwrap();
+    let mut b = MaximumLikelihood::sampled(p0, 3).unwrap();
+    let n = 20_000;
+    let mut counts = [0usize; 3];
+    for _ in 0..n {
+        let x = run(&mut a, &p);
+        assert_eq!(x, run(&mut b, &p), "same seed, same draws");
+        counts[match x[0] {
+            Association::Landmark(0) => 0,
+            Association::Landmark(1) => 1,
+            _ => 2,
+        }] += 1;
+    }
+    for (c, w) in counts.iter().zip(weights) {
+        let q = w / total;
+        let sd = (q * (1.0 - q) / n as f64).sqrt();
+        let f = *c as f64 / n as f64;
+        assert!((f - q).abs() < 5.0 * sd, "frequency {f} vs probability {q}");
+    }
+}
