@@ -26,23 +26,25 @@ pub trait OnlineSlam {
 
 /// Object-safe form of [`OnlineSlam`] with boxed errors, implemented for every
 /// `OnlineSlam`, so a `Vec<Box<dyn DynOnlineSlam>>` can hold different back ends.
+/// Its methods carry a `dyn_` prefix so that they never clash with [`OnlineSlam`]'s
+/// when both traits are in scope.
 pub trait DynOnlineSlam {
     /// See [`OnlineSlam::name`].
-    fn name(&self) -> &str;
+    fn dyn_name(&self) -> &str;
     /// See [`OnlineSlam::step`].
-    fn step(&mut self, step: &Step) -> Result<(), BoxError>;
+    fn dyn_step(&mut self, step: &Step) -> Result<(), BoxError>;
     /// See [`OnlineSlam::estimate`].
-    fn estimate(&self) -> Estimate;
+    fn dyn_estimate(&self) -> Estimate;
 }
 
 impl<T: OnlineSlam> DynOnlineSlam for T {
-    fn name(&self) -> &str {
+    fn dyn_name(&self) -> &str {
         OnlineSlam::name(self)
     }
-    fn step(&mut self, step: &Step) -> Result<(), BoxError> {
+    fn dyn_step(&mut self, step: &Step) -> Result<(), BoxError> {
         OnlineSlam::step(self, step).map_err(|e| Box::new(e) as BoxError)
     }
-    fn estimate(&self) -> Estimate {
+    fn dyn_estimate(&self) -> Estimate {
         OnlineSlam::estimate(self)
     }
 }
@@ -51,8 +53,8 @@ impl<T: OnlineSlam> DynOnlineSlam for T {
 /// failing step stops the run; the error says which step it was.
 pub fn run_log<S: DynOnlineSlam + ?Sized>(slam: &mut S, log: &Log) -> Result<Estimate, BoxError> {
     for (i, step) in log.steps.iter().enumerate() {
-        slam.step(step)
-            .map_err(|e| -> BoxError { format!("{}: step {i} (t = {}): {e}", slam.name(), step.time).into() })?;
+        slam.dyn_step(step)
+            .map_err(|e| -> BoxError { format!("{}: step {i} (t = {}): {e}", slam.dyn_name(), step.time).into() })?;
     }
-    Ok(slam.estimate())
+    Ok(slam.dyn_estimate())
 }

@@ -1,3 +1,26 @@
-//! FastSLAM 1.0 and 2.0: a particle filter over paths with per-particle landmark EKFs.
+//! # slam-fastslam
 //!
-//! The filters arrive with the FastSLAM issue; they build on `slam-core` models.
+//! FastSLAM 1.0 and 2.0 (Montemerlo et al., AAAI 2002 and IJCAI 2003): a particle filter
+//! over robot paths in which every particle carries its own map of independent 2x2
+//! landmark EKFs. The maps are persistent trees shared between particles
+//! ([`PersistentMap`]), so resampling copies pointers and an update copies O(log n) nodes.
+//!
+//! - [`FastSlam`]: the filter, an [`slam_core::OnlineSlam`]; [`FastSlamConfig`] its settings;
+//! - [`Resampling`]: systematic, stratified, residual and multinomial resampling on
+//!   log-weights;
+//! - [`PersistentMap`]: the copy-on-write landmark tree;
+//! - [`Path`]: a particle's path, shared with its ancestors.
+
+pub mod error;
+pub mod filter;
+pub mod path;
+pub mod resample;
+pub mod tree;
+
+pub use error::{FastSlamError, Result};
+pub use filter::{
+    AssociatorFactory, CandidateSearch, ExistenceModel, FastSlam, FastSlamConfig, LandmarkFilter, Particle, Variant,
+};
+pub use path::Path;
+pub use resample::{Resampling, effective_sample_size, log_sum_exp, normalize_log_weights};
+pub use tree::PersistentMap;

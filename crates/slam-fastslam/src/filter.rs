@@ -1,0 +1,790 @@
+//! FastSLAM 1.0 and 2.0.
+//!
+//! Each particle carries a pose sample, a log-weight, its path and a map of independent
+//! 2x2 landmark EKFs (Montemerlo, Thrun, Koller & Wegbreit, *FastSLAM*, AAAI 2002):
+//!
+//! - **1.0**: sample the pose from the motion model, associate and update each landmark
+//!   EKF at the sample, weight by `N(nu; 0, S)` with `S = H_l Sigma H_l^T + Q`
+//!   (Thrun, Burgard & Fox, *Probabilistic Robotics*, table 13.1).
+//! - **2.0**: the proposal includes the current observations: starting from the motion
+//!   prediction `x^ = g(x, u)` with process noise `R`, each associated observation updates
+//!   the pose Gaussian as a Kalman step with the landmark-inflated noise
+//!   `Q_j = Q + H_l Sigma_j H_l^T`; the pose is sampled from the result and the importance
+//!   weight is `prod_j N(z_j; h(x^, l_j), H_x R H_x^T + Q_j)` (Montemerlo, Thrun, Koller &
+//!   Wegbreit, *FastSLAM 2.0*, IJCAI 2003, eqs. 12-17 and 23-25).
+//!
+//! Association goes through the [`slam_assoc::Associator`] trait, once per particle, with
+//! candidates from the particle's own map: by id, or from a spatial grid index that is a
+//! persistent map itself. New landmarks cost a factor `p0` in the weight; landmarks in view
+//! but not seen lose existence evidence and are removed when it falls too low (negative
+//! evidence, Montemerlo 2003 thesis, section 3.5). Particles are processed in parallel
+//! (rayon) with per-particle random streams derived from the seed, the step and the particle
+//! index, so a run is bit-for-bit repeatable whatever the thread count.
+
+use std::collections::HashSet;
+use std::sync::Arc;
+
+use nalgebra::{DMatrix, DVector, Matrix2, Matrix2x3, Matrix3, Vector2, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use slam_assoc::{Association, AssociationProblem, Associator, Candidate};
+use slam_core::{
+    Estimate, EstimatedLandmark, EstimatedPose, LandmarkId, Log, MeasurementModel, MeasurementModelKind, MotionModel,
+    MotionModelKind, Observation, OnlineSlam, Point2, Pose2, Step, wrap_angle,
+};
+
+use crate::error::{FastSlamError, Result};
+use crate::path::Path;
+use crate::resample::{Resampling, effective_sample_size, normalize_log_weights};
+use crate::tree::{PersistentMap, node_bytes};
+
+/// Which FastSLAM.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Variant {
+    /// FastSLAM 1.0: proposal = motion model.
+    V1,
+    /// FastSLAM 2.0: proposal includes the current observations.
+    V2,
+}
+
+/// Where a particle looks for the landmarks an observation may belong to.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum CandidateSearch {
+    /// The landmark created for the observation's id (known association). Landmark keys are
+    /// the ids.
+    ById,
+    /// Every landmark in the grid cells within `radius` of the observation's inverse-model
+    /// position; the grid has square cells of side `cell_size` (unknown association).
+    Spatial {
+        /// Search radius, metres.
+        radius: f64,
+        /// Grid cell side, metres.
+        cell_size: f64,
+    },
+}
+
+/// Negative evidence: a landmark inside the sensor's range and field of view that is not
+/// observed loses one count; one that is observed gains one; it is removed below `remove_below`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ExistenceModel {
+    /// Sensor range, metres.
+    pub max_range: f64,
+    /// Half-angle of the field of view, radians (pi for all around).
+    pub half_fov: f64,
+    /// Count of a new landmark.
+    pub initial: i32,
+    /// Removal threshold.
+    pub remove_below: i32,
+}
+
+/// FastSLAM settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FastSlamConfig {
+    /// 1.0 or 2.0.
+    pub variant: Variant,
+    /// Number of particles M.
+    pub particles: usize,
+    /// Resampling scheme.
+    pub resampling: Resampling,
+    /// Resample when the effective sample size falls below `resample_threshold * M`.
+    pub resample_threshold: f64,
+    /// Likelihood `p0` charged to a particle for starting a new landmark.
+    pub new_landmark_likelihood: f64,
+    /// Candidate landmark search.
+    pub candidates: CandidateSearch,
+    /// Negative evidence, if any.
+    pub existence: Option<ExistenceModel>,
+    /// Seed of every random draw.
+    pub seed: u64,
+}
+
+impl FastSlamConfig {
+    /// FastSLAM `variant` with `particles` particles, systematic resampling at ESS < M/2,
+    /// known ids, `p0 = 1e-3`, no negative evidence.
+    pub fn new(variant: Variant, particles: usize, seed: u64) -> Self {
+        Self {
+            variant,
+            particles,
+            resampling: Resampling::Systematic,
+            resample_threshold: 0.5,
+            new_landmark_likelihood: 1e-3,
+            candidates: CandidateSearch::ById,
+            existence: None,
+            seed,
+        }
+    }
+
+    fn validate(&self) -> Result<()> {
+        let bad = |name, value, reason| Err(FastSlamError::InvalidConfig { name, value, reason });
+        if self.particles == 0 {
+            return bad("particles", 0.0, "need at least one particle");
+        }
+        if !(0.0..=1.0).contains(&self.resample_threshold) {
+            return bad("resample_threshold", self.resample_threshold, "must be in [0, 1]");
+        }
+        if !(self.new_landmark_likelihood.is_finite() && self.new_landmark_likelihood > 0.0) {
+            return bad(
+                "new_landmark_likelihood",
+                self.new_landmark_likelihood,
+                "must be finite and > 0",
+            );
+        }
+        if let CandidateSearch::Spatial { radius, cell_size } = self.candidates {
+            if !(radius.is_finite() && radius > 0.0) {
+                return bad("radius", radius, "must be finite and > 0");
+            }
+            if !(cell_size.is_finite() && cell_size > 0.0) {
+                return bad("cell_size", cell_size, "must be finite and > 0");
+            }
+        }
+        if let Some(e) = self.existence
+            && !(e.max_range.is_finite() && e.max_range > 0.0)
+        {
+            return bad("max_range", e.max_range, "must be finite and > 0");
+        }
+        Ok(())
+    }
+}
+
+/// One landmark's EKF inside one particle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LandmarkFilter {
+    /// Mean position.
+    pub mean: Point2,
+    /// 2x2 covariance.
+    pub covariance: Matrix2<f64>,
+    /// The observation id it was created for, when known.
+    pub id: Option<LandmarkId>,
+    /// Existence count (negative evidence).
+    pub existence: i32,
+}
+
+/// Builds the association strategy for one particle at one step from a seed (so a sampled
+/// strategy draws from its own stream): `Arc::new(|_| Box::new(KnownIds))`.
+pub type AssociatorFactory = Arc<dyn Fn(u64) -> Box<dyn Associator> + Send + Sync>;
+
+/// One particle.
+#[derive(Debug, Clone)]
+pub struct Particle {
+    /// Current pose sample.
+    pub pose: Pose2,
+    /// Normalised log-weight.
+    pub log_weight: f64,
+    /// Landmark filters by key.
+    pub landmarks: PersistentMap<LandmarkFilter>,
+    /// Spatial index: grid cell -> keys of the landmarks whose mean is in it.
+    cells: PersistentMap<Vec<u64>>,
+    /// The path of this particle.
+    pub path: Path,
+    next_key: u64,
+}
+
+/// SplitMix64 (Steele, Lea & Flood, *Fast splittable pseudorandom number generators*,
+/// OOPSLA 2014): a bijective mixer that turns (seed, step, particle) into independent seeds.
+fn splitmix64(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+fn stream_seed(seed: u64, step: u64, lane: u64) -> u64 {
+    splitmix64(seed ^ splitmix64(step ^ splitmix64(lane)))
+}
+
+/// Draw from N(mean, cov) for a symmetric positive semi-definite `cov` (singular allowed,
+/// e.g. zero turn noise): `mean + V sqrt(max(lambda, 0)) n` from the eigen decomposition.
+fn sample_psd<R: Rng + ?Sized>(mean: &DVector<f64>, cov: &DMatrix<f64>, rng: &mut R) -> DVector<f64> {
+    let eig = cov.clone().symmetric_eigen();
+    let n = DVector::from_fn(mean.len(), |i, _| {
+        let z: f64 = StandardNormal.sample(rng);
+        z * eig.eigenvalues[i].max(0.0).sqrt()
+    });
+    mean + eig.eigenvectors * n
+}
+
+/// `ln N(nu; 0, S)` for a 2x2 S, or an error naming S when it is not positive definite.
+fn log_normal2(nu: &Vector2<f64>, s: &Matrix2<f64>) -> Result<f64> {
+    let det = s.determinant();
+    let inv = s
+        .try_inverse()
+        .filter(|_| det > 0.0 && det.is_finite())
+        .ok_or_else(|| {
+            FastSlamError::Core(slam_core::CoreError::NotPositiveDefinite {
+                what: "landmark innovation covariance S".into(),
+            })
+        })?;
+    Ok(-0.5 * nu.dot(&(inv * nu)) - (2.0 * std::f64::consts::PI).ln() - 0.5 * det.ln())
+}
+
+fn symmetrize2(m: &Matrix2<f64>) -> Matrix2<f64> {
+    0.5 * (m + m.transpose())
+}
+
+/// Grid cell key of a point: 16 bits per axis (cells beyond +-32767 are clamped, which
+/// only widens the search there).
+fn cell_key(p: &Point2, cell: f64) -> u64 {
+    let c = |v: f64| ((v / cell).floor().clamp(-32767.0, 32767.0) as i64 + 32768) as u64;
+    (c(p.x) << 16) | c(p.y)
+}
+
+/// The FastSLAM filter.
+pub struct FastSlam {
+    config: FastSlamConfig,
+    motion: MotionModelKind,
+    measurement: MeasurementModelKind,
+    associator: AssociatorFactory,
+    particles: Vec<Particle>,
+    step_index: u64,
+    last_time: f64,
+    mean_path: Vec<EstimatedPose>,
+    resample_count: usize,
+}
+
+impl std::fmt::Debug for FastSlam {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("FastSlam")
+            .field("config", &self.config)
+            .field("particles", &self.particles.len())
+            .field("steps", &self.step_index)
+            .finish()
+    }
+}
+
+/// What a particle decided for its observations at one step, before its map is updated.
+struct Decision {
+    association: Association,
+    /// The 2x2 innovation covariance and innovation at association time, for the weight.
+    weight_terms: Option<(Vector2<f64>, Matrix2<f64>)>,
+}
+
+impl FastSlam {
+    /// A filter with every particle at `initial_pose` (sampled from `initial_covariance`
+    /// when it is not zero).
+    pub fn new(
+        config: FastSlamConfig,
+        motion: MotionModelKind,
+        measurement: MeasurementModelKind,
+        initial_pose: Pose2,
+        initial_covariance: Matrix3<f64>,
+        start_time: f64,
+        associator: AssociatorFactory,
+    ) -> Result<Self> {
+        config.validate()?;
+        motion.validate()?;
+        measurement.validate()?;
+        let mut rng = ChaCha8Rng::seed_from_u64(stream_seed(config.seed, u64::MAX, 0));
+        let m = config.particles;
+        let cov = DMatrix::from_column_slice(3, 3, initial_covariance.as_slice());
+        let mean = DVector::from_column_slice(initial_pose.to_vector().as_slice());
+        let particles = (0..m)
+            .map(|_| {
+                let pose = if initial_covariance.iter().all(|v| *v == 0.0) {
+                    initial_pose
+                } else {
+                    let s = sample_psd(&mean, &cov, &mut rng);
+                    Pose2::new(s[0], s[1], s[2])
+                };
+                Particle {
+                    pose,
+                    log_weight: -(m as f64).ln(),
+                    landmarks: PersistentMap::new(),
+                    cells: PersistentMap::new(),
+                    path: Path::start(start_time, pose),
+                    next_key: 0,
+                }
+            })
+            .collect();
+        Ok(Self {
+            config,
+            motion,
+            measurement,
+            associator,
+            particles,
+            step_index: 0,
+            last_time: start_time,
+            mean_path: vec![EstimatedPose {
+                time: start_time,
+                pose: initial_pose,
+                covariance: Some(initial_covariance),
+            }],
+            resample_count: 0,
+        })
+    }
+
+    /// A filter for `log`: its models, start pose and start time.
+    pub fn for_log(log: &Log, config: FastSlamConfig, associator: AssociatorFactory) -> Result<Self> {
+        Self::new(
+            config,
+            log.motion,
+            log.measurement,
+            log.initial_pose,
+            log.initial_covariance,
+            log.start_time,
+            associator,
+        )
+    }
+
+    /// The particles.
+    pub fn particles(&self) -> &[Particle] {
+        &self.particles
+    }
+
+    /// Number of resampling events so far.
+    pub fn resample_count(&self) -> usize {
+        self.resample_count
+    }
+
+    /// The particle with the largest weight.
+    pub fn best_particle(&self) -> &Particle {
+        let mut best = &self.particles[0];
+        for p in &self.particles[1..] {
+            if p.log_weight > best.log_weight {
+                best = p;
+            }
+        }
+        best
+    }
+
+    /// Memory actually used by the particles' landmark maps (unique nodes, shared ones
+    /// counted once) against `M` full copies of those maps, in bytes.
+    pub fn map_memory(&self) -> (usize, usize) {
+        let (branch, leaf) = node_bytes::<LandmarkFilter>();
+        let mut unique = HashSet::new();
+        let mut full = 0usize;
+        for p in &self.particles {
+            let mut own = 0usize;
+            p.landmarks.for_each_node(&mut |addr| {
+                unique.insert(addr);
+                own += 1;
+            });
+            full += own;
+        }
+        // Leaves are one per landmark; the rest of the nodes are branches.
+        let leaves: usize = self.particles.iter().map(|p| p.landmarks.len()).sum();
+        let avg = |nodes: usize, leaves: usize| leaves * leaf + nodes.saturating_sub(leaves) * branch;
+        let unique_leaves = (unique.len() as f64 * leaves as f64 / full.max(1) as f64) as usize;
+        (avg(unique.len(), unique_leaves), avg(full, leaves))
+    }
+
+    fn candidates_for(
+        &self,
+        particle: &Particle,
+        pose: &Pose2,
+        observations: &[Observation],
+        pose_noise: Option<&Matrix3<f64>>,
+    ) -> Result<Vec<Candidate>> {
+        let mut keys: Vec<u64> = Vec::new();
+        match self.config.candidates {
+            CandidateSearch::ById => {
+                for o in observations {
+                    if let Some(id) = o.id
+                        && particle.landmarks.contains_key(id.0 as u64)
+                    {
+                        keys.push(id.0 as u64);
+                    }
+                }
+            }
+            CandidateSearch::Spatial { radius, cell_size } => {
+                for o in observations {
+                    let Ok(inv) = self.measurement.inverse(pose, &o.z) else {
+                        continue;
+                    };
+                    query_cells(&particle.cells, &inv.landmark, radius, cell_size, &mut keys);
+                }
+            }
+        }
+        keys.sort_unstable();
+        keys.dedup();
+        let q = self.measurement.noise();
+        let mut out = Vec::with_capacity(keys.len());
+        for key in keys {
+            let Some(lm) = particle.landmarks.get(key) else {
+                continue;
+            };
+            let Ok(lin) = self.measurement.linearize(pose, &lm.mean) else {
+                continue;
+            };
+            let mut s = lin.jac_landmark * lm.covariance * lin.jac_landmark.transpose() + q;
+            if let Some(r) = pose_noise {
+                s += lin.jac_pose * r * lin.jac_pose.transpose();
+            }
+            out.push(Candidate {
+                landmark: key as usize,
+                id: lm.id,
+                predicted: lin.z,
+                innovation_covariance: symmetrize2(&s),
+            });
+        }
+        Ok(out)
+    }
+
+    fn decide(
+        &self,
+        particle: &Particle,
+        pose: &Pose2,
+        observations: &[Observation],
+        pose_noise: Option<&Matrix3<f64>>,
+        seed: u64,
+    ) -> Result<Vec<Decision>> {
+        let candidates = self.candidates_for(particle, pose, observations, pose_noise)?;
+        let mut associator = (self.associator)(seed);
+        let problem = AssociationProblem {
+            observations,
+            candidates: &candidates,
+            model: &self.measurement,
+            joint: None,
+        };
+        let decisions = associator.associate(&problem)?;
+        Ok(decisions
+            .into_iter()
+            .zip(observations)
+            .map(|(association, o)| {
+                let weight_terms = match association {
+                    Association::Landmark(key) => candidates
+                        .iter()
+                        .find(|c| c.landmark == key)
+                        .map(|c| (self.measurement.innovation(&o.z, &c.predicted), c.innovation_covariance)),
+                    _ => None,
+                };
+                Decision {
+                    association,
+                    weight_terms,
+                }
+            })
+            .collect())
+    }
+
+    /// FastSLAM 2.0 proposal: Kalman updates of the pose Gaussian by each associated
+    /// observation, then one sample.
+    fn sample_proposal(
+        &self,
+        particle: &Particle,
+        predicted: &Pose2,
+        process_noise: &Matrix3<f64>,
+        observations: &[Observation],
+        decisions: &[Decision],
+        rng: &mut ChaCha8Rng,
+    ) -> Result<Pose2> {
+        let q = self.measurement.noise();
+        let mut mu = *predicted;
+        let mut sigma = *process_noise;
+        for (o, d) in observations.iter().zip(decisions) {
+            let Association::Landmark(key) = d.association else {
+                continue;
+            };
+            let Some(lm) = particle.landmarks.get(key as u64) else {
+                continue;
+            };
+            let lin = self.measurement.linearize(&mu, &lm.mean)?;
+            let q_j = lin.jac_landmark * lm.covariance * lin.jac_landmark.transpose() + q;
+            let h: Matrix2x3<f64> = lin.jac_pose;
+            let s = symmetrize2(&(h * sigma * h.transpose() + q_j));
+            let Some(s_inv) = s.try_inverse() else { continue };
+            let k = sigma * h.transpose() * s_inv;
+            let nu = self.measurement.innovation(&o.z, &lin.z);
+            let dx: Vector3<f64> = k * nu;
+            mu = Pose2::new(mu.x + dx[0], mu.y + dx[1], mu.theta + dx[2]);
+            let i_kh = Matrix3::identity() - k * h;
+            sigma = i_kh * sigma * i_kh.transpose() + k * q_j * k.transpose();
+            sigma = 0.5 * (sigma + sigma.transpose());
+        }
+        let mean = DVector::from_column_slice(mu.to_vector().as_slice());
+        let s = sample_psd(&mean, &DMatrix::from_column_slice(3, 3, sigma.as_slice()), rng);
+        Ok(Pose2::new(s[0], s[1], s[2]))
+    }
+
+    /// Propagate, associate, update and weight one particle; returns the new particle.
+    fn step_particle(&self, index: usize, step: &Step) -> Result<Particle> {
+        let seed = stream_seed(self.config.seed, self.step_index, index as u64);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let old = &self.particles[index];
+        let mut particle = old.clone();
+        let observations = &step.observations;
+        let mut log_w = 0.0;
+
+        let decisions = match (self.config.variant, step.control) {
+            (Variant::V2, Some(control)) => {
+                let predicted = self.motion.predict(&old.pose, &control)?;
+                let r = self.motion.state_noise(&old.pose, &control)?;
+                let decisions = self.decide(old, &predicted, observations, Some(&r), splitmix64(seed))?;
+                particle.pose = self.sample_proposal(old, &predicted, &r, observations, &decisions, &mut rng)?;
+                decisions
+            }
+            (_, control) => {
+                if let Some(control) = control {
+                    let u = DVector::from_vec(control.values());
+                    let noisy = sample_psd(&u, &self.motion.control_covariance(&control)?, &mut rng);
+                    let noisy = control.with_values(noisy.as_slice()).unwrap_or(control);
+                    particle.pose = self.motion.predict(&old.pose, &noisy)?;
+                }
+                self.decide(old, &particle.pose, observations, None, splitmix64(seed))?
+            }
+        };
+
+        let mut seen = HashSet::new();
+        for (o, d) in observations.iter().zip(&decisions) {
+            match d.association {
+                Association::Landmark(key) => {
+                    if let Some((nu, s)) = d.weight_terms {
+                        log_w += log_normal2(&nu, &s)?;
+                    }
+                    self.update_landmark(&mut particle, key as u64, &o.z)?;
+                    seen.insert(key as u64);
+                }
+                Association::New => {
+                    log_w += self.config.new_landmark_likelihood.ln();
+                    let key = self.add_landmark(&mut particle, o)?;
+                    seen.insert(key);
+                }
+                Association::Rejected => {}
+            }
+        }
+        if let Some(existence) = self.config.existence {
+            self.apply_negative_evidence(&mut particle, &seen, &existence);
+        }
+        particle.log_weight = old.log_weight + log_w;
+        particle.path.push(step.time, particle.pose);
+        Ok(particle)
+    }
+
+    /// The 2x2 EKF update of one landmark at the particle's pose, Joseph form.
+    fn update_landmark(&self, particle: &mut Particle, key: u64, z: &Vector2<f64>) -> Result<()> {
+        let pose = particle.pose;
+        let Some(lm) = particle.landmarks.get(key).copied() else {
+            return Ok(());
+        };
+        let lin = self.measurement.linearize(&pose, &lm.mean)?;
+        let h = lin.jac_landmark;
+        let q = self.measurement.noise();
+        let s = symmetrize2(&(h * lm.covariance * h.transpose() + q));
+        let s_inv = s.try_inverse().ok_or_else(|| {
+            FastSlamError::Core(slam_core::CoreError::NotPositiveDefinite {
+                what: format!("innovation covariance of landmark {key}"),
+            })
+        })?;
+        let k = lm.covariance * h.transpose() * s_inv;
+        let nu = self.measurement.innovation(z, &lin.z);
+        let mean = lm.mean + k * nu;
+        let i_kh = Matrix2::identity() - k * h;
+        let covariance = symmetrize2(&(i_kh * lm.covariance * i_kh.transpose() + k * q * k.transpose()));
+        let old_cell = self.cell_of(&lm.mean);
+        if let Some(slot) = particle.landmarks.get_mut(key) {
+            slot.mean = mean;
+            slot.covariance = covariance;
+            slot.existence = slot.existence.saturating_add(1);
+        }
+        if let (Some(from), Some(to)) = (old_cell, self.cell_of(&mean))
+            && from != to
+        {
+            remove_from_cell(&mut particle.cells, from, key);
+            add_to_cell(&mut particle.cells, to, key);
+        }
+        Ok(())
+    }
+
+    fn cell_of(&self, p: &Point2) -> Option<u64> {
+        match self.config.candidates {
+            CandidateSearch::Spatial { cell_size, .. } => Some(cell_key(p, cell_size)),
+            CandidateSearch::ById => None,
+        }
+    }
+
+    /// Initialise a landmark from the inverse measurement model: mean `g(x, z)`, covariance
+    /// `G_z Q G_z^T`.
+    fn add_landmark(&self, particle: &mut Particle, o: &Observation) -> Result<u64> {
+        let inv = self.measurement.inverse(&particle.pose, &o.z)?;
+        let q = self.measurement.noise();
+        let covariance = symmetrize2(&(inv.jac_measurement * q * inv.jac_measurement.transpose()));
+        let key = match (self.config.candidates, o.id) {
+            (CandidateSearch::ById, Some(id)) => id.0 as u64,
+            _ => {
+                let k = particle.next_key;
+                particle.next_key += 1;
+                k
+            }
+        };
+        particle.landmarks.insert(
+            key,
+            LandmarkFilter {
+                mean: inv.landmark,
+                covariance,
+                id: o.id,
+                existence: self.config.existence.map_or(1, |e| e.initial),
+            },
+        );
+        if let Some(cell) = self.cell_of(&inv.landmark) {
+            add_to_cell(&mut particle.cells, cell, key);
+        }
+        Ok(key)
+    }
+
+    /// Landmarks within range and field of view that were not seen lose one count and are
+    /// removed below the threshold.
+    fn apply_negative_evidence(&self, particle: &mut Particle, seen: &HashSet<u64>, e: &ExistenceModel) {
+        let pose = particle.pose;
+        let in_view: Vec<u64> = match self.config.candidates {
+            CandidateSearch::Spatial { cell_size, .. } => {
+                let mut keys = Vec::new();
+                query_cells(&particle.cells, &pose.position(), e.max_range, cell_size, &mut keys);
+                keys
+            }
+            CandidateSearch::ById => particle.landmarks.iter().map(|(k, _)| k).collect(),
+        };
+        for key in in_view {
+            if seen.contains(&key) {
+                continue;
+            }
+            let Some(lm) = particle.landmarks.get(key) else {
+                continue;
+            };
+            let local = pose.transform_to(&lm.mean);
+            let range = local.coords.norm();
+            if range > e.max_range || wrap_angle(local.y.atan2(local.x)).abs() > e.half_fov {
+                continue;
+            }
+            let mean = lm.mean;
+            let remove = match particle.landmarks.get_mut(key) {
+                Some(slot) => {
+                    slot.existence -= 1;
+                    slot.existence < e.remove_below
+                }
+                None => false,
+            };
+            if remove {
+                particle.landmarks.remove(key);
+                if let Some(cell) = self.cell_of(&mean) {
+                    remove_from_cell(&mut particle.cells, cell, key);
+                }
+            }
+        }
+    }
+
+    /// Weighted mean pose and its weighted sample covariance (heading by circular mean).
+    fn mean_pose(&self, time: f64) -> EstimatedPose {
+        let (mut x, mut y, mut s, mut c) = (0.0, 0.0, 0.0, 0.0);
+        for p in &self.particles {
+            let w = p.log_weight.exp();
+            x += w * p.pose.x;
+            y += w * p.pose.y;
+            s += w * p.pose.theta.sin();
+            c += w * p.pose.theta.cos();
+        }
+        let mean = Pose2::new(x, y, s.atan2(c));
+        let mut cov = Matrix3::zeros();
+        for p in &self.particles {
+            let d = p.pose.vector_difference(&mean);
+            cov += p.log_weight.exp() * d * d.transpose();
+        }
+        EstimatedPose {
+            time,
+            pose: mean,
+            covariance: Some(cov),
+        }
+    }
+}
+
+fn add_to_cell(cells: &mut PersistentMap<Vec<u64>>, cell: u64, key: u64) {
+    match cells.get_mut(cell) {
+        Some(list) => list.push(key),
+        None => {
+            cells.insert(cell, vec![key]);
+        }
+    }
+}
+
+fn remove_from_cell(cells: &mut PersistentMap<Vec<u64>>, cell: u64, key: u64) {
+    let empty = match cells.get_mut(cell) {
+        Some(list) => {
+            list.retain(|&k| k != key);
+            list.is_empty()
+        }
+        None => false,
+    };
+    if empty {
+        cells.remove(cell);
+    }
+}
+
+/// Keys of the landmarks in the grid cells overlapping the disc of `radius` around `center`.
+fn query_cells(cells: &PersistentMap<Vec<u64>>, center: &Point2, radius: f64, cell: f64, out: &mut Vec<u64>) {
+    let lo = Point2::new(center.x - radius, center.y - radius);
+    let hi = Point2::new(center.x + radius, center.y + radius);
+    let (k_lo, k_hi) = (cell_key(&lo, cell), cell_key(&hi, cell));
+    let (x0, x1, y0, y1) = (k_lo >> 16, k_hi >> 16, k_lo & 0xFFFF, k_hi & 0xFFFF);
+    for cx in x0..=x1 {
+        for cy in y0..=y1 {
+            if let Some(list) = cells.get((cx << 16) | cy) {
+                out.extend_from_slice(list);
+            }
+        }
+    }
+}
+
+impl OnlineSlam for FastSlam {
+    type Error = FastSlamError;
+
+    fn name(&self) -> &str {
+        match self.config.variant {
+            Variant::V1 => "fastslam1",
+            Variant::V2 => "fastslam2",
+        }
+    }
+
+    /// One step for every particle in parallel; on any error the filter is unchanged.
+    fn step(&mut self, step: &Step) -> Result<()> {
+        step.validate_with(&self.motion, self.last_time)?;
+        let mut particles: Vec<Particle> = (0..self.particles.len())
+            .into_par_iter()
+            .map(|i| self.step_particle(i, step))
+            .collect::<Result<_>>()?;
+        let mut log_w: Vec<f64> = particles.iter().map(|p| p.log_weight).collect();
+        normalize_log_weights(&mut log_w);
+        for (p, w) in particles.iter_mut().zip(&log_w) {
+            p.log_weight = *w;
+        }
+        self.particles = particles;
+        self.mean_path.push(self.mean_pose(step.time));
+        let m = self.particles.len();
+        if effective_sample_size(&log_w) < self.config.resample_threshold * m as f64 {
+            let mut rng = ChaCha8Rng::seed_from_u64(stream_seed(self.config.seed, self.step_index, u64::MAX));
+            let parents = self.config.resampling.resample(&log_w, &mut rng);
+            let uniform = -(m as f64).ln();
+            self.particles = parents
+                .into_iter()
+                .map(|i| {
+                    let mut p = self.particles[i].clone();
+                    p.log_weight = uniform;
+                    p
+                })
+                .collect();
+            self.resample_count += 1;
+        }
+        self.last_time = step.time;
+        self.step_index += 1;
+        Ok(())
+    }
+
+    /// The weighted mean path (with the particle spread as covariance) and the map of the
+    /// most likely particle.
+    fn estimate(&self) -> Estimate {
+        let best = self.best_particle();
+        let landmarks = best
+            .landmarks
+            .iter()
+            .map(|(key, lm)| EstimatedLandmark {
+                id: lm.id.unwrap_or(LandmarkId(key as usize)),
+                position: lm.mean,
+                covariance: Some(lm.covariance),
+            })
+            .collect();
+        Estimate {
+            backend: self.name().to_string(),
+            poses: self.mean_path.clone(),
+            landmarks,
+        }
+    }
+}

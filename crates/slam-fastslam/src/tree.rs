@@ -1,0 +1,301 @@
+//! A persistent (copy-on-write, path-copying) map from `u64` keys to values.
+//!
+//! FastSLAM keeps one landmark map per particle, and after resampling many particles are
+//! copies of one parent. Montemerlo, Thrun, Koller & Wegbreit (*FastSLAM: a factored
+//! solution to the simultaneous localization and mapping problem*, AAAI 2002, section 4.2)
+//! share those maps through a balanced tree of landmark filters: copying a particle copies
+//! a pointer, and changing one landmark copies only the nodes on the path to it, so a step
+//! costs O(M log n) instead of O(M n).
+//!
+//! This tree is a 16-ary radix tree (the shape of Bagwell's hash array mapped trie and of
+//! Clojure's persistent vector): a key's base-16 digits, most significant first, pick the
+//! child at each level, so the depth is `ceil(log16(max key + 1))` and the tree is balanced
+//! by construction. Nodes are reference counted ([`Arc`]); a mutation goes through
+//! [`Arc::make_mut`], which clones a node only when another map still points at it, so
+//! memory grows with what particles actually changed.
+
+use std::sync::Arc;
+
+const BITS: u32 = 4;
+const FANOUT: usize = 1 << BITS;
+const MASK: u64 = (FANOUT as u64) - 1;
+const MAX_DEPTH: u32 = u64::BITS / BITS;
+
+#[derive(Debug, Clone)]
+enum Node<V> {
+    Branch(Box<[Option<Arc<Node<V>>>; FANOUT]>),
+    Leaf(V),
+}
+
+impl<V> Node<V> {
+    fn empty_branch() -> Self {
+        Node::Branch(Box::new(std::array::from_fn(|_| None)))
+    }
+}
+
+/// A persistent map from `u64` keys to values; cloning is O(1) and shares every node.
+#[derive(Debug, Clone)]
+pub struct PersistentMap<V> {
+    root: Option<Arc<Node<V>>>,
+    /// Number of branch levels above the leaves: keys are `< 16^depth`.
+    depth: u32,
+    len: usize,
+}
+
+impl<V> Default for PersistentMap<V> {
+    fn default() -> Self {
+        Self {
+            root: None,
+            depth: 1,
+            len: 0,
+        }
+    }
+}
+
+fn digit(key: u64, level_from_bottom: u32) -> usize {
+    ((key >> (BITS * level_from_bottom)) & MASK) as usize
+}
+
+fn capacity_depth(key: u64) -> u32 {
+    let bits = u64::BITS - key.leading_zeros();
+    bits.div_ceil(BITS).clamp(1, MAX_DEPTH)
+}
+
+impl<V: Clone> PersistentMap<V> {
+    /// An empty map.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Number of entries.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// True when the map has no entries.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The value at `key`.
+    pub fn get(&self, key: u64) -> Option<&V> {
+        if capacity_depth(key) > self.depth {
+            return None;
+        }
+        let mut node = self.root.as_deref()?;
+        for level in (0..self.depth).rev() {
+            match node {
+                Node::Branch(children) => node = children[digit(key, level)].as_deref()?,
+                Node::Leaf(_) => return None,
+            }
+        }
+        match node {
+            Node::Leaf(v) => Some(v),
+            Node::Branch(_) => None,
+        }
+    }
+
+    /// True when `key` has a value.
+    pub fn contains_key(&self, key: u64) -> bool {
+        self.get(key).is_some()
+    }
+
+    /// Mutable access to the value at `key`, copying the shared nodes on its path first.
+    pub fn get_mut(&mut self, key: u64) -> Option<&mut V> {
+        if !self.contains_key(key) {
+            return None;
+        }
+        let mut node = Arc::make_mut(self.root.as_mut()?);
+        for level in (0..self.depth).rev() {
+            match node {
+                Node::Branch(children) => node = Arc::make_mut(children[digit(key, level)].as_mut()?),
+                Node::Leaf(_) => return None,
+            }
+        }
+        match node {
+            Node::Leaf(v) => Some(v),
+            Node::Branch(_) => None,
+        }
+    }
+
+    /// Insert or replace the value at `key`; returns true when the key was new.
+    pub fn insert(&mut self, key: u64, value: V) -> bool {
+        while capacity_depth(key) > self.depth {
+            if let Some(old) = self.root.take() {
+                let mut branch = Node::empty_branch();
+                if let Node::Branch(children) = &mut branch {
+                    children[0] = Some(old);
+                }
+                self.root = Some(Arc::new(branch));
+            }
+            self.depth += 1;
+        }
+        let root = self.root.get_or_insert_with(|| Arc::new(Node::empty_branch()));
+        let mut node = Arc::make_mut(root);
+        for level in (1..self.depth).rev() {
+            let Node::Branch(children) = node else {
+                unreachable_branch()
+            };
+            let child = children[digit(key, level)].get_or_insert_with(|| Arc::new(Node::empty_branch()));
+            node = Arc::make_mut(child);
+        }
+        let Node::Branch(children) = node else {
+            unreachable_branch()
+        };
+        let slot = &mut children[digit(key, 0)];
+        let is_new = slot.is_none();
+        *slot = Some(Arc::new(Node::Leaf(value)));
+        if is_new {
+            self.len += 1;
+        }
+        is_new
+    }
+
+    /// Remove the value at `key`; returns it when it was there. Empty branches are pruned.
+    pub fn remove(&mut self, key: u64) -> Option<V> {
+        let value = self.get(key)?.clone();
+        let depth = self.depth;
+        if let Some(root) = self.root.as_mut()
+            && remove_rec(root, key, depth)
+        {
+            self.root = None;
+        }
+        self.len -= 1;
+        Some(value)
+    }
+
+    /// Entries in increasing key order.
+    pub fn iter(&self) -> impl Iterator<Item = (u64, &V)> {
+        let mut out = Vec::with_capacity(self.len);
+        if let Some(root) = self.root.as_deref() {
+            collect(root, 0, &mut out);
+        }
+        out.into_iter()
+    }
+
+    /// Calls `f` with the address of every node of this map (branches and leaves), so that
+    /// the unique nodes of many maps can be counted: the memory they really use.
+    pub fn for_each_node(&self, f: &mut impl FnMut(usize)) {
+        fn walk<V>(node: &Arc<Node<V>>, f: &mut impl FnMut(usize)) {
+            f(Arc::as_ptr(node) as *const () as usize);
+            if let Node::Branch(children) = node.as_ref() {
+                for child in children.iter().flatten() {
+                    walk(child, f);
+                }
+            }
+        }
+        if let Some(root) = &self.root {
+            walk(root, f);
+        }
+    }
+
+    /// Whether the value at `key` is the very same allocation in `self` and `other`
+    /// (shared, not merely equal).
+    pub fn shares_value(&self, other: &Self, key: u64) -> bool {
+        match (self.get(key), other.get(key)) {
+            (Some(a), Some(b)) => std::ptr::eq(a, b),
+            _ => false,
+        }
+    }
+}
+
+/// Approximate heap bytes of one branch node and of one leaf holding a `V`.
+pub fn node_bytes<V>() -> (usize, usize) {
+    let arc_header = 2 * std::mem::size_of::<usize>();
+    (
+        arc_header + std::mem::size_of::<Node<V>>() + FANOUT * std::mem::size_of::<Option<Arc<Node<V>>>>(),
+        arc_header + std::mem::size_of::<Node<V>>(),
+    )
+}
+
+#[inline(never)]
+#[cold]
+fn unreachable_branch() -> ! {
+    // Every level above the leaves is a branch by construction of `insert`.
+    unreachable!("persistent map: a leaf above the bottom level")
+}
+
+/// Remove `key` below `node` (`levels` branch levels remain); returns true when `node`
+/// became empty.
+fn remove_rec<V: Clone>(node: &mut Arc<Node<V>>, key: u64, levels: u32) -> bool {
+    let Node::Branch(children) = Arc::make_mut(node) else {
+        return true;
+    };
+    let d = digit(key, levels - 1);
+    let child_empty = match children[d].as_mut() {
+        Some(child) if levels > 1 => remove_rec(child, key, levels - 1),
+        Some(_) => true,
+        None => false,
+    };
+    if child_empty {
+        children[d] = None;
+    }
+    children.iter().all(Option::is_none)
+}
+
+fn collect<'a, V>(node: &'a Node<V>, prefix: u64, out: &mut Vec<(u64, &'a V)>) {
+    match node {
+        Node::Leaf(v) => out.push((prefix, v)),
+        Node::Branch(children) => {
+            for (d, child) in children.iter().enumerate() {
+                if let Some(child) = child {
+                    collect(child, (prefix << BITS) | d as u64, out);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::{BTreeMap, HashSet};
+
+    #[test]
+    fn behaves_like_a_btreemap() {
+        let mut m = PersistentMap::new();
+        let mut reference = BTreeMap::new();
+        let mut x: u64 = 12345;
+        for i in 0..5000u64 {
+            x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let key = if i % 3 == 0 { x >> 40 } else { i };
+            assert_eq!(m.insert(key, i), reference.insert(key, i).is_none());
+            if i % 7 == 0 {
+                let k = (x >> 50) % (i + 1);
+                assert_eq!(m.remove(k), reference.remove(&k));
+            }
+        }
+        assert_eq!(m.len(), reference.len());
+        let ours: Vec<(u64, u64)> = m.iter().map(|(k, v)| (k, *v)).collect();
+        let theirs: Vec<(u64, u64)> = reference.iter().map(|(k, v)| (*k, *v)).collect();
+        assert_eq!(ours, theirs);
+        assert_eq!(m.get(u64::MAX), None);
+        m.insert(u64::MAX, 1);
+        assert_eq!(m.get(u64::MAX), Some(&1));
+    }
+
+    #[test]
+    fn clones_share_everything_until_written_then_copy_one_path() {
+        let mut a = PersistentMap::new();
+        for k in 0..4096u64 {
+            a.insert(k, k as f64);
+        }
+        let mut b = a.clone();
+        assert!(a.shares_value(&b, 100));
+        *b.get_mut(100).unwrap() = -1.0;
+        assert_eq!(a.get(100), Some(&100.0));
+        assert_eq!(b.get(100), Some(&-1.0));
+        assert!(!a.shares_value(&b, 100));
+        assert!(a.shares_value(&b, 101) && a.shares_value(&b, 4095));
+        // The write copied one root-to-leaf path: depth 3 branches + 1 leaf.
+        let mut nodes = HashSet::new();
+        a.for_each_node(&mut |p| {
+            nodes.insert(p);
+        });
+        let before = nodes.len();
+        b.for_each_node(&mut |p| {
+            nodes.insert(p);
+        });
+        assert_eq!(nodes.len() - before, 4);
+    }
+}

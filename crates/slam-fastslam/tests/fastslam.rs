@@ -1,0 +1,298 @@
+//! FastSLAM against closed forms, sharing rules, determinism and bad input.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic
+
+use std::sync::Arc;
+
+use nalgebra::{Matrix3, Vector2};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use slam_assoc::{KnownIds, MaximumLikelihood};
+use slam_core::*;
+use slam_fastslam::*;
+
+const LANDMARKS: [(f64, f64); 8] = [
+    (10.0, -2.0),
+    (15.0, 10.0),
+    (15.0, 15.0),
+    (10.0, 20.0),
+    (3.0, 15.0),
+    (-5.0, 20.0),
+    (-5.0, 5.0),
+    (-10.0, 15.0),
+];
+
+/// The `loop` world: v = 1 m/s, omega = 0.1 rad/s, dt = 0.1 s, range-bearing within 20 m,
+/// sigma 0.3 m and 2 deg; control noise 0.5 m/s and 10 deg/s. Returns the log and the true poses.
+fn loop_log(steps: usize, seed: u64, with_ids: bool) -> (Log, Vec<Pose2>) {
+    let motion = VelocityMotion::new(0.5, 10f64.to_radians()).unwrap();
+    let sensor = RangeBearing::new(0.3, 2f64.to_radians()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let nv = Normal::new(0.0, motion.sigma_v).unwrap();
+    let nw = Normal::new(0.0, motion.sigma_omega).unwrap();
+    let nr = Normal::new(0.0, sensor.sigma_range).unwrap();
+    let nb = Normal::new(0.0, sensor.sigma_bearing).unwrap();
+    let mut truth = Pose2::identity();
+    let mut poses = vec![truth];
+    let mut log_steps = Vec::new();
+    for k in 1..=steps {
+        let dt = 0.1;
+        truth = motion
+            .predict(&truth, &Control::Velocity { v: 1.0, omega: 0.1, dt })
+            .unwrap();
+        poses.push(truth);
+        let control = Control::Velocity {
+            v: 1.0 + nv.sample(&mut rng),
+            omega: 0.1 + nw.sample(&mut rng),
+            dt,
+        };
+        let mut observations = Vec::new();
+        for (id, &(x, y)) in LANDMARKS.iter().enumerate() {
+            let z = sensor.predict(&truth, &Point2::new(x, y)).unwrap();
+            if z[0] <= 20.0 {
+                observations.push(Observation {
+                    z: Vector2::new(z[0] + nr.sample(&mut rng), wrap_angle(z[1] + nb.sample(&mut rng))),
+                    id: with_ids.then_some(LandmarkId(id)),
+                });
+            }
+        }
+        log_steps.push(Step {
+            time: k as f64 * dt,
+            control: Some(control),
+            observations,
+        });
+    }
+    let log = Log {
+        metadata: Metadata::default(),
+        motion: MotionModelKind::Velocity(motion),
+        measurement: MeasurementModelKind::RangeBearing(sensor),
+        start_time: 0.0,
+        initial_pose: Pose2::identity(),
+        initial_covariance: Matrix3::zeros(),
+        steps: log_steps,
+        truth: None,
+    };
+    (log, poses)
+}
+
+fn known() -> AssociatorFactory {
+    Arc::new(|_| Box::new(KnownIds))
+}
+
+fn rmse(est: &Estimate, truth: &[Pose2]) -> f64 {
+    let se: f64 = est
+        .poses
+        .iter()
+        .zip(truth)
+        .map(|(e, t)| (e.pose.position() - t.position()).norm_squared())
+        .sum();
+    (se / truth.len() as f64).sqrt()
+}
+
+#[test]
+fn one_particle_without_pose_noise_is_the_closed_form_kalman_filter() {
+    // Linear-Gaussian: world translation with zero noise, world-offset measurements with
+    // covariance diag(4, 1). A landmark seen n times from exactly known poses has the posterior
+    // N(mean of (x_k + z_k), Q / n).
+    let q = (2.0f64, 1.0f64);
+    let log = Log {
+        metadata: Metadata::default(),
+        motion: MotionModelKind::WorldTranslation(WorldTranslation::new(0.0, 0.0).unwrap()),
+        measurement: MeasurementModelKind::WorldOffset(WorldOffset::new(q.0, q.1).unwrap()),
+        start_time: 0.0,
+        initial_pose: Pose2::new(1.0, 2.0, 0.0),
+        initial_covariance: Matrix3::zeros(),
+        steps: vec![],
+        truth: None,
+    };
+    let zs = [(4.0, 3.0), (2.5, 2.0), (1.0, 0.5), (-0.5, 1.5)];
+    let moves = [(0.0, 0.0), (1.0, 0.5), (1.5, 1.0), (1.0, -0.5)];
+    let mut filter = FastSlam::for_log(&log, FastSlamConfig::new(Variant::V1, 1, 1), known()).unwrap();
+    let mut pose = (1.0, 2.0);
+    let mut sum = Vector2::zeros();
+    for (k, (z, m)) in zs.iter().zip(moves).enumerate() {
+        pose = (pose.0 + m.0, pose.1 + m.1);
+        sum += Vector2::new(pose.0 + z.0, pose.1 + z.1);
+        let step = Step {
+            time: k as f64,
+            control: Some(Control::Translation { dx: m.0, dy: m.1 }),
+            observations: vec![Observation {
+                z: Vector2::new(z.0, z.1),
+                id: Some(LandmarkId(7)),
+            }],
+        };
+        filter.step(&step).unwrap();
+    }
+    let est = filter.estimate();
+    let l = est.landmark(LandmarkId(7)).unwrap();
+    let n = zs.len() as f64;
+    let mean = sum / n;
+    assert!((l.position.coords - mean).norm() < 1e-12, "{:?} vs {mean}", l.position);
+    let cov = l.covariance.unwrap();
+    assert!((cov[(0, 0)] - q.0 * q.0 / n).abs() < 1e-12 && (cov[(1, 1)] - q.1 * q.1 / n).abs() < 1e-12);
+    assert!(cov[(0, 1)].abs() < 1e-15);
+}
+
+#[test]
+fn fastslam_beats_dead_reckoning_on_the_loop_world() {
+    let (log, truth) = loop_log(500, 3, true);
+    let mut dead = Pose2::identity();
+    let mut dr = vec![dead];
+    for s in &log.steps {
+        dead = log.motion.predict(&dead, s.control.as_ref().unwrap()).unwrap();
+        dr.push(dead);
+    }
+    let dr_err: f64 = (dr
+        .iter()
+        .zip(&truth)
+        .map(|(a, b)| (a.position() - b.position()).norm_squared())
+        .sum::<f64>()
+        / truth.len() as f64)
+        .sqrt();
+    for variant in [Variant::V1, Variant::V2] {
+        let mut f = FastSlam::for_log(&log, FastSlamConfig::new(variant, 50, 9), known()).unwrap();
+        let est = run_log(&mut f, &log).unwrap();
+        let err = rmse(&est, &truth);
+        assert_eq!(est.landmarks.len(), 8);
+        // Landmarks within a metre of the truth.
+        for l in &est.landmarks {
+            let (x, y) = LANDMARKS[l.id.0];
+            assert!((l.position - Point2::new(x, y)).norm() < 1.0, "{variant:?} {l:?}");
+        }
+        assert!(
+            err < 0.5 * dr_err && err < 1.0,
+            "{variant:?}: rmse {err} vs dead reckoning {dr_err}"
+        );
+    }
+}
+
+#[test]
+fn unknown_association_with_maximum_likelihood_finds_the_eight_landmarks() {
+    let (log, truth) = loop_log(300, 4, false);
+    let mut cfg = FastSlamConfig::new(Variant::V2, 30, 2);
+    cfg.candidates = CandidateSearch::Spatial {
+        radius: 5.0,
+        cell_size: 5.0,
+    };
+    cfg.new_landmark_likelihood = 1e-4;
+    let ml: AssociatorFactory = Arc::new(|_| Box::new(MaximumLikelihood::new(1e-4).unwrap()));
+    let mut f = FastSlam::for_log(&log, cfg, ml).unwrap();
+    let est = run_log(&mut f, &log).unwrap();
+    assert_eq!(est.landmarks.len(), 8, "{:?}", est.landmarks);
+    assert!(rmse(&est, &truth) < 1.0);
+}
+
+#[test]
+fn resampled_particles_share_only_untouched_landmark_filters() {
+    let (log, _) = loop_log(60, 5, true);
+    let mut cfg = FastSlamConfig::new(Variant::V1, 16, 8);
+    cfg.resample_threshold = 1.0; // resample every step
+    let mut f = FastSlam::for_log(&log, cfg, known()).unwrap();
+    for s in &log.steps[..59] {
+        f.step(s).unwrap();
+    }
+    assert!(f.resample_count() > 0);
+    // The last step observes only landmark 0: every particle updates it at its own sampled
+    // pose, so two particles may share landmark 0's filter only when they are copies of the
+    // same updated particle (the resampling after the step), i.e. have the very same pose.
+    // The landmarks nobody touched stay shared by the descendants of one parent.
+    let mut last = log.steps[59].clone();
+    last.observations.retain(|o| o.id == Some(LandmarkId(0)));
+    assert_eq!(last.observations.len(), 1);
+    let before: Vec<Option<LandmarkFilter>> = f.particles().iter().map(|p| p.landmarks.get(0).copied()).collect();
+    f.step(&last).unwrap();
+    let ps = f.particles();
+    let (mut distinct_pairs, mut shared_untouched) = (0, 0);
+    for i in 0..ps.len() {
+        for j in i + 1..ps.len() {
+            if ps[i].pose == ps[j].pose {
+                continue;
+            }
+            distinct_pairs += 1;
+            assert!(
+                !ps[i].landmarks.shares_value(&ps[j].landmarks, 0),
+                "particles {i} and {j} alias landmark 0"
+            );
+            for key in 1..8 {
+                if ps[i].landmarks.shares_value(&ps[j].landmarks, key) {
+                    shared_untouched += 1;
+                    assert_eq!(ps[i].landmarks.get(key), ps[j].landmarks.get(key));
+                }
+            }
+        }
+    }
+    assert!(distinct_pairs > 0);
+    assert!(
+        shared_untouched > 0,
+        "descendants of one parent should share untouched filters"
+    );
+    // Writing through one particle never changed another: the pre-step copies are intact.
+    let after: Vec<Option<LandmarkFilter>> = ps.iter().map(|p| p.landmarks.get(0).copied()).collect();
+    assert!(
+        after.iter().all(|a| !before.contains(a)),
+        "every landmark 0 was re-estimated"
+    );
+    let (used, full) = f.map_memory();
+    assert!(used < full, "sharing must save memory: {used} vs {full}");
+}
+
+#[test]
+fn identical_results_whatever_the_thread_count() {
+    let (log, _) = loop_log(80, 6, true);
+    let run = |threads| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let mut f = FastSlam::for_log(&log, FastSlamConfig::new(Variant::V2, 24, 77), known()).unwrap();
+            run_log(&mut f, &log).unwrap()
+        })
+    };
+    let (a, b) = (run(1), run(3));
+    assert_eq!(a, b);
+    let c = {
+        let mut f = FastSlam::for_log(&log, FastSlamConfig::new(Variant::V2, 24, 78), known()).unwrap();
+        run_log(&mut f, &log).unwrap()
+    };
+    assert_ne!(a, c, "another seed gives another run");
+}
+
+#[test]
+fn a_rejected_step_leaves_the_filter_unchanged() {
+    let (log, _) = loop_log(20, 7, true);
+    let mut f = FastSlam::for_log(&log, FastSlamConfig::new(Variant::V1, 10, 1), known()).unwrap();
+    for s in &log.steps[..10] {
+        f.step(s).unwrap();
+    }
+    let before = f.estimate();
+    let poses: Vec<Pose2> = f.particles().iter().map(|p| p.pose).collect();
+    let mut bad = log.steps[10].clone();
+    bad.control = Some(Control::Velocity {
+        v: f64::NAN,
+        omega: 0.1,
+        dt: 0.1,
+    });
+    assert!(f.step(&bad).is_err());
+    let mut bad = log.steps[10].clone();
+    bad.observations[0].z[0] = f64::INFINITY;
+    assert!(f.step(&bad).is_err());
+    let mut bad = log.steps[10].clone();
+    bad.observations[0].id = None; // known-id association needs an id
+    assert!(matches!(f.step(&bad), Err(FastSlamError::Association(_))));
+    assert_eq!(f.estimate(), before);
+    assert_eq!(f.particles().iter().map(|p| p.pose).collect::<Vec<_>>(), poses);
+    // The same filter continues normally afterwards.
+    f.step(&log.steps[10]).unwrap();
+}
+
+#[test]
+fn invalid_configurations_are_rejected() {
+    let (log, _) = loop_log(1, 1, true);
+    let mut cfg = FastSlamConfig::new(Variant::V1, 0, 1);
+    assert!(matches!(
+        FastSlam::for_log(&log, cfg, known()),
+        Err(FastSlamError::InvalidConfig { name: "particles", .. })
+    ));
+    cfg.particles = 5;
+    cfg.new_landmark_likelihood = 0.0;
+    assert!(FastSlam::for_log(&log, cfg, known()).is_err());
+}
