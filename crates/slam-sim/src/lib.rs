@@ -1,3 +1,48 @@
-//! Simulation, public-dataset loaders, metrics and exports.
+//! # slam-sim
 //!
-//! The simulator, loaders and metrics arrive with the simulator issue.
+//! Everything the SLAM back ends are tested and compared on:
+//!
+//! - [`simulator`], [`world`], [`sensor`], [`noise`]: a robot with a motion model and
+//!   control noise in a world of point landmarks, a sensor with field of view, range, noise,
+//!   misses, clutter and known or unknown association, recorded as a [`slam_core::Log`];
+//! - [`scenarios`]: the named scenarios `classroom`, `loop`, `city[:N]` and `clutter`;
+//! - [`montecarlo`]: N seeds in parallel, deterministic per seed;
+//! - [`datasets`]: the public datasets (Freiburg course, UTIAS MRCLAM, Victoria Park raw and
+//!   iSAM, City Trees) loaded into `Log`s;
+//! - [`dead_reckoning`]: the odometry-only baseline ([`DeadReckoning`], an
+//!   [`slam_core::OnlineSlam`]);
+//! - [`metrics`] and [`evaluation`]: ATE, RPE, landmark RMSE, NEES/NIS with chi-square bounds;
+//! - [`export`]: TUM, CSV, JSON and SVG output.
+//!
+//! ```
+//! use slam_sim::{DeadReckoning, Scenario, evaluate};
+//! let log = Scenario::Loop.generate(7).unwrap();
+//! let mut dr = DeadReckoning::for_log(&log);
+//! let estimate = slam_core::run_log(&mut dr, &log).unwrap();
+//! let metrics = evaluate(&log, &estimate);
+//! assert!(metrics.ate_rmse.unwrap() > 0.0);
+//! ```
+
+pub mod datasets;
+pub mod dead_reckoning;
+pub mod error;
+pub mod evaluation;
+pub mod export;
+pub mod metrics;
+pub mod montecarlo;
+pub mod noise;
+pub mod scenarios;
+pub mod sensor;
+pub mod simulator;
+pub mod world;
+
+pub use datasets::Dataset;
+pub use dead_reckoning::DeadReckoning;
+pub use error::{Result, SimError};
+pub use evaluation::{Evaluation, evaluate};
+pub use montecarlo::monte_carlo;
+pub use noise::Noise;
+pub use scenarios::Scenario;
+pub use sensor::{Sensor, Visibility};
+pub use simulator::{ControlNoiseOn, Driver, Replay, Robot, Sensing, SimulatedRun, Simulation};
+pub use world::World;

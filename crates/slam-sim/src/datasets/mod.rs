@@ -1,0 +1,126 @@
+//! Public datasets loaded into [`Log`]s. Each loader takes the dataset's folder; [`Dataset`]
+//! parses the CLI's `KIND[:PATH]` and finds the default folder under `$SLAM_DATA_DIR`.
+
+pub mod freiburg;
+pub mod isam;
+mod parse;
+pub mod utias;
+pub mod victoria_park;
+
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+use slam_core::Log;
+
+use crate::error::{Result, SimError};
+
+pub use freiburg::load_freiburg;
+pub use isam::{IsamGraph, load_isam, parse_isam};
+pub use utias::load_utias;
+pub use victoria_park::load_victoria_park;
+
+/// The kinds of dataset the loaders read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DatasetKind {
+    /// Victoria Park raw encoder, laser and GPS files ([`load_victoria_park`]).
+    VictoriaPark,
+    /// Victoria Park in iSAM format, `victoriaPark.txt` ([`load_isam`]).
+    VictoriaParkIsam,
+    /// One robot of a UTIAS MRCLAM dataset ([`load_utias`]).
+    Utias,
+    /// The Freiburg course EKF-SLAM data ([`load_freiburg`]).
+    Freiburg,
+    /// City Trees 10000 in iSAM format with its noise-free copy as ground truth.
+    CityTrees,
+}
+
+impl DatasetKind {
+    /// Every kind with its CLI name.
+    pub const ALL: [(&'static str, DatasetKind); 5] = [
+        ("victoria-park", DatasetKind::VictoriaPark),
+        ("victoria-park-isam", DatasetKind::VictoriaParkIsam),
+        ("utias", DatasetKind::Utias),
+        ("freiburg", DatasetKind::Freiburg),
+        ("city-trees", DatasetKind::CityTrees),
+    ];
+
+    /// The CLI name.
+    pub fn name(&self) -> &'static str {
+        DatasetKind::ALL.iter().find(|(_, k)| k == self).map_or("?", |(n, _)| n)
+    }
+
+    /// The default folder, relative to the dataset folder (`$SLAM_DATA_DIR`).
+    pub fn default_folder(&self) -> &'static str {
+        match self {
+            DatasetKind::VictoriaPark | DatasetKind::VictoriaParkIsam => "landmark_2d/victoria_park",
+            DatasetKind::Utias => "landmark_2d/utias_mrclam/MRCLAM_Dataset1_Robot1",
+            DatasetKind::Freiburg => "landmark_2d/freiburg_course",
+            DatasetKind::CityTrees => "landmark_2d/city_trees",
+        }
+    }
+
+    /// Load this kind of dataset from `dir`.
+    pub fn load(&self, dir: &Path) -> Result<Log> {
+        match self {
+            DatasetKind::VictoriaPark => load_victoria_park(dir),
+            DatasetKind::VictoriaParkIsam => load_isam(&dir.join("victoriaPark.txt"), None, self.name()),
+            DatasetKind::Utias => load_utias(dir),
+            DatasetKind::Freiburg => load_freiburg(dir),
+            DatasetKind::CityTrees => load_isam(
+                &dir.join("cityTrees10000.txt"),
+                Some(&dir.join("cityTrees10000_groundtruth.txt")),
+                self.name(),
+            ),
+        }
+    }
+}
+
+/// A dataset to load: `KIND[:PATH]`, PATH defaulting to the kind's folder under the dataset
+/// folder.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Dataset {
+    /// What to load.
+    pub kind: DatasetKind,
+    /// The folder given on the command line, if any.
+    pub path: Option<PathBuf>,
+}
+
+impl FromStr for Dataset {
+    type Err = SimError;
+
+    fn from_str(s: &str) -> Result<Self> {
+        let (name, path) = match s.split_once(':') {
+            Some((n, p)) => (n, Some(PathBuf::from(p))),
+            None => (s, None),
+        };
+        let kind = DatasetKind::ALL
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, k)| *k)
+            .ok_or_else(|| {
+                let names: Vec<&str> = DatasetKind::ALL.iter().map(|(n, _)| *n).collect();
+                SimError::invalid(
+                    "dataset",
+                    format!("unknown kind `{name}` (known: {})", names.join(", ")),
+                )
+            })?;
+        Ok(Dataset { kind, path })
+    }
+}
+
+impl Dataset {
+    /// The folder to read: the given PATH, or the default under the dataset folder (an error
+    /// saying which variable to set when it is absent).
+    pub fn folder(&self) -> Result<PathBuf> {
+        match &self.path {
+            Some(p) => Ok(p.clone()),
+            None => slam_core::datasets::dataset_path(self.kind.default_folder())
+                .map_err(|reason| SimError::invalid(format!("dataset {}", self.kind.name()), reason)),
+        }
+    }
+
+    /// Load the dataset.
+    pub fn load(&self) -> Result<Log> {
+        self.kind.load(&self.folder()?)
+    }
+}

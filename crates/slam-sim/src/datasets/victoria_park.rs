@@ -1,0 +1,134 @@
+//! Victoria Park, Sydney (Guivant & Nebot, IEEE T-RA 17(3), 2001), raw form: `inputs.dat`
+//! (`t speed steering`, ~40 Hz wheel encoder and steering), `measurements.dat`
+//! (`t range bearing diameter`, laser tree detections, bearing in [0, pi] with pi/2 forward)
+//! and `gps.dat` (`t x y`, already rotated into the SLAM frame). All times share one base,
+//! t = 0 at the first GPS fix.
+//!
+//! The vehicle model is [`AckermannMotion`] with the parameters the data README gives
+//! (RFS-SLAM `fastslam_VictoriaPark.xml`): wheelbase L = 2.83 m, encoder offset H = 0.76 m;
+//! the laser sits a = 3.78 m forward and b = 0.50 m left of the rear axle centre
+//! ([`RangeBearing::with_offset`]), and bearings are shifted by -pi/2 so 0 is forward.
+//! Association is unknown (observations carry no id). GPS fixes are the reference
+//! positions, without heading.
+
+use std::f64::consts::FRAC_PI_2;
+use std::path::Path;
+
+use nalgebra::{Matrix3, Vector2};
+use slam_core::{
+    AckermannMotion, Control, GroundTruth, Log, MeasurementModelKind, Metadata, MotionModelKind, Observation, Point2,
+    Pose2, RangeBearing, ReferencePose, Step,
+};
+
+use crate::datasets::parse::TextFile;
+use crate::error::Result;
+
+/// Wheelbase L, metres.
+pub const WHEELBASE: f64 = 2.83;
+/// Encoder offset H from the rear axle centre, metres.
+pub const ENCODER_OFFSET: f64 = 0.76;
+/// Laser position in the vehicle frame: a forward, b left, metres.
+pub const LASER_OFFSET: (f64, f64) = (3.78, 0.50);
+/// Speed (m/s) and steering (rad) noise assumed for the log's motion model.
+pub const MOTION_SIGMA: (f64, f64) = (0.5, 0.05);
+/// Range (m) and bearing (rad) noise assumed for the tree detections.
+pub const SENSOR_SIGMA: (f64, f64) = (1.0, 0.02);
+
+/// Load the raw Victoria Park files from `dir` (the `raw/` folder, or the dataset folder
+/// holding `raw/`). Steps end at every encoder sample and every laser scan, in time order;
+/// a step moves with the latest encoder reading over the time since the previous step (no
+/// control before the first reading), then senses the scan at its time, if any.
+pub fn load_victoria_park(dir: &Path) -> Result<Log> {
+    let dir = if dir.join("raw").join("inputs.dat").exists() {
+        dir.join("raw")
+    } else {
+        dir.to_path_buf()
+    };
+    let inputs = TextFile::read(&dir.join("inputs.dat"))?
+        .lines()
+        .map(|l| l.numbers(0, 3))
+        .collect::<Result<Vec<_>>>()?;
+    let detections = TextFile::read(&dir.join("measurements.dat"))?
+        .lines()
+        .map(|l| l.numbers(0, 4))
+        .collect::<Result<Vec<_>>>()?;
+    let gps = TextFile::read(&dir.join("gps.dat"))?
+        .lines()
+        .map(|l| {
+            let v = l.numbers(0, 3)?;
+            Ok(ReferencePose {
+                time: v[0],
+                position: Point2::new(v[1], v[2]),
+                heading: None,
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let log = Log {
+        metadata: Metadata {
+            name: "victoria-park".into(),
+            source: format!("{} (Victoria Park, Guivant & Nebot, ACFR)", dir.display()),
+            extra: Default::default(),
+        },
+        motion: MotionModelKind::Ackermann(AckermannMotion::new(
+            WHEELBASE,
+            ENCODER_OFFSET,
+            MOTION_SIGMA.0,
+            MOTION_SIGMA.1,
+        )?),
+        measurement: MeasurementModelKind::RangeBearing(RangeBearing::with_offset(
+            SENSOR_SIGMA.0,
+            SENSOR_SIGMA.1,
+            Pose2::new(LASER_OFFSET.0, LASER_OFFSET.1, 0.0),
+        )?),
+        start_time: 0.0,
+        initial_pose: Pose2::identity(),
+        initial_covariance: Matrix3::zeros(),
+        steps: merge(&inputs, &detections),
+        truth: Some(GroundTruth {
+            poses: gps,
+            landmarks: Vec::new(),
+        }),
+    };
+    log.validate()?;
+    Ok(log)
+}
+
+/// Interleave encoder rows `[t, speed, steering]` and detections `[t, range, bearing, _]`
+/// (each sorted by time) into move-then-sense steps.
+fn merge(inputs: &[Vec<f64>], detections: &[Vec<f64>]) -> Vec<Step> {
+    let mut steps = Vec::with_capacity(inputs.len() + detections.len() / 4);
+    let (mut i, mut d) = (0, 0);
+    let mut time = 0.0;
+    let mut control: Option<(f64, f64)> = None;
+    while i < inputs.len() || d < detections.len() {
+        let next = match (inputs.get(i), detections.get(d)) {
+            (Some(a), Some(b)) => a[0].min(b[0]),
+            (Some(a), None) => a[0],
+            (None, Some(b)) => b[0],
+            (None, None) => break,
+        };
+        let mut observations = Vec::new();
+        while let Some(row) = detections.get(d).filter(|r| r[0] == next) {
+            observations.push(Observation {
+                z: Vector2::new(row[1], row[2] - FRAC_PI_2),
+                id: None,
+            });
+            d += 1;
+        }
+        steps.push(Step {
+            time: next,
+            control: control.map(|(speed, steering)| Control::Ackermann {
+                speed,
+                steering,
+                dt: next - time,
+            }),
+            observations,
+        });
+        time = next;
+        while let Some(row) = inputs.get(i).filter(|r| r[0] == next) {
+            control = Some((row[1], row[2]));
+            i += 1;
+        }
+    }
+    steps
+}

@@ -1,0 +1,127 @@
+//! All metrics of one estimate against one log's reference, as one serializable record.
+
+use serde::{Deserialize, Serialize};
+use slam_core::{Estimate, Log, Pose2};
+
+use crate::metrics::{PosePair, ate, landmark_rmse, match_by_time, pose_nees, rpe};
+
+/// Largest time difference, seconds, at which an estimated pose is paired with a reference
+/// pose (GPS fixes fall between the estimate's steps).
+pub const DEFAULT_MAX_DT: f64 = 0.05;
+
+/// Separation, in matched poses, of the relative pose error.
+pub const DEFAULT_RPE_DELTA: usize = 10;
+
+/// The metrics of one run. `None` where a metric is undefined (no reference, no heading
+/// for RPE/NEES, no covariance, no landmark ids shared with the truth).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Evaluation {
+    /// Back end that produced the estimate.
+    pub backend: String,
+    /// Number of estimated poses.
+    pub poses: usize,
+    /// Estimated poses matched to a reference pose by time.
+    pub matched_poses: usize,
+    /// ATE RMSE after the best SE(2) alignment, metres.
+    pub ate_rmse: Option<f64>,
+    /// ATE RMSE without alignment (meaningful when the start is anchored), metres.
+    pub ate_rmse_unaligned: Option<f64>,
+    /// Largest aligned position error, metres.
+    pub ate_max: Option<f64>,
+    /// RPE translation RMSE over [`DEFAULT_RPE_DELTA`] matched poses, metres.
+    pub rpe_translation: Option<f64>,
+    /// RPE rotation RMSE over [`DEFAULT_RPE_DELTA`] matched poses, radians.
+    pub rpe_rotation: Option<f64>,
+    /// Position error of the last matched pose, unaligned, metres.
+    pub final_position_error: Option<f64>,
+    /// Landmark RMSE (matched by id, in the ATE-aligned frame), metres.
+    pub landmark_rmse: Option<f64>,
+    /// Number of estimated landmarks.
+    pub landmarks: usize,
+    /// Estimated landmarks matched to true ones by id.
+    pub matched_landmarks: usize,
+    /// Mean pose NEES over the matched poses with a positive-definite covariance and a
+    /// reference heading (3 for a consistent estimator).
+    pub nees_mean: Option<f64>,
+}
+
+/// Evaluate `estimate` against the reference of `log` (its ground truth or GPS).
+pub fn evaluate(log: &Log, estimate: &Estimate) -> Evaluation {
+    let pairs: Vec<PosePair> = log
+        .truth
+        .as_ref()
+        .map(|t| match_by_time(&estimate.poses, &t.poses, DEFAULT_MAX_DT))
+        .unwrap_or_default();
+    let aligned = ate(&pairs, true).ok();
+    let alignment = aligned.map_or_else(Pose2::identity, |a| a.alignment);
+    let landmarks = log
+        .truth
+        .as_ref()
+        .and_then(|t| landmark_rmse(&estimate.landmarks, &t.landmarks, &alignment).ok());
+    let rpe = rpe(&pairs, DEFAULT_RPE_DELTA).ok();
+    Evaluation {
+        backend: estimate.backend.clone(),
+        poses: estimate.poses.len(),
+        matched_poses: pairs.len(),
+        ate_rmse: aligned.map(|a| a.rmse),
+        ate_rmse_unaligned: ate(&pairs, false).ok().map(|a| a.rmse),
+        ate_max: aligned.map(|a| a.max),
+        rpe_translation: rpe.map(|r| r.translation_rmse),
+        rpe_rotation: rpe.map(|r| r.rotation_rmse),
+        final_position_error: pairs
+            .last()
+            .map(|p| (p.reference.position - p.estimate.pose.position()).norm()),
+        landmark_rmse: landmarks.map(|l| l.rmse),
+        landmarks: estimate.landmarks.len(),
+        matched_landmarks: landmarks.map_or(0, |l| l.matched),
+        nees_mean: nees_mean(&pairs),
+    }
+}
+
+fn nees_mean(pairs: &[PosePair]) -> Option<f64> {
+    let values: Vec<f64> = pairs
+        .iter()
+        .filter_map(|p| {
+            let heading = p.reference.heading?;
+            let cov = p.estimate.covariance?;
+            let truth = Pose2::new(p.reference.position.x, p.reference.position.y, heading);
+            pose_nees(&p.estimate.pose, &cov, &truth).ok()
+        })
+        .collect();
+    (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
+}
+
+impl std::fmt::Display for Evaluation {
+    /// One metric per line, `name: value`, `-` where undefined.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let show = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |v| format!("{v:.4}"));
+        writeln!(f, "backend:              {}", self.backend)?;
+        writeln!(
+            f,
+            "poses:                {} ({} matched to the reference)",
+            self.poses, self.matched_poses
+        )?;
+        writeln!(
+            f,
+            "ATE RMSE aligned:     {} m (max {} m)",
+            show(self.ate_rmse),
+            show(self.ate_max)
+        )?;
+        writeln!(f, "ATE RMSE unaligned:   {} m", show(self.ate_rmse_unaligned))?;
+        writeln!(f, "final position error: {} m", show(self.final_position_error))?;
+        writeln!(
+            f,
+            "RPE (delta {DEFAULT_RPE_DELTA}):       {} m, {} rad",
+            show(self.rpe_translation),
+            show(self.rpe_rotation)
+        )?;
+        writeln!(
+            f,
+            "landmarks:            {} ({} matched), RMSE {} m",
+            self.landmarks,
+            self.matched_landmarks,
+            show(self.landmark_rmse)
+        )?;
+        write!(f, "pose NEES mean:       {} (3 when consistent)", show(self.nees_mean))
+    }
+}

@@ -1,0 +1,26 @@
+//! Writing and reading results: TUM trajectories, CSV tables, JSON documents and SVG plots.
+
+pub mod csv;
+pub mod json;
+pub mod svg;
+pub mod tum;
+
+use std::path::Path;
+
+use crate::error::{Result, SimError};
+
+/// Write `text` to `path`, the error naming the file.
+pub(crate) fn write_text(path: &Path, text: &str) -> Result<()> {
+    std::fs::write(path, text).map_err(|source| SimError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Read `path` to a string, the error naming the file.
+pub(crate) fn read_text(path: &Path) -> Result<String> {
+    std::fs::read_to_string(path).map_err(|source| SimError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}

@@ -1,0 +1,186 @@
+//! Every loader on the real files, counts checked against `shared/data/README.md`. Each test
+//! prints `skipping: ...` and passes when the data folder is absent.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use slam_core::{Control, Log, datasets::dataset_path};
+use slam_sim::datasets::{DatasetKind, load_freiburg, load_isam, load_utias, load_victoria_park};
+use slam_sim::metrics::{ate, match_by_time};
+use slam_sim::{DeadReckoning, evaluate};
+
+fn folder(relative: &str) -> Option<std::path::PathBuf> {
+    match dataset_path(relative) {
+        Ok(p) => Some(p),
+        Err(reason) => {
+            println!("skipping: {reason}");
+            None
+        }
+    }
+}
+
+fn observations(log: &Log) -> usize {
+    log.steps.iter().map(|s| s.observations.len()).sum()
+}
+
+fn controls(log: &Log) -> usize {
+    log.steps.iter().filter(|s| s.control.is_some()).count()
+}
+
+fn dead_reckon(log: &Log) -> slam_core::Estimate {
+    let mut dr = DeadReckoning::for_log(log);
+    slam_core::run_log(&mut dr, log).unwrap()
+}
+
+#[test]
+fn freiburg_counts_match_the_readme() {
+    let Some(dir) = folder("landmark_2d/freiburg_course") else {
+        return;
+    };
+    let log = load_freiburg(&dir).unwrap();
+    assert_eq!(controls(&log), 331);
+    assert_eq!(observations(&log), 1212);
+    let truth = log.truth.as_ref().unwrap();
+    assert_eq!(truth.landmarks.len(), 9);
+    assert!(
+        log.steps
+            .iter()
+            .flat_map(|s| &s.observations)
+            .all(|o| o.id.is_some_and(|id| (1..=9).contains(&id.0)))
+    );
+    let first = &log.steps[0];
+    assert!(matches!(first.control, Some(Control::RotTransRot { rot1, .. }) if (rot1 - 0.100692392654).abs() < 1e-12));
+    assert_eq!(first.observations.len(), 2);
+}
+
+#[test]
+fn utias_counts_match_the_readme() {
+    let Some(dir) = folder("landmark_2d/utias_mrclam/MRCLAM_Dataset1_Robot1") else {
+        return;
+    };
+    let log = load_utias(&dir).unwrap();
+    // 75000 rows on the 50 Hz grid: the first is the start, each later one a control.
+    assert_eq!(log.steps.len(), 75_000);
+    assert_eq!(controls(&log), 74_999);
+    // 5723 measurements, 952 of them of robots 2-5.
+    assert_eq!(observations(&log), 5723 - 952);
+    assert_eq!(log.metadata.extra["dropped_robot_observations"], "952");
+    let truth = log.truth.as_ref().unwrap();
+    assert_eq!(truth.poses.len(), 75_000);
+    assert_eq!(truth.landmarks.len(), 15);
+    assert!(truth.landmarks.iter().all(|l| (6..=20).contains(&l.id.0)));
+    // Row index times, not the 5-digit column: row 50000 is at 1000.00 s exactly.
+    assert!((truth.poses[50_001].time - 1000.02).abs() < 1e-9);
+    assert_eq!(log.initial_pose.x, 3.5732);
+    let estimate = dead_reckon(&log);
+    let m = evaluate(&log, &estimate);
+    println!("UTIAS dead reckoning: {m}");
+    assert_eq!(m.matched_poses, 75_000);
+}
+
+#[test]
+fn victoria_park_raw_counts_match_the_readme() {
+    let Some(dir) = folder("landmark_2d/victoria_park") else {
+        return;
+    };
+    let log = load_victoria_park(&dir).unwrap();
+    let truth = log.truth.as_ref().unwrap();
+    assert_eq!(truth.poses.len(), 4466);
+    assert!(truth.poses.iter().all(|p| p.heading.is_none()));
+    assert_eq!(observations(&log), 52974);
+    assert!(log.steps.iter().flat_map(|s| &s.observations).all(|o| o.id.is_none()));
+    // Every encoder row but the last opens a control interval; the first steps (laser scans
+    // before the first encoder row at 0.973 s) have none.
+    let ackermann = log
+        .steps
+        .iter()
+        .filter(|s| matches!(s.control, Some(Control::Ackermann { .. })))
+        .count();
+    assert!(log.steps[0].control.is_none() && log.steps[0].time == 0.852);
+    let after_first_input = log.steps.iter().filter(|s| s.time > 0.973).count();
+    assert_eq!(ackermann, after_first_input);
+    assert!(log.steps.len() >= 61945);
+}
+
+#[test]
+fn victoria_park_dead_reckoning_follows_gps_for_the_first_minute() {
+    let Some(dir) = folder("landmark_2d/victoria_park") else {
+        return;
+    };
+    let mut log = load_victoria_park(&dir).unwrap();
+    log.steps.retain(|s| s.time <= 60.0);
+    let truth = log.truth.clone().unwrap();
+    let estimate = dead_reckon(&log);
+    let gps: Vec<_> = truth.poses.iter().filter(|p| p.time <= 60.0).copied().collect();
+    let pairs = match_by_time(&estimate.poses, &gps, 0.05);
+    assert!(pairs.len() > 150, "{} GPS fixes matched", pairs.len());
+    // The estimate starts at the SLAM frame's origin, the first GPS fix is 2.8 m from it
+    // (GPS error and antenna placement), so the comparison is after the best SE(2) alignment;
+    // the GPS unit itself is only good to a few metres.
+    let aligned = ate(&pairs, true).unwrap();
+    let unaligned = ate(&pairs, false).unwrap();
+    println!(
+        "Victoria Park first 60 s: ATE aligned {:.3} m (max {:.3} m), unaligned {:.3} m (max {:.3} m)",
+        aligned.rmse, aligned.max, unaligned.rmse, unaligned.max
+    );
+    assert!(aligned.rmse < 3.0 && aligned.max < 5.0, "{aligned:?}");
+    assert!(
+        aligned.alignment.theta.abs() < 0.05,
+        "the frames agree in heading: {aligned:?}"
+    );
+}
+
+#[test]
+fn victoria_park_isam_counts_match_the_readme() {
+    let Some(dir) = folder("landmark_2d/victoria_park") else {
+        return;
+    };
+    let log = load_isam(&dir.join("victoriaPark.txt"), None, "victoria-park-isam").unwrap();
+    assert_eq!(log.steps.len(), 6969);
+    assert_eq!(controls(&log), 6968);
+    assert_eq!(observations(&log), 3640);
+    let ids: std::collections::BTreeSet<_> = log.steps.iter().flat_map(|s| &s.observations).map(|o| o.id).collect();
+    assert_eq!(ids.len(), 151);
+    // Square-root information 100, 500, 500 and 1.581139: covariance diag(1e-4, 4e-6, 4e-6), 0.4 I.
+    match log.motion {
+        slam_core::MotionModelKind::OdometryIncrement(m) => {
+            assert!((m.covariance[(0, 0)] - 1e-4).abs() < 1e-12 && (m.covariance[(2, 2)] - 4e-6).abs() < 1e-12);
+        }
+        other => panic!("{other:?}"),
+    }
+    match log.measurement {
+        slam_core::MeasurementModelKind::RobotFrameOffset(m) => assert!((m.sigma_x.powi(2) - 0.4).abs() < 1e-6),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn city_trees_counts_match_the_readme_and_truth_is_exact() {
+    let Some(dir) = folder("landmark_2d/city_trees") else {
+        return;
+    };
+    let log = DatasetKind::CityTrees.load(&dir).unwrap();
+    assert_eq!(log.steps.len(), 10_000);
+    assert_eq!(controls(&log), 9999);
+    assert_eq!(observations(&log), 4443);
+    let truth = log.truth.as_ref().unwrap();
+    assert_eq!(truth.poses.len(), 10_000);
+    assert_eq!(truth.landmarks.len(), 100);
+    // The noise-free measurements are consistent: every sighting in the ground-truth file
+    // projects onto the same landmark position (checked here through the noisy file's
+    // estimate being a few metres off while truth agrees with itself).
+    let gt = slam_sim::datasets::parse_isam(&dir.join("cityTrees10000_groundtruth.txt")).unwrap();
+    let chain = gt.chain();
+    let positions = gt.ground_truth().landmarks;
+    let worst = gt
+        .sightings
+        .iter()
+        .map(|(k, j, z)| {
+            let p = chain[*k].transform_from(&slam_core::Point2::from(*z));
+            let l = positions.iter().find(|l| l.id.0 == *j).unwrap();
+            (p - l.position).norm()
+        })
+        .fold(0.0, f64::max);
+    assert!(worst < 0.05, "ground-truth sightings disagree by {worst} m");
+    let m = evaluate(&log, &dead_reckon(&log));
+    println!("City Trees dead reckoning: {m}");
+}
