@@ -1,0 +1,54 @@
+//! Configuration of the filter: capacity, landmark candidates, mode.
+
+use slam_assoc::CandidatePolicy;
+use slam_core::Pose2;
+
+/// The part of the world the sensor sees from a pose: landmarks closer than `max_range`
+/// and within `half_angle` of the heading. Used by landmark candidate tracking to count a
+/// landmark as missed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ViewRegion {
+    /// Largest range at which a landmark is seen, metres.
+    pub max_range: f64,
+    /// Half the field of view, radians (pi for all around).
+    pub half_angle: f64,
+}
+
+/// What the filter estimates: both pose and map (SLAM), or one of them with the other
+/// known. The same filter handles all three: a known quantity simply has zero covariance
+/// and no correlation, so the update's Kalman gain for it vanishes.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Mode {
+    /// Estimate pose and map.
+    Slam,
+    /// Localization in a known map: the landmarks are given with zero covariance, and
+    /// observations of unknown landmarks are ignored.
+    Localization,
+    /// Mapping with known poses: step `k` (0-based) puts the robot at `poses[k]` with zero
+    /// covariance instead of predicting with the control.
+    Mapping {
+        /// The pose at the end of every step.
+        poses: Vec<Pose2>,
+    },
+}
+
+/// Settings of [`crate::EkfSlam`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct EkfConfig {
+    /// Landmarks to reserve covariance room for up front (more are added with 1.5x growth).
+    pub reserve_landmarks: usize,
+    /// Landmark candidates: new landmarks provisional until confirmed, dropped when missed.
+    pub candidates: Option<CandidatePolicy>,
+    /// The sensor's view, for counting misses (needed when `candidates` drops on misses).
+    pub view: Option<ViewRegion>,
+}
+
+impl Default for EkfConfig {
+    fn default() -> Self {
+        Self {
+            reserve_landmarks: 64,
+            candidates: None,
+            view: None,
+        }
+    }
+}

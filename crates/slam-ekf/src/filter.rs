@@ -1,0 +1,553 @@
+//! The EKF SLAM filter: state, construction, and the step (predict, associate, augment,
+//! update) that either applies completely or leaves the state untouched.
+
+use nalgebra::{DMatrix, DVector, Matrix2, Matrix3};
+use slam_assoc::{Association, AssociationProblem, Associator, Candidate, CandidateTracker, Pairing, TrackStatus};
+use slam_core::{
+    Control, Estimate, EstimatedLandmark, EstimatedPose, InverseMeasurement, LandmarkId, LandmarkPosition, Log,
+    MeasurementModel, MotionModel, OnlineSlam, Point2, Pose2, Step, wrap_angle,
+};
+
+use crate::config::{EkfConfig, Mode};
+use crate::covariance::Covariance;
+use crate::error::{EkfError, Result, at};
+use crate::innovation::{LinearizedLandmark, PredictedBlocks};
+use crate::noise::{check_definite, check_semidefinite};
+use crate::predict::{PredictedPose, commit, known, predict, unchanged};
+use crate::update::{SparseJacobian, UpdateScratch, apply, augment};
+
+/// A landmark in the state vector.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LandmarkSlot {
+    /// The filter's stable key (what associators return).
+    pub key: usize,
+    /// The id of the observation that created it, or of the known map.
+    pub id: Option<LandmarkId>,
+}
+
+/// The result of one observation in the last update.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObservationOutcome {
+    /// Index of the observation in its step.
+    pub observation: usize,
+    /// What association decided (for `Landmark`, the key).
+    pub association: Association,
+    /// Normalized innovation squared `nu^T S^-1 nu` of an associated observation.
+    pub nis: Option<f64>,
+}
+
+/// What the last step did: per-observation outcomes and the joint NIS of the batched
+/// update (chi-square with `dof` degrees of freedom when the filter is consistent).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct UpdateReport {
+    /// One entry per observation.
+    pub outcomes: Vec<ObservationOutcome>,
+    /// `nu^T S^-1 nu` of all associated observations together.
+    pub joint_nis: f64,
+    /// Degrees of freedom of `joint_nis` (2 per associated observation).
+    pub dof: usize,
+}
+
+/// Everything that changes as the filter runs; compared bit for bit by the tests that
+/// check a rejected step changes nothing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EkfState {
+    mean: Vec<f64>,
+    cov: Covariance,
+    landmarks: Vec<LandmarkSlot>,
+    next_key: usize,
+    time: f64,
+    steps: usize,
+    path: Vec<EstimatedPose>,
+    report: UpdateReport,
+    tracker: Option<CandidateTracker>,
+    scratch: UpdateScratch,
+}
+
+impl EkfState {
+    /// The state mean `(x, y, theta, l1x, l1y, ...)`.
+    pub fn mean(&self) -> &[f64] {
+        &self.mean
+    }
+
+    /// The joint covariance.
+    pub fn covariance(&self) -> &Covariance {
+        &self.cov
+    }
+
+    /// The landmarks, in state order.
+    pub fn landmarks(&self) -> &[LandmarkSlot] {
+        &self.landmarks
+    }
+}
+
+/// EKF SLAM (Smith, Self & Cheeseman, 1990; *Probabilistic Robotics* ch. 10): the robot
+/// pose and every landmark in one Gaussian with dense covariance. Prediction is O(n),
+/// an update of k observations O(k n^2) in one pass over the covariance, landmark
+/// augmentation O(n). Association is any [`Associator`].
+pub struct EkfSlam {
+    motion: Box<dyn MotionModel>,
+    measurement: Box<dyn MeasurementModel>,
+    associator: Box<dyn Associator>,
+    config: EkfConfig,
+    mode: Mode,
+    state: EkfState,
+}
+
+impl std::fmt::Debug for EkfSlam {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("EkfSlam")
+            .field("motion", &self.motion)
+            .field("measurement", &self.measurement)
+            .field("associator", &self.associator.name())
+            .field("config", &self.config)
+            .field("landmarks", &self.state.landmarks.len())
+            .finish()
+    }
+}
+
+/// The plan of one step, computed before anything is written.
+struct StepPlan {
+    predicted: PredictedPose,
+    outcomes: Vec<ObservationOutcome>,
+    new_landmarks: Vec<(usize, InverseMeasurement)>,
+    rows: Vec<SparseJacobian>,
+    chol_l: DMatrix<f64>,
+    nu: DVector<f64>,
+    joint_nis: f64,
+    seen: Vec<usize>,
+}
+
+impl EkfSlam {
+    /// A filter starting at `initial_pose` with covariance `initial_covariance` (zero is
+    /// allowed: the start then defines the frame) at time `start_time`.
+    pub fn new(
+        motion: Box<dyn MotionModel>,
+        measurement: Box<dyn MeasurementModel>,
+        associator: Box<dyn Associator>,
+        initial_pose: Pose2,
+        initial_covariance: Matrix3<f64>,
+        start_time: f64,
+        config: EkfConfig,
+    ) -> Result<Self> {
+        motion.validate().map_err(at("motion model"))?;
+        measurement.validate().map_err(at("measurement model"))?;
+        check_definite(|| "measurement noise".into(), &measurement.noise())?;
+        if !initial_pose.is_finite() || !start_time.is_finite() {
+            return Err(EkfError::Config("initial pose and start time must be finite".into()));
+        }
+        check_semidefinite(
+            || "initial pose covariance".into(),
+            &DMatrix::from_column_slice(3, 3, initial_covariance.as_slice()),
+        )?;
+        let tracker = config
+            .candidates
+            .map(CandidateTracker::new)
+            .transpose()
+            .map_err(|e| EkfError::Config(e.to_string()))?;
+        let mut cov = Covariance::zeros(3, 3 + 2 * config.reserve_landmarks);
+        for r in 0..3 {
+            for c in 0..3 {
+                cov.set(r, c, 0.5 * (initial_covariance[(r, c)] + initial_covariance[(c, r)]));
+            }
+        }
+        let state = EkfState {
+            mean: vec![initial_pose.x, initial_pose.y, initial_pose.theta],
+            cov,
+            landmarks: Vec::new(),
+            next_key: 0,
+            time: start_time,
+            steps: 0,
+            path: vec![EstimatedPose {
+                time: start_time,
+                pose: initial_pose,
+                covariance: Some(initial_covariance),
+            }],
+            report: UpdateReport::default(),
+            tracker,
+            scratch: UpdateScratch::default(),
+        };
+        Ok(Self {
+            motion,
+            measurement,
+            associator,
+            config,
+            mode: Mode::Slam,
+            state,
+        })
+    }
+
+    /// A filter for a log: its models, initial pose and covariance and start time.
+    pub fn from_log(log: &Log, associator: Box<dyn Associator>, config: EkfConfig) -> Result<Self> {
+        Self::new(
+            Box::new(log.motion),
+            Box::new(log.measurement),
+            associator,
+            log.initial_pose,
+            log.initial_covariance,
+            log.start_time,
+            config,
+        )
+    }
+
+    /// Localization-only: put the known `map` in the state with zero covariance (so the
+    /// update never moves it) and ignore observations of landmarks not in it. Call before
+    /// the first step.
+    pub fn with_known_map(mut self, map: &[LandmarkPosition]) -> Result<Self> {
+        if self.state.steps > 0 || !self.state.landmarks.is_empty() {
+            return Err(EkfError::Config("a known map must be set before the first step".into()));
+        }
+        for (k, l) in map.iter().enumerate() {
+            if !(l.position.x.is_finite() && l.position.y.is_finite()) {
+                return Err(EkfError::Config(format!(
+                    "known map landmark {k} ({}) is not finite",
+                    l.id
+                )));
+            }
+            let at_landmark = InverseMeasurement {
+                landmark: l.position,
+                jac_pose: nalgebra::Matrix2x3::zeros(),
+                jac_measurement: Matrix2::zeros(),
+            };
+            augment(
+                &mut self.state.mean,
+                &mut self.state.cov,
+                &at_landmark,
+                &Matrix2::zeros(),
+            );
+            self.state.landmarks.push(LandmarkSlot {
+                key: self.state.next_key,
+                id: Some(l.id),
+            });
+            self.state.next_key += 1;
+        }
+        self.mode = Mode::Localization;
+        Ok(self)
+    }
+
+    /// Mapping-only: step `k` puts the robot at `poses[k]`, known exactly.
+    pub fn with_known_poses(mut self, poses: Vec<Pose2>) -> Result<Self> {
+        if let Some(k) = poses.iter().position(|p| !p.is_finite()) {
+            return Err(EkfError::Config(format!("known pose {k} is not finite")));
+        }
+        let p = &mut self.state.cov;
+        for r in 0..3 {
+            for c in 0..3 {
+                p.set(r, c, 0.0);
+            }
+        }
+        self.mode = Mode::Mapping { poses };
+        Ok(self)
+    }
+
+    /// The filter's state (mean, covariance, landmarks).
+    pub fn state(&self) -> &EkfState {
+        &self.state
+    }
+
+    /// The current pose estimate.
+    pub fn pose(&self) -> Pose2 {
+        Pose2::new(self.state.mean[0], self.state.mean[1], self.state.mean[2])
+    }
+
+    /// The current pose covariance.
+    pub fn pose_covariance(&self) -> Matrix3<f64> {
+        self.state.cov.block::<3, 3>(0, 0)
+    }
+
+    /// Number of landmarks in the state.
+    pub fn landmark_count(&self) -> usize {
+        self.state.landmarks.len()
+    }
+
+    /// Mean and covariance of the landmark in slot `slot`.
+    pub fn landmark(&self, slot: usize) -> Option<(Point2, Matrix2<f64>)> {
+        (slot < self.state.landmarks.len()).then(|| {
+            let i = 3 + 2 * slot;
+            (
+                Point2::new(self.state.mean[i], self.state.mean[i + 1]),
+                self.state.cov.block::<2, 2>(i, i),
+            )
+        })
+    }
+
+    /// What the last step's update did, with its NIS values.
+    pub fn last_report(&self) -> &UpdateReport {
+        &self.state.report
+    }
+
+    /// The association strategy's name.
+    pub fn associator_name(&self) -> &'static str {
+        self.associator.name()
+    }
+
+    fn landmark_point(&self, slot: usize) -> Point2 {
+        Point2::new(self.state.mean[3 + 2 * slot], self.state.mean[4 + 2 * slot])
+    }
+
+    /// Check the step's inputs: time order, control kind and finiteness, finite
+    /// measurements, a positive definite measurement noise.
+    fn validate(&self, step: &Step) -> Result<()> {
+        let k = self.state.steps;
+        step.validate_with(self.motion.as_ref(), self.state.time)
+            .map_err(at(format!("step {k}")))?;
+        check_definite(|| format!("measurement noise at step {k}"), &self.measurement.noise())
+    }
+
+    fn predicted_pose(&self, control: Option<&Control>) -> Result<PredictedPose> {
+        let k = self.state.steps;
+        let pose = self.pose();
+        match (&self.mode, control) {
+            (Mode::Mapping { poses }, _) => {
+                let p = poses.get(k).ok_or_else(|| {
+                    EkfError::Config(format!(
+                        "mapping with known poses: no pose for step {k} ({} given)",
+                        poses.len()
+                    ))
+                })?;
+                Ok(known(*p, &self.state.cov))
+            }
+            (_, Some(u)) => predict(self.motion.as_ref(), &pose, &self.state.cov, u, k),
+            (_, None) => Ok(unchanged(pose, &self.state.cov)),
+        }
+    }
+
+    /// Everything the step will do, computed from the current state without changing it.
+    fn plan(&mut self, step: &Step) -> Result<StepPlan> {
+        let k = self.state.steps;
+        let predicted = self.predicted_pose(step.control.as_ref())?;
+        let noise = self.measurement.noise();
+        let mut landmarks = Vec::with_capacity(self.state.landmarks.len());
+        for slot in 0..self.state.landmarks.len() {
+            // A landmark at the sensor origin cannot be linearized: not a candidate this step.
+            if let Ok(lin) = self.measurement.linearize(&predicted.pose, &self.landmark_point(slot)) {
+                landmarks.push(LinearizedLandmark { slot, lin });
+            }
+        }
+        let blocks = PredictedBlocks {
+            pxx: predicted.pxx,
+            cross: &predicted.cross,
+            cov: &self.state.cov,
+            landmarks: &landmarks,
+            noise,
+        };
+        let candidates: Vec<Candidate> = landmarks
+            .iter()
+            .enumerate()
+            .map(|(c, l)| Candidate {
+                landmark: self.state.landmarks[l.slot].key,
+                id: self.state.landmarks[l.slot].id,
+                predicted: l.lin.z,
+                innovation_covariance: blocks.individual(c),
+            })
+            .collect();
+        let problem = AssociationProblem {
+            observations: &step.observations,
+            candidates: &candidates,
+            model: self.measurement.as_ref(),
+            joint: Some(&blocks),
+        };
+        let decisions = self
+            .associator
+            .associate(&problem)
+            .map_err(|source| EkfError::Association {
+                step: k,
+                strategy: self.associator.name(),
+                source,
+            })?;
+        let mut pairings = Vec::new();
+        let mut new_landmarks = Vec::new();
+        let mut outcomes = Vec::with_capacity(decisions.len());
+        for (i, d) in decisions.iter().enumerate() {
+            let mut association = *d;
+            match *d {
+                Association::Landmark(key) => match candidates.iter().position(|c| c.landmark == key) {
+                    Some(candidate) => pairings.push(Pairing {
+                        observation: i,
+                        candidate,
+                    }),
+                    None => association = Association::Rejected,
+                },
+                Association::New if self.mode == Mode::Localization => association = Association::Rejected,
+                Association::New => {
+                    let inv = self
+                        .measurement
+                        .inverse(&predicted.pose, &step.observations[i].z)
+                        .map_err(at(format!("step {k} observation {i} (new landmark)")))?;
+                    new_landmarks.push((i, inv));
+                }
+                Association::Rejected => {}
+            }
+            outcomes.push(ObservationOutcome {
+                observation: i,
+                association,
+                nis: None,
+            });
+        }
+        let s = blocks.joint(&pairings);
+        let chol_l = nalgebra::Cholesky::new(s.clone())
+            .ok_or_else(|| EkfError::NotPositiveDefinite {
+                what: format!("joint innovation covariance at step {k}"),
+                kind: "",
+                detail: format!("{} pairings", pairings.len()),
+            })?
+            .l();
+        let mut nu = DVector::zeros(2 * pairings.len());
+        let mut rows = Vec::with_capacity(pairings.len());
+        for (a, p) in pairings.iter().enumerate() {
+            let v = problem.innovation(p.observation, p.candidate);
+            nu[2 * a] = v[0];
+            nu[2 * a + 1] = v[1];
+            let block: Matrix2<f64> = s.fixed_view::<2, 2>(2 * a, 2 * a).into_owned();
+            outcomes[p.observation].nis = block.try_inverse().map(|inv| v.dot(&(inv * v)));
+            let l = &landmarks[p.candidate];
+            rows.push(SparseJacobian {
+                slot: l.slot,
+                jac_pose: l.lin.jac_pose,
+                jac_landmark: l.lin.jac_landmark,
+            });
+        }
+        let w = chol_l.solve_lower_triangular(&nu).unwrap_or_else(|| nu.clone());
+        let seen = pairings.iter().map(|p| candidates[p.candidate].landmark).collect();
+        Ok(StepPlan {
+            predicted,
+            outcomes,
+            new_landmarks,
+            rows,
+            chol_l,
+            joint_nis: w.norm_squared(),
+            nu,
+            seen,
+        })
+    }
+
+    /// Write a plan into the state. Cannot fail.
+    fn commit(&mut self, step: &Step, plan: StepPlan) {
+        let noise = self.measurement.noise();
+        let k = self.state.steps;
+        let st = &mut self.state;
+        commit(&mut st.mean, &mut st.cov, &plan.predicted);
+        let mut outcomes = plan.outcomes;
+        for (i, inv) in &plan.new_landmarks {
+            augment(&mut st.mean, &mut st.cov, inv, &noise);
+            let key = st.next_key;
+            st.next_key += 1;
+            st.landmarks.push(LandmarkSlot {
+                key,
+                id: step.observations[*i].id,
+            });
+            if let Some(t) = st.tracker.as_mut() {
+                t.start(key, k as u64);
+            }
+            outcomes[*i].association = Association::New;
+        }
+        if !plan.rows.is_empty() {
+            apply(
+                &mut st.mean,
+                &mut st.cov,
+                &plan.rows,
+                &plan.chol_l,
+                &plan.nu,
+                &mut st.scratch,
+            );
+            st.mean[2] = wrap_angle(st.mean[2]);
+        }
+        st.time = step.time;
+        st.steps += 1;
+        st.report = UpdateReport {
+            outcomes,
+            joint_nis: plan.joint_nis,
+            dof: plan.nu.len(),
+        };
+        self.track_candidates(k, &plan.seen);
+        let st = &mut self.state;
+        st.path.push(EstimatedPose {
+            time: step.time,
+            pose: Pose2::new(st.mean[0], st.mean[1], st.mean[2]),
+            covariance: Some(st.cov.block::<3, 3>(0, 0)),
+        });
+    }
+
+    /// Candidate bookkeeping after an update: count sightings and misses in view, remove
+    /// dropped landmarks (the last landmark is swapped into the freed slot).
+    fn track_candidates(&mut self, k: usize, seen: &[usize]) {
+        let Some(mut tracker) = self.state.tracker.take() else {
+            return;
+        };
+        let pose = self.pose();
+        let in_view: Vec<usize> = match self.config.view {
+            Some(view) => (0..self.state.landmarks.len())
+                .filter(|&s| {
+                    let q = pose.transform_to(&self.landmark_point(s));
+                    q.coords.norm() <= view.max_range && q.y.atan2(q.x).abs() <= view.half_angle
+                })
+                .map(|s| self.state.landmarks[s].key)
+                .collect(),
+            None => Vec::new(),
+        };
+        let events = tracker.update(k as u64, seen, &in_view);
+        for key in events.dropped {
+            if let Some(slot) = self.state.landmarks.iter().position(|l| l.key == key) {
+                self.remove_slot(slot);
+            }
+        }
+        self.state.tracker = Some(tracker);
+    }
+
+    fn remove_slot(&mut self, slot: usize) {
+        let st = &mut self.state;
+        let last = st.landmarks.len() - 1;
+        st.cov.swap_remove_pair(3 + 2 * slot, 3 + 2 * last);
+        st.mean.swap(3 + 2 * slot, 3 + 2 * last);
+        st.mean.swap(4 + 2 * slot, 4 + 2 * last);
+        st.mean.truncate(st.mean.len() - 2);
+        st.landmarks.swap_remove(slot);
+    }
+
+    fn is_confirmed(&self, key: usize) -> bool {
+        self.state
+            .tracker
+            .as_ref()
+            .is_none_or(|t| t.status(key) == Some(TrackStatus::Confirmed))
+    }
+}
+
+impl OnlineSlam for EkfSlam {
+    type Error = EkfError;
+
+    fn name(&self) -> &str {
+        "ekf"
+    }
+
+    /// Predict with the control, associate the observations, add new landmarks, and apply
+    /// one batched update; on any error nothing is changed.
+    fn step(&mut self, step: &Step) -> Result<()> {
+        self.validate(step)?;
+        let plan = self.plan(step)?;
+        self.commit(step, plan);
+        Ok(())
+    }
+
+    fn estimate(&self) -> Estimate {
+        let mut landmarks: Vec<EstimatedLandmark> = self
+            .state
+            .landmarks
+            .iter()
+            .enumerate()
+            .filter(|(_, l)| self.is_confirmed(l.key))
+            .filter_map(|(slot, l)| {
+                self.landmark(slot).map(|(position, cov)| EstimatedLandmark {
+                    id: l.id.unwrap_or(LandmarkId(l.key)),
+                    position,
+                    covariance: Some(cov),
+                })
+            })
+            .collect();
+        landmarks.sort_by_key(|l| l.id);
+        Estimate {
+            backend: "ekf".into(),
+            poses: self.state.path.clone(),
+            landmarks,
+        }
+    }
+}
