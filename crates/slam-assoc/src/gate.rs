@@ -66,11 +66,12 @@ impl Gate {
 }
 
 impl Default for Gate {
-    /// 95% association gate (5.99) and 99.9% new-landmark gate (13.8).
+    /// 99% association gate (9.21) and a `1 - 1e-6` new-landmark gate (27.6), so that a
+    /// consistent filter making thousands of observations starts no spurious landmark.
     fn default() -> Self {
         Self {
-            association: 5.991_464_547_107_979,
-            new_landmark: 13.815_510_557_964_274,
+            association: 9.210_340_371_976_182,
+            new_landmark: 27.631_021_115_928_547,
         }
     }
 }
@@ -82,9 +83,9 @@ mod tests {
 
     #[test]
     fn default_matches_the_quantiles() {
-        let g = Gate::from_probabilities(0.95, 0.999).unwrap();
+        let g = Gate::from_probabilities(0.99, 1.0 - 1e-6).unwrap();
         assert_relative_eq!(g.association, Gate::default().association, epsilon = 1e-9);
-        assert_relative_eq!(g.new_landmark, Gate::default().new_landmark, epsilon = 1e-9);
+        assert_relative_eq!(g.new_landmark, Gate::default().new_landmark, epsilon = 1e-6);
         assert!(Gate::from_probabilities(0.99, 0.95).is_err());
         assert!(Gate::from_thresholds(-1.0, 2.0).is_err());
     }

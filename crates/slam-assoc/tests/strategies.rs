@@ -171,8 +171,8 @@ fn gnn_never_gives_one_landmark_to_two_observations() {
 fn far_observations_start_landmarks_and_middling_ones_are_rejected() {
     let model = WorldOffset::new(0.1, 0.1).unwrap();
     let candidates = [cand(0, 0.0, 0.0, Matrix2::identity())];
-    // d^2 = 9 (between 5.99 and 13.8) and 25.
-    let observations = [obs(3.0, 0.0), obs(5.0, 0.0), obs(0.5, 0.0)];
+    // d^2 = 16 (between the gates 9.21 and 27.6) and 36.
+    let observations = [obs(4.0, 0.0), obs(6.0, 0.0), obs(0.5, 0.0)];
     let p = problem(&observations, &candidates, &model, None);
     let expected = vec![Association::Rejected, Association::New, Association::Landmark(0)];
     assert_eq!(run(&mut Mahalanobis::new(Gate::default()), &p), expected);

@@ -100,3 +100,44 @@ pub(crate) fn commit(mean: &mut [f64], cov: &mut Covariance, predicted: &Predict
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::DMatrix;
+    use slam_core::VelocityMotion;
+
+    /// The O(n) prediction equals the dense `F P F^T + Q` with `F = diag(G, I)`.
+    #[test]
+    fn prediction_equals_dense_f_p_ft() {
+        let n = 3 + 2 * 3;
+        let a = DMatrix::from_fn(n, n, |r, c| ((r * 7 + c * 3) % 11) as f64 / 11.0 - 0.4);
+        let p = &a * a.transpose() + DMatrix::identity(n, n) * 0.05;
+        let mut cov = Covariance::zeros(n, n);
+        for r in 0..n {
+            for c in 0..n {
+                cov.set(r, c, p[(r, c)]);
+            }
+        }
+        let motion = VelocityMotion::new(0.3, 0.1).unwrap();
+        let pose = Pose2::new(1.0, -2.0, 0.7);
+        let u = Control::Velocity {
+            v: 1.5,
+            omega: 0.4,
+            dt: 0.2,
+        };
+        let lin = motion.linearize(&pose, &u).unwrap();
+        let mut f = DMatrix::identity(n, n);
+        f.view_mut((0, 0), (3, 3)).copy_from(&lin.jac_pose);
+        let mut q = DMatrix::zeros(n, n);
+        q.view_mut((0, 0), (3, 3))
+            .copy_from(&motion.state_noise(&pose, &u).unwrap());
+        let expected = &f * &p * f.transpose() + q;
+        let predicted = predict(&motion, &pose, &cov, &u, 0).unwrap();
+        let mut mean = vec![0.0; n];
+        commit(&mut mean, &mut cov, &predicted);
+        let got = DMatrix::from_row_slice(n, n, &cov.to_dense());
+        assert!((got - expected).abs().max() < 1e-12);
+        assert_eq!(Pose2::new(mean[0], mean[1], mean[2]), lin.pose);
+    }
+}

@@ -154,3 +154,124 @@ pub(crate) fn augment(
     mean.push(landmark.landmark.x);
     mean.push(landmark.landmark.y);
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix2x3, Point2};
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn random_spd(n: usize, rng: &mut ChaCha8Rng) -> DMatrix<f64> {
+        let a = DMatrix::from_fn(n, n, |_, _| rng.random_range(-1.0..1.0));
+        &a * a.transpose() + DMatrix::identity(n, n) * 0.1
+    }
+
+    fn store(p: &DMatrix<f64>, capacity: usize) -> Covariance {
+        let mut c = Covariance::zeros(p.nrows(), capacity);
+        for r in 0..p.nrows() {
+            for k in 0..p.ncols() {
+                c.set(r, k, p[(r, k)]);
+            }
+        }
+        c
+    }
+
+    fn dense(c: &Covariance) -> DMatrix<f64> {
+        DMatrix::from_row_slice(c.dim(), c.dim(), &c.to_dense())
+    }
+
+    /// The sparse batched update equals the textbook dense Joseph-form update.
+    #[test]
+    fn batched_sparse_update_equals_dense_joseph_form() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let n = 3 + 2 * 5;
+        let p = random_spd(n, &mut rng);
+        let x = DVector::from_fn(n, |_, _| rng.random_range(-5.0..5.0));
+        let slots = [3usize, 0, 3];
+        let rows: Vec<SparseJacobian> = slots
+            .iter()
+            .map(|&slot| SparseJacobian {
+                slot,
+                jac_pose: Matrix2x3::from_fn(|_, _| rng.random_range(-1.0..1.0)),
+                jac_landmark: Matrix2::from_fn(|_, _| rng.random_range(-1.0..1.0)),
+            })
+            .collect();
+        let k2 = 2 * rows.len();
+        let mut h = DMatrix::zeros(k2, n);
+        for (a, row) in rows.iter().enumerate() {
+            for c in 0..2 {
+                for q in 0..3 {
+                    h[(2 * a + c, q)] = row.jac_pose[(c, q)];
+                }
+                for q in 0..2 {
+                    h[(2 * a + c, 3 + 2 * row.slot + q)] = row.jac_landmark[(c, q)];
+                }
+            }
+        }
+        let r_obs = Matrix2::new(0.09, 0.01, 0.01, 0.04);
+        let mut r = DMatrix::zeros(k2, k2);
+        for a in 0..rows.len() {
+            r.fixed_view_mut::<2, 2>(2 * a, 2 * a).copy_from(&r_obs);
+        }
+        let s = &h * &p * h.transpose() + &r;
+        let nu = DVector::from_fn(k2, |_, _| rng.random_range(-0.5..0.5));
+        let gain = &p * h.transpose() * s.clone().try_inverse().unwrap();
+        let i_kh = DMatrix::identity(n, n) - &gain * &h;
+        let p_joseph = &i_kh * &p * i_kh.transpose() + &gain * &r * gain.transpose();
+        let x_expected = &x + &gain * &nu;
+
+        let mut cov = store(&p, n + 4);
+        let mut mean: Vec<f64> = x.iter().copied().collect();
+        let l = nalgebra::Cholesky::new(s).unwrap().l();
+        apply(&mut mean, &mut cov, &rows, &l, &nu, &mut UpdateScratch::default());
+        let got = dense(&cov);
+        assert!(
+            (&got - &p_joseph).abs().max() < 1e-10,
+            "{}",
+            (&got - &p_joseph).abs().max()
+        );
+        assert!((DVector::from_vec(mean) - x_expected).abs().max() < 1e-10);
+        for a in 0..n {
+            for b in 0..n {
+                assert_eq!(got[(a, b)].to_bits(), got[(b, a)].to_bits(), "exact symmetry");
+            }
+        }
+    }
+
+    /// Augmentation equals `J diag(P, R) J^T` with `J = [I 0; G_x 0 G_z]`.
+    #[test]
+    fn augmentation_equals_the_dense_transform() {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let n = 3 + 2 * 2;
+        let p = random_spd(n, &mut rng);
+        let r = Matrix2::new(0.3, 0.05, 0.05, 0.2);
+        let inv = slam_core::InverseMeasurement {
+            landmark: Point2::new(1.0, 2.0),
+            jac_pose: Matrix2x3::from_fn(|_, _| rng.random_range(-1.0..1.0)),
+            jac_measurement: Matrix2::from_fn(|_, _| rng.random_range(-1.0..1.0)),
+        };
+        let mut j = DMatrix::zeros(n + 2, n + 2);
+        for i in 0..n {
+            j[(i, i)] = 1.0;
+        }
+        for a in 0..2 {
+            for q in 0..3 {
+                j[(n + a, q)] = inv.jac_pose[(a, q)];
+            }
+            for q in 0..2 {
+                j[(n + a, n + q)] = inv.jac_measurement[(a, q)];
+            }
+        }
+        let mut big = DMatrix::zeros(n + 2, n + 2);
+        big.view_mut((0, 0), (n, n)).copy_from(&p);
+        big.view_mut((n, n), (2, 2)).copy_from(&r);
+        let expected = &j * big * j.transpose();
+        // Capacity exactly n: the growth path (reallocation) is exercised too.
+        let mut cov = store(&p, n);
+        let mut mean = vec![0.0; n];
+        augment(&mut mean, &mut cov, &inv, &r);
+        assert_eq!(mean.len(), n + 2);
+        assert!((dense(&cov) - expected).abs().max() < 1e-12);
+    }
+}
