@@ -160,19 +160,19 @@ fn landmark_covariance_determinants_never_increase() {
         let mut checks = 0;
         for s in &sim.log.steps {
             f.step(s).unwrap();
-            for id in 0..sim.landmarks.len() {
+            for (id, last) in last.iter_mut().enumerate() {
                 let Some(slot) = f.state().landmarks().iter().position(|l| l.id.map(|i| i.0) == Some(id)) else {
                     continue;
                 };
                 let det = f.landmark(slot).unwrap().1.determinant();
-                if let Some(prev) = last[id] {
+                if let Some(prev) = *last {
                     assert!(
                         det <= prev * (1.0 + 1e-12),
                         "seed {seed} landmark {id}: det {prev} -> {det}"
                     );
                     checks += 1;
                 }
-                last[id] = Some(det);
+                *last = Some(det);
             }
         }
         assert!(checks > 100);
