@@ -99,9 +99,12 @@ pub(crate) fn apply(
                 vr[c] = v[c * n + r];
             }
             let row = cov.row_mut(r);
-            for (c, &s) in vr.iter().enumerate() {
-                for (p, vc) in row.iter_mut().zip(&v[c * n..(c + 1) * n]) {
-                    *p -= s * vc;
+            // Components in pairs (2k is even): one sweep of the row per observation.
+            for c in (0..k2).step_by(2) {
+                let (s0, s1) = (vr[c], vr[c + 1]);
+                let (v0, v1) = (&v[c * n..(c + 1) * n], &v[(c + 1) * n..(c + 2) * n]);
+                for ((p, a), b) in row.iter_mut().zip(v0).zip(v1) {
+                    *p -= s0 * a + s1 * b;
                 }
             }
         }
@@ -111,10 +114,11 @@ pub(crate) fn apply(
                 vr[c] = v[c * n + r];
             }
             let row = cov.row_mut(r);
-            for (c, &s) in vr.iter().enumerate() {
-                let vc = &v[c * n..(c + 1) * n];
+            for c in (0..k2).step_by(2) {
+                let (s0, s1) = (vr[c], vr[c + 1]);
+                let (v0, v1) = (&v[c * n..(c + 1) * n], &v[(c + 1) * n..(c + 2) * n]);
                 for &col in active.iter() {
-                    row[col] -= s * vc[col];
+                    row[col] -= s0 * v0[col] + s1 * v1[col];
                 }
             }
         }
