@@ -1,6 +1,52 @@
 //! Graph SLAM: the whole path and map as a (sparse) least-squares problem.
 //!
-//! Linear Omega/Xi SLAM, nonlinear Gauss-Newton / Levenberg-Marquardt and g2o I/O arrive
-//! with the graph issue.
+//! The nonlinear back end follows the factor-graph formulation of Dellaert & Kaess,
+//! *Factor graphs for robot perception* (2017), and the g2o file conventions
+//! (Kümmerle et al., *g2o: a general framework for graph optimization*, ICRA 2011):
+//!
+//! - [`key`]: typed variable keys ([`PoseKey`], [`PointKey`], [`Key`]);
+//! - [`values`]: [`Values`], the estimate of every variable;
+//! - [`noise`]: [`Information`] matrices and their square roots (whitening);
+//! - [`factor`]: [`Factor`]s (pose prior, SE(2) between, pose-landmark, range-bearing);
+//! - [`robust`]: [`RobustKernel`]s applied by IRLS;
+//! - [`graph`]: [`Graph`], factors plus fixed variables;
+//! - [`optimizer`]: [`GaussNewton`] and [`LevenbergMarquardt`] on sparse normal equations;
+//! - [`io`]: g2o reading and writing.
+//!
+//! ```
+//! use slam_graph::{Factor, Graph, Information, LevenbergMarquardt, OptimizerParams, PoseKey, Values};
+//! use slam_core::Pose2;
+//! let info = Information::isotropic(3, 0.1, "odometry").unwrap();
+//! let mut graph = Graph::new();
+//! graph.add_factor(Factor::between(PoseKey(0), PoseKey(1), Pose2::new(1.0, 0.0, 0.0), info).unwrap());
+//! let mut values = Values::new();
+//! values.insert(PoseKey(0), Pose2::identity());
+//! values.insert(PoseKey(1), Pose2::new(0.5, 0.3, 0.2));
+//! let result = LevenbergMarquardt::new(OptimizerParams::default()).optimize(&graph, values).unwrap();
+//! let p1 = result.values.get(PoseKey(1)).unwrap();
+//! assert!((p1.x - 1.0).abs() < 1e-9 && p1.y.abs() < 1e-9);
+//! ```
 
+pub mod error;
+pub mod factor;
+pub mod graph;
+pub mod init;
+pub mod io;
+pub mod key;
 pub mod linear;
+pub mod noise;
+pub mod optimizer;
+mod problem;
+pub mod robust;
+mod sparse;
+pub mod values;
+
+pub use error::{GraphError, Result};
+pub use factor::{ErrorJacobians, Factor, Measurement, Var};
+pub use graph::Graph;
+pub use key::{Key, PointKey, PoseKey, VariableKey};
+pub use noise::Information;
+pub use optimizer::{GaussNewton, IterationRecord, LevenbergMarquardt, OptimizationResult, OptimizerParams};
+pub use problem::Gauge;
+pub use robust::RobustKernel;
+pub use values::Values;

@@ -1,0 +1,131 @@
+//! Robust kernels applied by iteratively reweighted least squares (IRLS).
+//!
+//! A kernel `rho(s)` replaces a factor's squared whitened error `s = r^T r`. Every kernel is
+//! applied the same way: the whitened residual and Jacobians are scaled by `sqrt(w)` with
+//! `w = rho'(s)` (Zhang, *Parameter estimation techniques*, 1997, sec. 5; Triggs et al.,
+//! *Bundle adjustment - a modern synthesis*, 2000, sec. 4.3), and the cost is `rho(s)`.
+//! The kernel parameters are on the chi2 (squared) scale as in g2o: a Huber kernel of width
+//! `k` is quadratic for `sqrt(s) <= k`.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{GraphError, Result};
+
+/// A robust kernel with its width parameter.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum RobustKernel {
+    /// Huber: `rho = s` for `s <= k^2`, else `2 k sqrt(s) - k^2` (Huber 1964).
+    Huber(f64),
+    /// Cauchy: `rho = c^2 ln(1 + s / c^2)`.
+    Cauchy(f64),
+    /// Geman-McClure: `rho = c^2 s / (c^2 + s)` (Geman & McClure 1987).
+    GemanMcClure(f64),
+    /// Dynamic covariance scaling: the error is scaled by `m = min(1, 2 phi / (phi + s))`,
+    /// `rho = m^2 s` (Agarwal, Tipaldi, Spinello, Stachniss & Burgard, ICRA 2013, eq. 15);
+    /// IRLS weight `m^2` as in g2o's `RobustKernelDCS`.
+    Dcs(f64),
+}
+
+impl RobustKernel {
+    /// Parse `name:width`, e.g. `huber:1.345`, `cauchy:1`, `gm:1`, `dcs:1`.
+    pub fn parse(spec: &str) -> Result<Self> {
+        let bad = |reason: String| GraphError::InvalidParameter {
+            name: "robust".into(),
+            reason,
+        };
+        let (name, width) = spec
+            .split_once(':')
+            .ok_or_else(|| bad(format!("`{spec}` is not NAME:WIDTH")))?;
+        let w: f64 = width
+            .parse()
+            .map_err(|_| bad(format!("width `{width}` is not a number")))?;
+        if !(w.is_finite() && w > 0.0) {
+            return Err(bad(format!("width {w} must be finite and > 0")));
+        }
+        match name.to_ascii_lowercase().as_str() {
+            "huber" => Ok(Self::Huber(w)),
+            "cauchy" => Ok(Self::Cauchy(w)),
+            "gm" | "geman-mcclure" | "gemanmcclure" => Ok(Self::GemanMcClure(w)),
+            "dcs" => Ok(Self::Dcs(w)),
+            other => Err(bad(format!("unknown kernel `{other}` (huber, cauchy, gm, dcs)"))),
+        }
+    }
+
+    /// `(rho(s), w(s))`: the robust cost and the IRLS weight for squared error `s`.
+    pub fn evaluate(&self, s: f64) -> (f64, f64) {
+        match *self {
+            Self::Huber(k) => {
+                if s <= k * k {
+                    (s, 1.0)
+                } else {
+                    let e = s.sqrt();
+                    (2.0 * k * e - k * k, k / e)
+                }
+            }
+            Self::Cauchy(c) => {
+                let c2 = c * c;
+                (c2 * (s / c2).ln_1p(), 1.0 / (1.0 + s / c2))
+            }
+            Self::GemanMcClure(c) => {
+                let c2 = c * c;
+                let d = c2 + s;
+                (c2 * s / d, c2 * c2 / (d * d))
+            }
+            Self::Dcs(phi) => {
+                if s <= phi {
+                    (s, 1.0)
+                } else {
+                    let m = 2.0 * phi / (phi + s);
+                    (m * m * s, m * m)
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn weights_are_the_derivative_of_the_cost() {
+        // DCS uses the g2o weight m^2, not d rho / ds, so it is checked separately.
+        for k in [
+            RobustKernel::Huber(1.3),
+            RobustKernel::Cauchy(0.7),
+            RobustKernel::GemanMcClure(2.0),
+        ] {
+            for s in [0.01, 0.5, 1.0, 3.0, 25.0] {
+                let h = 1e-6 * s;
+                let d = (k.evaluate(s + h).0 - k.evaluate(s - h).0) / (2.0 * h);
+                let w = k.evaluate(s).1;
+                assert!((d - w).abs() < 1e-6 * w.max(1.0), "{k:?} at {s}: {d} vs {w}");
+            }
+        }
+    }
+
+    #[test]
+    fn kernels_are_quadratic_near_zero_and_down_weight_outliers() {
+        for k in [
+            RobustKernel::Huber(1.0),
+            RobustKernel::Cauchy(1.0),
+            RobustKernel::GemanMcClure(1.0),
+            RobustKernel::Dcs(1.0),
+        ] {
+            let (c, w) = k.evaluate(1e-8);
+            assert!((c - 1e-8).abs() < 1e-12 && (w - 1.0).abs() < 1e-6, "{k:?}");
+            assert!(k.evaluate(100.0).1 < 0.25, "{k:?}");
+        }
+        // DCS scale: s = 3 phi gives m = 0.5.
+        assert!((RobustKernel::Dcs(2.0).evaluate(6.0).1 - 0.25).abs() < 1e-15);
+    }
+
+    #[test]
+    fn parses_specs_and_rejects_bad_ones() {
+        assert_eq!(RobustKernel::parse("huber:2.5").unwrap(), RobustKernel::Huber(2.5));
+        assert_eq!(RobustKernel::parse("DCS:1").unwrap(), RobustKernel::Dcs(1.0));
+        assert!(RobustKernel::parse("huber").is_err());
+        assert!(RobustKernel::parse("huber:-1").is_err());
+        assert!(RobustKernel::parse("tukey:1").is_err());
+    }
+}

@@ -1,0 +1,306 @@
+//! Block-sparse normal equations `H dx = -g` and their sparse Cholesky factorization.
+//!
+//! The sparsity of `H = J^T J` is known from the graph: one dense block per variable on the
+//! diagonal and one per pair of variables sharing a factor. The upper triangle is laid out
+//! once in compressed-column form, with the position of every block recorded, so each
+//! iteration only overwrites numbers. A fill-reducing approximate-minimum-degree ordering
+//! (Amestoy, Davis & Duff, SIAM J. Matrix Anal. Appl. 17(4), 1996) is computed on the
+//! variable graph and expanded to scalars, and the symbolic Cholesky analysis is done once
+//! (faer `factorize_symbolic_cholesky`); every iteration (and every Levenberg-Marquardt
+//! damping retry) runs only the numeric factorization.
+
+use std::collections::HashMap;
+
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::perm::PermRef;
+use faer::sparse::linalg::amd;
+use faer::sparse::linalg::cholesky::{
+    CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky,
+};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMat, SymbolicSparseColMatRef};
+use faer::{Conj, MatMut, Par, Side};
+use nalgebra::{Matrix3, Vector3};
+
+use crate::error::{GraphError, Result};
+
+/// Position in the value array of one `dim_r x dim_c` block of the upper triangle: entry
+/// `(i, j)` of the block is at `start[j] + i`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct BlockPosition {
+    start: [usize; 3],
+}
+
+/// The upper-triangular block structure of `H`, its values, and the reusable symbolic
+/// Cholesky factorization.
+pub(crate) struct NormalEquations {
+    /// Scalar offset of each free variable's block.
+    offsets: Vec<usize>,
+    /// Dimension of each free variable.
+    dims: Vec<usize>,
+    n: usize,
+    structure: SymbolicSparseColMat<usize>,
+    /// Values of the upper triangle of `H` (assembled).
+    pub(crate) values: Vec<f64>,
+    /// Values handed to the factorization (assembled plus damping).
+    damped: Vec<f64>,
+    diagonal: Vec<usize>,
+    /// Gradient `g = J^T r`.
+    pub(crate) gradient: Vec<f64>,
+    blocks: HashMap<(usize, usize), BlockPosition>,
+    symbolic: SymbolicCholesky<usize>,
+    factor_values: Vec<f64>,
+    scratch: MemBuffer,
+    par: Par,
+}
+
+/// A failed numeric factorization: the free variable whose pivot was not positive.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct NotPositiveDefinite {
+    pub(crate) variable: usize,
+}
+
+impl NormalEquations {
+    /// Lay out `H` for free variables of the given dimensions and the given pairs of
+    /// variables (each pair once or more, any order) that share a factor.
+    pub(crate) fn new(dims: Vec<usize>, pairs: &[(usize, usize)], par: Par) -> Result<Self> {
+        let nv = dims.len();
+        let mut offsets = Vec::with_capacity(nv);
+        let mut n = 0;
+        for &d in &dims {
+            offsets.push(n);
+            n += d;
+        }
+        // Row blocks of each block column (upper triangle: row < column).
+        let mut rows_of: Vec<Vec<usize>> = vec![Vec::new(); nv];
+        for &(a, b) in pairs {
+            if a != b {
+                let (r, c) = if a < b { (a, b) } else { (b, a) };
+                rows_of[c].push(r);
+            }
+        }
+        for r in &mut rows_of {
+            r.sort_unstable();
+            r.dedup();
+        }
+        let order = block_amd_ordering(&rows_of, &dims, &offsets, n)?;
+
+        let mut col_ptr = Vec::with_capacity(n + 1);
+        let mut row_idx = Vec::new();
+        let mut diagonal = Vec::with_capacity(n);
+        let mut blocks = HashMap::new();
+        col_ptr.push(0);
+        for c in 0..nv {
+            let mut starts: Vec<[usize; 3]> = vec![[0; 3]; rows_of[c].len() + 1];
+            for kc in 0..dims[c] {
+                for (start, &r) in starts.iter_mut().zip(&rows_of[c]) {
+                    start[kc] = row_idx.len();
+                    row_idx.extend(offsets[r]..offsets[r] + dims[r]);
+                }
+                if let Some(last) = starts.last_mut() {
+                    last[kc] = row_idx.len();
+                }
+                row_idx.extend(offsets[c]..=offsets[c] + kc);
+                diagonal.push(row_idx.len() - 1);
+                col_ptr.push(row_idx.len());
+            }
+            for (slot, &r) in rows_of[c].iter().enumerate() {
+                blocks.insert((r, c), BlockPosition { start: starts[slot] });
+            }
+            blocks.insert(
+                (c, c),
+                BlockPosition {
+                    start: starts[rows_of[c].len()],
+                },
+            );
+        }
+        let nnz = row_idx.len();
+        let structure = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
+        let perm = PermRef::new_checked(&order.0, &order.1, n);
+        let symbolic = factorize_symbolic_cholesky(
+            structure.as_ref(),
+            Side::Upper,
+            SymmetricOrdering::Custom(perm),
+            CholeskySymbolicParams::default(),
+        )
+        .map_err(|e| GraphError::Sparse(format!("symbolic Cholesky: {e:?}")))?;
+        let scratch = MemBuffer::new(StackReq::any_of(&[
+            symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
+            symbolic.solve_in_place_scratch::<f64>(crate::sparse::SOLVE_BATCH, par),
+        ]));
+        let factor_values = vec![0.0; symbolic.len_val()];
+        Ok(Self {
+            offsets,
+            dims,
+            n,
+            structure,
+            values: vec![0.0; nnz],
+            damped: vec![0.0; nnz],
+            diagonal,
+            gradient: vec![0.0; n],
+            blocks,
+            symbolic,
+            factor_values,
+            scratch,
+            par,
+        })
+    }
+
+    /// Number of scalar unknowns.
+    pub(crate) fn dim(&self) -> usize {
+        self.n
+    }
+
+    /// Scalar offset of a free variable.
+    pub(crate) fn offset(&self, var: usize) -> usize {
+        self.offsets[var]
+    }
+
+    /// Number of nonzeros in the Cholesky factor.
+    pub(crate) fn factor_nnz(&self) -> usize {
+        self.symbolic.len_val()
+    }
+
+    /// Position of block `(r, c)`, `r <= c`, for the scatter.
+    pub(crate) fn block(&self, r: usize, c: usize) -> Option<BlockPosition> {
+        self.blocks.get(&(r, c)).copied()
+    }
+
+    /// Zero `H` and `g` before an assembly.
+    pub(crate) fn clear(&mut self) {
+        self.values.fill(0.0);
+        self.gradient.fill(0.0);
+    }
+
+    /// `g_v += J^T r` for free variable `v`.
+    pub(crate) fn add_gradient(&mut self, v: usize, jt_r: &Vector3<f64>) {
+        let o = self.offsets[v];
+        for k in 0..self.dims[v] {
+            self.gradient[o + k] += jt_r[k];
+        }
+    }
+
+    /// Add `block` (`dim_r x dim_c`) to the `(r, c)` block, `r < c`; or, when `r == c`,
+    /// its upper triangle to the diagonal block.
+    pub(crate) fn add_block(&mut self, pos: BlockPosition, r: usize, c: usize, block: &Matrix3<f64>) {
+        let (dr, dc) = (self.dims[r], self.dims[c]);
+        for j in 0..dc {
+            let rows = if r == c { j + 1 } else { dr };
+            let s = pos.start[j];
+            for i in 0..rows {
+                self.values[s + i] += block[(i, j)];
+            }
+        }
+    }
+
+    /// The largest diagonal entry of `H`.
+    pub(crate) fn max_diagonal(&self) -> f64 {
+        self.diagonal.iter().map(|&p| self.values[p]).fold(0.0, f64::max)
+    }
+
+    /// The damping matrix `D` (diagonal) for `H + lambda D`: the identity, or Marquardt's
+    /// `diag(H)` clamped to `[min, max]`.
+    pub(crate) fn damping_diagonal(&self, marquardt: Option<(f64, f64)>, out: &mut [f64]) {
+        match marquardt {
+            None => out.fill(1.0),
+            Some((lo, hi)) => {
+                for (o, &p) in out.iter_mut().zip(&self.diagonal) {
+                    *o = self.values[p].clamp(lo, hi);
+                }
+            }
+        }
+    }
+
+    /// Factor `H + lambda diag(d)` numerically (symbolic analysis reused).
+    pub(crate) fn factorize(&mut self, lambda: f64, d: &[f64]) -> std::result::Result<(), NotPositiveDefinite> {
+        self.damped.copy_from_slice(&self.values);
+        if lambda != 0.0 {
+            for (&p, &dk) in self.diagonal.iter().zip(d) {
+                self.damped[p] += lambda * dk;
+            }
+        }
+        let a = SparseColMatRef::new(self.structure.as_ref(), &self.damped);
+        let stack = MemStack::new(&mut self.scratch);
+        match self.symbolic.factorize_numeric_llt(
+            &mut self.factor_values,
+            a,
+            Side::Upper,
+            LltRegularization::default(),
+            self.par,
+            stack,
+            Default::default(),
+        ) {
+            Ok(_) => Ok(()),
+            Err(faer::linalg::cholesky::llt::factor::LltError::NonPositivePivot { index }) => {
+                let column = self.symbolic.perm().map_or(index, |p| p.arrays().0[index]);
+                Err(NotPositiveDefinite {
+                    variable: self.variable_of_column(column),
+                })
+            }
+        }
+    }
+
+    /// The free variable that scalar column `col` belongs to.
+    pub(crate) fn variable_of_column(&self, col: usize) -> usize {
+        self.offsets.partition_point(|&o| o <= col).saturating_sub(1)
+    }
+
+    /// Solve `(H + lambda I) X = B` in place with the last factorization; `rhs` holds
+    /// `B` column-major with `n` rows.
+    pub(crate) fn solve_in_place(&mut self, rhs: &mut [f64]) {
+        let k = rhs.len() / self.n.max(1);
+        let llt = LltRef::new(&self.symbolic, &self.factor_values);
+        let stack = MemStack::new(&mut self.scratch);
+        llt.solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(rhs, self.n, k),
+            self.par,
+            stack,
+        );
+    }
+}
+
+/// Right-hand sides solved per call when many columns are needed (marginals).
+pub(crate) const SOLVE_BATCH: usize = 48;
+
+/// AMD ordering of the variable (block) graph, expanded to a scalar permutation
+/// `(forward, inverse)`: ordering blocks keeps each variable's entries together, and the
+/// block graph is 2-3x smaller than the scalar one.
+fn block_amd_ordering(
+    rows_of: &[Vec<usize>],
+    dims: &[usize],
+    offsets: &[usize],
+    n: usize,
+) -> Result<(Vec<usize>, Vec<usize>)> {
+    let nv = dims.len();
+    let mut col_ptr = Vec::with_capacity(nv + 1);
+    let mut row_idx = Vec::new();
+    col_ptr.push(0);
+    for (c, rows) in rows_of.iter().enumerate() {
+        row_idx.extend_from_slice(rows);
+        row_idx.push(c);
+        col_ptr.push(row_idx.len());
+    }
+    let nnz = row_idx.len();
+    let pattern = SymbolicSparseColMatRef::new_checked(nv, nv, &col_ptr, None, &row_idx);
+    let mut fwd = vec![0usize; nv];
+    let mut inv = vec![0usize; nv];
+    let mut mem = MemBuffer::new(amd::order_scratch::<usize>(nv, nnz));
+    amd::order(
+        &mut fwd,
+        &mut inv,
+        pattern,
+        amd::Control::default(),
+        MemStack::new(&mut mem),
+    )
+    .map_err(|e| GraphError::Sparse(format!("AMD ordering: {e:?}")))?;
+    let mut scalar_fwd = Vec::with_capacity(n);
+    for &b in &fwd {
+        scalar_fwd.extend(offsets[b]..offsets[b] + dims[b]);
+    }
+    let mut scalar_inv = vec![0usize; n];
+    for (i, &s) in scalar_fwd.iter().enumerate() {
+        scalar_inv[s] = i;
+    }
+    Ok((scalar_fwd, scalar_inv))
+}

@@ -1,0 +1,68 @@
+//! Must-show numbers: initial and final g2o chi2 on the public datasets against the
+//! values recomputed in the data README (section 3.2).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use slam_core::datasets::dataset_path;
+use slam_graph::io::g2o;
+use slam_graph::{LevenbergMarquardt, OptimizerParams};
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs()
+}
+
+/// Read `file`, check chi2 at the file's vertices, optimize with LM, check the minimum.
+fn check(file: &str, initial: f64, minimum: f64) {
+    let path = match dataset_path(file) {
+        Ok(p) => p,
+        Err(reason) => {
+            println!("skipping: {reason}");
+            return;
+        }
+    };
+    let f = g2o::read(&path).unwrap();
+    let chi2 = f.graph.chi2(&f.values).unwrap();
+    assert!(rel(chi2, initial) < 1e-6, "{file}: initial chi2 {chi2} vs {initial}");
+    let result = LevenbergMarquardt::new(OptimizerParams::default())
+        .optimize(&f.graph, f.values.clone())
+        .unwrap();
+    let final_chi2 = f.graph.chi2(&result.values).unwrap();
+    println!(
+        "{file}: chi2 {chi2} -> {final_chi2} in {} iterations, {:.3} s ({})",
+        result.iterations, result.solve_seconds, result.termination
+    );
+    assert!(result.converged, "{file}: {}", result.termination);
+    assert!(
+        rel(final_chi2, minimum) < 1e-6,
+        "{file}: final chi2 {final_chi2} vs {minimum}"
+    );
+    assert!((result.final_cost - final_chi2).abs() <= 1e-9 * final_chi2);
+}
+
+#[test]
+fn m3500() {
+    check("pose_graph_2d/M3500.g2o", 2566667.6592, 137.912951);
+}
+
+#[test]
+fn intel() {
+    check("pose_graph_2d/intel.g2o", 551.735731, 45.0046958);
+}
+
+#[test]
+fn ais2klinik() {
+    check("pose_graph_2d/ais2klinik.g2o", 1297393.8991, 172.815579);
+}
+
+#[test]
+fn dlr_landmarks() {
+    check("landmark_2d/dlr/dlr.g2o", 369655329.23, 56860.3527);
+}
+
+#[test]
+fn freiburg_simulation_landmarks() {
+    check(
+        "landmark_2d/freiburg_course/simulation-pose-landmark.g2o",
+        3030.31304,
+        474.099540,
+    );
+}
