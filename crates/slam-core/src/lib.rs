@@ -12,7 +12,7 @@
 //!   world-frame offset, robot-frame offset);
 //! - [`data`]: the types that flow between crates ([`Control`], [`Observation`], [`Step`],
 //!   [`Log`], [`Estimate`]), all serde;
-//! - [`slam`]: the [`OnlineSlam`] trait every online back end implements;
+//! - [`online`]: the [`OnlineSlam`] trait every online back end implements;
 //! - [`datasets`]: where the public benchmark files are (`$SLAM_DATA_DIR`);
 //! - [`numdiff`]: the central-difference Jacobian checker used by every test.
 //!
@@ -28,7 +28,7 @@ pub mod measurement;
 pub mod motion;
 pub mod numdiff;
 pub mod pose;
-pub mod slam;
+pub mod online;
 
 pub use angle::wrap_angle;
 pub use data::{
@@ -46,4 +46,4 @@ pub use motion::{
     VelocityMotion, WorldTranslation,
 };
 pub use pose::{Point2, Pose2};
-pub use slam::{BoxError, DynOnlineSlam, OnlineSlam, run_log};
+pub use online::{BoxError, DynOnlineSlam, OnlineSlam, run_log};

@@ -97,6 +97,9 @@ pub struct FastSlamConfig {
     pub candidates: CandidateSearch,
     /// Negative evidence, if any.
     pub existence: Option<ExistenceModel>,
+    /// Lower bound on one observation's log-likelihood in the weight, so one outlier
+    /// detection cannot wipe out an otherwise good particle (`None`: no bound).
+    pub min_log_likelihood: Option<f64>,
     /// Seed of every random draw.
     pub seed: u64,
 }
@@ -113,6 +116,7 @@ impl FastSlamConfig {
             new_landmark_likelihood: 1e-3,
             candidates: CandidateSearch::ById,
             existence: None,
+            min_log_likelihood: None,
             seed,
         }
     }
@@ -530,7 +534,8 @@ impl FastSlam {
             match d.association {
                 Association::Landmark(key) => {
                     if let Some((nu, s)) = d.weight_terms {
-                        log_w += log_normal2(&nu, &s)?;
+                        let l = log_normal2(&nu, &s)?;
+                        log_w += self.config.min_log_likelihood.map_or(l, |floor| l.max(floor));
                     }
                     self.update_landmark(&mut particle, key as u64, &o.z)?;
                     seen.insert(key as u64);
