@@ -2,6 +2,16 @@
 
 use clap::{Parser, Subcommand};
 
+/// One module per command (and the helpers they share).
+mod cli {
+    pub mod backends;
+    pub mod eval;
+    pub mod input;
+    pub mod optimize;
+    pub mod run;
+    pub mod simulate;
+}
+
 /// SLAM toolkit: EKF SLAM, FastSLAM and graph SLAM with swappable data association.
 #[derive(Debug, Parser)]
 #[command(name = "slam", version, about)]
@@ -14,14 +24,33 @@ struct Cli {
 enum Command {
     /// List the back ends, models and datasets this build knows.
     Info,
+    /// Simulate a scenario and write its log as JSON.
+    Simulate(cli::simulate::Args),
+    /// Evaluate a saved estimate against a saved log.
+    Eval(cli::eval::Args),
+    /// Run a back end over a scenario or dataset and print its metrics.
+    Run(cli::run::Args),
+    /// Optimize a g2o pose graph or landmark graph (batch graph SLAM).
+    Optimize(cli::optimize::Args),
 }
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
-    match cli.command {
+    let result = match cli.command {
         None | Some(Command::Info) => {
             print_info();
-            std::process::ExitCode::SUCCESS
+            Ok(())
+        }
+        Some(Command::Simulate(args)) => cli::simulate::execute(&args),
+        Some(Command::Eval(args)) => cli::eval::execute(&args),
+        Some(Command::Run(args)) => cli::run::execute(&args),
+        Some(Command::Optimize(args)) => cli::optimize::execute(&args),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(message) => {
+            eprintln!("error: {message}");
+            std::process::ExitCode::FAILURE
         }
     }
 }
@@ -34,8 +63,11 @@ fn print_info() {
     );
     println!();
     println!("motion models:      odometry_increment, rot_trans_rot_odometry, velocity, ackermann, world_translation");
-    println!("measurement models: range_bearing, world_offset");
-    println!("back ends:          (EKF, FastSLAM and graph SLAM land with their issues)");
+    println!("measurement models: range_bearing, world_offset, robot_frame_offset");
+    println!("back ends:          {}", cli::backends::BACKENDS.join(", "));
+    println!("scenarios:          {}", slam::sim::Scenario::NAMES.join(", "));
+    let kinds: Vec<&str> = slam::sim::datasets::DatasetKind::ALL.iter().map(|(n, _)| *n).collect();
+    println!("datasets:           {}", kinds.join(", "));
     println!(
         "datasets folder:    {} ({})",
         data.display(),

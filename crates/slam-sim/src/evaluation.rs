@@ -9,6 +9,12 @@ use crate::metrics::{PosePair, ate, landmark_rmse, match_by_time, pose_nees, rpe
 /// pose (GPS fixes fall between the estimate's steps).
 pub const DEFAULT_MAX_DT: f64 = 0.05;
 
+/// Poses whose covariance has `min eigenvalue <= NEES_MIN_CONDITION * max eigenvalue` are
+/// left out of the NEES mean: a numerically singular covariance (the start, or the first
+/// steps of a two-input motion model, whose covariance has rank 2) turns second-order errors
+/// into arbitrarily large NEES values.
+pub const NEES_MIN_CONDITION: f64 = 1e-9;
+
 /// Separation, in matched poses, of the relative pose error.
 pub const DEFAULT_RPE_DELTA: usize = 10;
 
@@ -40,8 +46,8 @@ pub struct Evaluation {
     pub landmarks: usize,
     /// Estimated landmarks matched to true ones by id.
     pub matched_landmarks: usize,
-    /// Mean pose NEES over the matched poses with a positive-definite covariance and a
-    /// reference heading (3 for a consistent estimator).
+    /// Mean pose NEES over the matched poses with a reference heading and a covariance that
+    /// is not numerically singular (see [`NEES_MIN_CONDITION`]); 3 for a consistent estimator.
     pub nees_mean: Option<f64>,
 }
 
@@ -84,6 +90,8 @@ fn nees_mean(pairs: &[PosePair]) -> Option<f64> {
         .filter_map(|p| {
             let heading = p.reference.heading?;
             let cov = p.estimate.covariance?;
+            let eig = cov.symmetric_eigenvalues();
+            (eig.min() > NEES_MIN_CONDITION * eig.max()).then_some(())?;
             let truth = Pose2::new(p.reference.position.x, p.reference.position.y, heading);
             pose_nees(&p.estimate.pose, &cov, &truth).ok()
         })

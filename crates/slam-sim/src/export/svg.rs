@@ -225,12 +225,27 @@ impl Plot {
         );
         for (i, s) in labelled.iter().enumerate() {
             let cy = y + 14.0 + 18.0 * i as f64;
+            let key = Series {
+                label: None,
+                color: s.color.clone(),
+                layer: match &s.layer {
+                    Layer::Points { marker, .. } => Layer::Points {
+                        points: vec![Point2::new(x + 19.0, cy)],
+                        marker: *marker,
+                    },
+                    Layer::Path { dashed, .. } => Layer::Path {
+                        points: vec![Point2::new(x + 8.0, cy), Point2::new(x + 30.0, cy)],
+                        dashed: *dashed,
+                    },
+                    Layer::Ellipses { .. } => Layer::Ellipses {
+                        ellipses: vec![(Point2::new(x + 19.0, cy), 11.0, 5.0, 0.0)],
+                    },
+                },
+            };
+            write_series(out, &key, &|p: &Point2| (p.x, p.y), 1.0);
             let _ = writeln!(
                 out,
-                r#"<line x1="{}" y1="{cy}" x2="{}" y2="{cy}" stroke="{}" stroke-width="3"/><text x="{}" y="{}">{}</text>"#,
-                x + 8.0,
-                x + 30.0,
-                s.color,
+                r#"<text x="{}" y="{}">{}</text>"#,
                 x + 38.0,
                 cy + 4.0,
                 escape(s.label.as_deref().unwrap_or(""))
