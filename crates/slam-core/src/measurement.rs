@@ -136,13 +136,6 @@ impl MeasurementModel for RangeBearing {
     }
     fn inverse(&self, pose: &Pose2, z: &Vector2<f64>) -> Result<InverseMeasurement> {
         ensure_inputs_finite(pose, z, "range-bearing measurement")?;
-        if z[0] < 0.0 {
-            return Err(CoreError::InvalidParameter {
-                name: "range",
-                value: z[0],
-                reason: "a range cannot be negative",
-            });
-        }
         let (s, c) = z[1].sin_cos();
         let q = Point2::new(z[0] * c, z[0] * s);
         let dq_dz = Matrix2::new(c, -z[0] * s, s, z[0] * c);

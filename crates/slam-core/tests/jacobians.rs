@@ -404,7 +404,10 @@ fn models_reject_bad_input_with_named_errors() {
         rb.linearize(&Pose2::new(1.0, 1.0, 0.0), &Point2::new(1.0, 1.0)),
         Err(CoreError::Degenerate { .. })
     ));
-    assert!(rb.inverse(&Pose2::identity(), &Vector2::new(-1.0, 0.0)).is_err());
+    // A slightly negative range (Gaussian noise near zero range) inverts to the point behind.
+    let behind = rb.inverse(&Pose2::identity(), &Vector2::new(-0.01, 0.0)).unwrap().landmark;
+    assert!((behind - Point2::new(-0.01, 0.0)).norm() < 1e-15);
+    assert!(rb.inverse(&Pose2::identity(), &Vector2::new(f64::NAN, 0.0)).is_err());
     let bad = OdometryIncrement {
         covariance: Matrix3::new(1.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, 1.0),
     };
