@@ -200,14 +200,30 @@ fn stream_seed(seed: u64, step: u64, lane: u64) -> u64 {
 }
 
 /// Draw from N(mean, cov) for a symmetric positive semi-definite `cov` (singular allowed,
-/// e.g. zero turn noise): `mean + V sqrt(max(lambda, 0)) n` from the eigen decomposition.
+/// e.g. zero turn noise): `mean + L n` with the Cholesky factor L when `cov` is positive
+/// definite, else `mean + V sqrt(max(lambda, 0)) n` from the eigen decomposition.
 fn sample_psd<R: Rng + ?Sized>(mean: &DVector<f64>, cov: &DMatrix<f64>, rng: &mut R) -> DVector<f64> {
+    let n = DVector::from_fn(mean.len(), |_, _| StandardNormal.sample(rng));
+    if let Some(chol) = cov.clone().cholesky() {
+        return mean + chol.l() * n;
+    }
     let eig = cov.clone().symmetric_eigen();
-    let n = DVector::from_fn(mean.len(), |i, _| {
-        let z: f64 = StandardNormal.sample(rng);
-        z * eig.eigenvalues[i].max(0.0).sqrt()
-    });
-    mean + eig.eigenvectors * n
+    let scaled = DVector::from_fn(mean.len(), |i, _| n[i] * eig.eigenvalues[i].max(0.0).sqrt());
+    mean + eig.eigenvectors * scaled
+}
+
+/// [`sample_psd`] for a pose: `mean (+) L n` on the stack when the 3x3 covariance is positive
+/// definite (the usual case), the eigen route otherwise.
+fn sample_pose<R: Rng + ?Sized>(mean: &Pose2, cov: &Matrix3<f64>, rng: &mut R) -> Pose2 {
+    let d: Vector3<f64> = match cov.cholesky() {
+        Some(chol) => chol.l() * Vector3::from_fn(|_, _| StandardNormal.sample(rng)),
+        None => {
+            let m = DVector::zeros(3);
+            let s = sample_psd(&m, &DMatrix::from_column_slice(3, 3, cov.as_slice()), rng);
+            Vector3::new(s[0], s[1], s[2])
+        }
+    };
+    Pose2::new(mean.x + d[0], mean.y + d[1], mean.theta + d[2])
 }
 
 /// `ln N(nu; 0, S)` for a 2x2 S, or an error naming S when it is not positive definite.
@@ -282,15 +298,12 @@ impl FastSlam {
         measurement.validate()?;
         let mut rng = ChaCha8Rng::seed_from_u64(stream_seed(config.seed, u64::MAX, 0));
         let m = config.particles;
-        let cov = DMatrix::from_column_slice(3, 3, initial_covariance.as_slice());
-        let mean = DVector::from_column_slice(initial_pose.to_vector().as_slice());
         let particles = (0..m)
             .map(|_| {
                 let pose = if initial_covariance.iter().all(|v| *v == 0.0) {
                     initial_pose
                 } else {
-                    let s = sample_psd(&mean, &cov, &mut rng);
-                    Pose2::new(s[0], s[1], s[2])
+                    sample_pose(&initial_pose, &initial_covariance, &mut rng)
                 };
                 Particle {
                     pose,
@@ -496,9 +509,7 @@ impl FastSlam {
             sigma = i_kh * sigma * i_kh.transpose() + k * q_j * k.transpose();
             sigma = 0.5 * (sigma + sigma.transpose());
         }
-        let mean = DVector::from_column_slice(mu.to_vector().as_slice());
-        let s = sample_psd(&mean, &DMatrix::from_column_slice(3, 3, sigma.as_slice()), rng);
-        Ok(Pose2::new(s[0], s[1], s[2]))
+        Ok(sample_pose(&mu, &sigma, rng))
     }
 
     /// Propagate, associate, update and weight one particle; returns the new particle.
@@ -529,7 +540,7 @@ impl FastSlam {
             }
         };
 
-        let mut seen = HashSet::new();
+        let mut seen = Vec::with_capacity(observations.len());
         for (o, d) in observations.iter().zip(&decisions) {
             match d.association {
                 Association::Landmark(key) => {
@@ -538,12 +549,12 @@ impl FastSlam {
                         log_w += self.config.min_log_likelihood.map_or(l, |floor| l.max(floor));
                     }
                     self.update_landmark(&mut particle, key as u64, &o.z)?;
-                    seen.insert(key as u64);
+                    seen.push(key as u64);
                 }
                 Association::New => {
                     log_w += self.config.new_landmark_likelihood.ln();
                     let key = self.add_landmark(&mut particle, o)?;
-                    seen.insert(key);
+                    seen.push(key);
                 }
                 Association::Rejected => {}
             }
@@ -629,7 +640,7 @@ impl FastSlam {
 
     /// Landmarks within range and field of view that were not seen lose one count and are
     /// removed below the threshold.
-    fn apply_negative_evidence(&self, particle: &mut Particle, seen: &HashSet<u64>, e: &ExistenceModel) {
+    fn apply_negative_evidence(&self, particle: &mut Particle, seen: &[u64], e: &ExistenceModel) {
         let pose = particle.pose;
         let in_view: Vec<u64> = match self.config.candidates {
             CandidateSearch::Spatial { cell_size, .. } => {
