@@ -46,6 +46,14 @@ pub enum AssocError {
         /// Expected size (2 per pair).
         expected: usize,
     },
+    /// No strategy has this name.
+    #[error("unknown association strategy `{name}` (known: {known})")]
+    UnknownStrategy {
+        /// The name given.
+        name: String,
+        /// The names accepted.
+        known: String,
+    },
 }
 
 /// Result alias for `slam-assoc`.

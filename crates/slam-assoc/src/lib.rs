@@ -13,6 +13,7 @@
 //! - [`Gnn`]: one-to-one minimum total Mahalanobis distance ([`min_cost_assignment`]);
 //! - [`Jcbb`]: joint compatibility branch and bound (Neira & Tardos 2001);
 //! - [`MaximumLikelihood`]: the most likely landmark or a new one below `p0`, or sampled;
+//! - [`by_name`]: any of them from its command-line name ([`STRATEGIES`]);
 //! - [`CandidateTracker`]: provisional landmarks confirmed after k sightings, dropped when
 //!   missed m times in view.
 //!
@@ -29,6 +30,7 @@ pub mod jcbb;
 pub mod known;
 pub mod likelihood;
 pub mod mahalanobis;
+pub mod named;
 pub mod nearest;
 pub mod problem;
 
@@ -42,6 +44,7 @@ pub use jcbb::Jcbb;
 pub use known::KnownIds;
 pub use likelihood::{LikelihoodSelection, MaximumLikelihood};
 pub use mahalanobis::Mahalanobis;
+pub use named::{STRATEGIES, by_name};
 pub use nearest::NearestNeighbor;
 pub use problem::{
     Association, AssociationProblem, Associator, Candidate, JointInnovation, MEASUREMENT_DIM, Pairing,
