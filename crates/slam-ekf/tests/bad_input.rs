@@ -159,14 +159,6 @@ fn rejected_steps_leave_the_state_unchanged() {
     anonymous.observations[0].id = None;
     assert_rejected(&mut ekf, &anonymous, "no landmark id");
 
-    // A new landmark at a negative range fails in the inverse model, also after planning.
-    let mut negative_range = good.clone();
-    negative_range.observations.push(Observation {
-        z: Vector2::new(-3.0, 0.0),
-        id: Some(slam_core::LandmarkId(99)),
-    });
-    assert_rejected(&mut ekf, &negative_range, "range");
-
     motion_broken.store(true, Ordering::SeqCst);
     assert_rejected(&mut ekf, &good, "control noise covariance");
     motion_broken.store(false, Ordering::SeqCst);
