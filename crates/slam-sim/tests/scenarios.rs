@@ -19,7 +19,13 @@ fn true_poses(log: &Log) -> Vec<Pose2> {
 }
 
 fn landmarks(log: &Log) -> HashMap<LandmarkId, Point2> {
-    log.truth.as_ref().unwrap().landmarks.iter().map(|l| (l.id, l.position)).collect()
+    log.truth
+        .as_ref()
+        .unwrap()
+        .landmarks
+        .iter()
+        .map(|l| (l.id, l.position))
+        .collect()
 }
 
 /// Sample variance of each column.
@@ -83,7 +89,9 @@ fn monte_carlo_logs_do_not_depend_on_the_thread_count() {
         .collect();
     let pool = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap();
     let parallel = pool.install(|| {
-        monte_carlo(0..6, |s| serde_json::to_string(&Scenario::Clutter.generate(s).unwrap()).unwrap())
+        monte_carlo(0..6, |s| {
+            serde_json::to_string(&Scenario::Clutter.generate(s).unwrap()).unwrap()
+        })
     });
     assert_eq!(parallel, serial);
 }
@@ -142,16 +150,28 @@ fn classroom_follows_the_exercise() {
         assert_eq!(log.initial_pose, Pose2::new(50.0, 50.0, 0.0));
         let map = landmarks(&log);
         assert_eq!(map.len(), 5);
-        assert!(map.values().all(|p| p.x.fract() == 0.0 && p.y.fract() == 0.0 && (0.0..100.0).contains(&p.x)));
-        let seen: std::collections::BTreeSet<_> =
-            log.steps.iter().flat_map(|s| &s.observations).map(|o| o.id.unwrap()).collect();
+        assert!(
+            map.values()
+                .all(|p| p.x.fract() == 0.0 && p.y.fract() == 0.0 && (0.0..100.0).contains(&p.x))
+        );
+        let seen: std::collections::BTreeSet<_> = log
+            .steps
+            .iter()
+            .flat_map(|s| &s.observations)
+            .map(|o| o.id.unwrap())
+            .collect();
         assert_eq!(seen.len(), 5, "seed {seed}: every landmark is seen");
         for p in true_poses(&log) {
             assert!((0.0..=100.0).contains(&p.x) && (0.0..=100.0).contains(&p.y), "{p:?}");
         }
         for step in &log.steps[1..] {
-            let Some(Control::Translation { dx, dy }) = step.control else { panic!() };
-            assert!(((dx * dx + dy * dy).sqrt() - 20.0).abs() < 1e-9, "commanded moves have length 20");
+            let Some(Control::Translation { dx, dy }) = step.control else {
+                panic!()
+            };
+            assert!(
+                ((dx * dx + dy * dy).sqrt() - 20.0).abs() < 1e-9,
+                "commanded moves have length 20"
+            );
         }
         for obs in log.steps.iter().flat_map(|s| &s.observations) {
             assert!(obs.z[0].abs() <= 50.0 && obs.z[1].abs() <= 50.0);
@@ -166,13 +186,18 @@ fn classroom_noise_is_uniform_with_half_width_two() {
     for log in &logs {
         let poses = true_poses(log);
         for (k, step) in log.steps.iter().enumerate().skip(1) {
-            let Some(Control::Translation { dx, dy }) = step.control else { panic!() };
+            let Some(Control::Translation { dx, dy }) = step.control else {
+                panic!()
+            };
             motion.push(vec![poses[k].x - poses[k - 1].x - dx, poses[k].y - poses[k - 1].y - dy]);
         }
     }
     let residuals: Vec<Vec<f64>> = logs.iter().flat_map(measurement_residuals).collect();
     for (what, rows) in [("motion", &motion), ("measurement", &residuals)] {
-        assert!(rows.iter().flatten().all(|e| e.abs() <= 2.0), "{what} noise exceeds the half-width");
+        assert!(
+            rows.iter().flatten().all(|e| e.abs() <= 2.0),
+            "{what} noise exceeds the half-width"
+        );
         let var = variances(rows);
         for v in var {
             assert_variance(what, v, 4.0 / 3.0, rows.len());
@@ -214,7 +239,10 @@ fn clutter_has_ten_percent_misses_and_false_detections() {
     // ~ 40000 landmarks in view: binomial standard error of a 10% rate is 0.15%.
     assert!((miss_rate - 0.1).abs() < 0.01, "miss rate {miss_rate}");
     // A few false detections land near a landmark and count as true: allow 1% for that.
-    assert!((clutter_rate - 0.1).abs() < 0.015, "false detections per landmark in view {clutter_rate}");
+    assert!(
+        (clutter_rate - 0.1).abs() < 0.015,
+        "false detections per landmark in view {clutter_rate}"
+    );
 }
 
 #[test]
@@ -228,9 +256,17 @@ fn city_scales_by_its_landmark_count() {
             let off = |v: f64| (v - 20.0 * (v / 20.0).round()).abs();
             assert!((off(p.x) - 3.0).abs() < 1e-9 || (off(p.y) - 3.0).abs() < 1e-9, "{p}");
         }
-        let observed: std::collections::BTreeSet<_> =
-            log.steps.iter().flat_map(|s| &s.observations).map(|o| o.id.unwrap()).collect();
-        assert!(observed.len() as f64 > 0.95 * n as f64, "{} of {n} trees seen", observed.len());
+        let observed: std::collections::BTreeSet<_> = log
+            .steps
+            .iter()
+            .flat_map(|s| &s.observations)
+            .map(|o| o.id.unwrap())
+            .collect();
+        assert!(
+            observed.len() as f64 > 0.95 * n as f64,
+            "{} of {n} trees seen",
+            observed.len()
+        );
         let controls: Vec<Vec<f64>> = log
             .steps
             .iter()

@@ -432,8 +432,9 @@ mod tests {
         plot.ellipses("e", "red", &[(Point2::new(1.0, 1.0), Matrix2::identity())]);
         let svg = plot.to_svg(600.0);
         assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
-        assert_eq!(svg.matches("<circle").count(), 2);
-        assert_eq!(svg.matches("<ellipse").count(), 1);
+        // One element per item, plus one legend key per series.
+        assert_eq!(svg.matches("<circle").count(), 2 + 1);
+        assert_eq!(svg.matches("<ellipse").count(), 1 + 1);
         assert!(svg.contains("a &lt; b"));
     }
 
