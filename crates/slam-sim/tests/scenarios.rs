@@ -78,6 +78,8 @@ fn the_same_seed_gives_the_same_log_byte_for_byte() {
         let b = serde_json::to_string(&scenario.generate(11).unwrap()).unwrap();
         let c = serde_json::to_string(&scenario.generate(12).unwrap()).unwrap();
         assert_eq!(a, b, "{name}");
+        let back: Log = serde_json::from_str(&a).unwrap();
+        assert_eq!(back, scenario.generate(11).unwrap(), "{name}: JSON round trip is exact");
         assert_ne!(a, c, "{name}: another seed gives another log");
     }
 }

@@ -1,0 +1,154 @@
+//! The `slam` binary end to end: simulate, run the dead-reckoning baseline, evaluate the
+//! saved estimate, and read back what `run --out` wrote.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn slam(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_slam")).args(args).output().unwrap();
+    (
+        out.status.success(),
+        String::from_utf8(out.stdout).unwrap(),
+        String::from_utf8(out.stderr).unwrap(),
+    )
+}
+
+fn last_json(stdout: &str) -> serde_json::Value {
+    serde_json::from_str(stdout.lines().last().unwrap()).unwrap()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("slam-cli-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn simulate_run_and_eval_agree() {
+    let dir = scratch("loop");
+    let log_path = dir.join("loop.json");
+    let (ok, _, err) = slam(&[
+        "simulate",
+        "--scenario",
+        "loop",
+        "--seed",
+        "4",
+        "--out",
+        log_path.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let out = dir.join("run");
+    let (ok, stdout, err) = slam(&[
+        "run",
+        "--backend",
+        "odometry",
+        "--scenario",
+        "loop",
+        "--seed",
+        "4",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(ok, "{err}");
+    let run = last_json(&stdout);
+    for key in [
+        "backend",
+        "steps",
+        "seconds",
+        "ate_rmse",
+        "landmark_rmse",
+        "nees_mean",
+        "landmarks",
+    ] {
+        assert!(run.get(key).is_some(), "missing {key} in {run}");
+    }
+    assert_eq!(run["backend"], "odometry");
+    assert_eq!(run["steps"], 500);
+    assert!(run["landmark_rmse"].is_null(), "dead reckoning has no map");
+    assert!(run["ate_rmse"].as_f64().unwrap() > 0.0);
+    for file in [
+        "estimate.json",
+        "estimate.csv",
+        "landmarks.csv",
+        "estimate.tum",
+        "reference.tum",
+        "plot.svg",
+    ] {
+        assert!(out.join(file).is_file(), "{file} not written");
+    }
+    // `eval` of the saved estimate against the simulated log gives the same metrics: the
+    // simulated log is the one `run` used (same scenario and seed).
+    let (ok, stdout, err) = slam(&[
+        "eval",
+        "--estimate",
+        out.join("estimate.json").to_str().unwrap(),
+        "--truth",
+        log_path.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(ok, "{err}");
+    let eval = last_json(&stdout);
+    assert_eq!(eval["ate_rmse"], run["ate_rmse"]);
+    assert_eq!(eval["nees_mean"], run["nees_mean"]);
+    // The reference TUM file holds the simulated truth.
+    let reference = slam::sim::export::tum::read_tum(&out.join("reference.tum")).unwrap();
+    let log: slam::core::Log = slam::sim::export::json::read_json(&log_path).unwrap();
+    let truth = &log.truth.unwrap().poses;
+    assert_eq!(reference.len(), truth.len());
+    assert!(
+        reference
+            .iter()
+            .zip(truth)
+            .all(|((t, p), r)| *t == r.time && p.position() == r.position)
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn bad_arguments_are_clear_errors() {
+    let (ok, _, err) = slam(&["run", "--scenario", "nowhere"]);
+    assert!(!ok && err.contains("unknown scenario `nowhere`"), "{err}");
+    let (ok, _, err) = slam(&["run", "--backend", "magic", "--scenario", "loop"]);
+    assert!(!ok && err.contains("unknown back end `magic`"), "{err}");
+    let (ok, _, err) = slam(&["run", "--dataset", "utias:/no/such/folder"]);
+    assert!(!ok && err.contains("/no/such/folder"), "{err}");
+    let (ok, _, err) = slam(&["run", "--scenario", "loop", "--dataset", "utias"]);
+    assert!(!ok && err.contains("cannot be used with"), "{err}");
+    let dir = scratch("bad");
+    let broken = dir.join("broken.json");
+    std::fs::write(&broken, "{\"backend\": 3}").unwrap();
+    let (ok, _, err) = slam(&[
+        "eval",
+        "--estimate",
+        broken.to_str().unwrap(),
+        "--truth",
+        broken.to_str().unwrap(),
+    ]);
+    assert!(!ok && err.contains("broken.json") && err.contains("line 1"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_dataset_runs_from_its_default_folder() {
+    if let Err(reason) = slam::datasets::dataset_path("landmark_2d/freiburg_course") {
+        println!("skipping: {reason}");
+        return;
+    }
+    let (ok, stdout, err) = slam(&["run", "--dataset", "freiburg", "--json"]);
+    assert!(ok, "{err}");
+    let run = last_json(&stdout);
+    assert_eq!(run["steps"], 331);
+    assert!(run["ate_rmse"].is_null(), "the course data has no true path");
+}
+
+#[test]
+fn no_arguments_prints_the_info() {
+    let (ok, stdout, _) = slam(&[]);
+    assert!(
+        ok && stdout.contains("back ends:") && stdout.contains("odometry"),
+        "{stdout}"
+    );
+}
