@@ -34,16 +34,21 @@ pub struct Args {
 
 /// Run the command.
 pub fn execute(args: &Args) -> Result<(), String> {
+    let kernel = args
+        .robust
+        .as_deref()
+        .map(RobustKernel::parse)
+        .transpose()
+        .map_err(|e| e.to_string())?;
     let t0 = Instant::now();
     let mut file = g2o::read(&args.file).map_err(|e| e.to_string())?;
     let load_seconds = t0.elapsed().as_secs_f64();
     for w in &file.warnings {
         eprintln!("warning: {w}");
     }
-    if let Some(spec) = &args.robust {
-        let kernel = RobustKernel::parse(spec).map_err(|e| e.to_string())?;
+    if kernel.is_some() {
         for f in file.graph.factors_mut() {
-            *f = f.with_robust(Some(kernel));
+            *f = f.with_robust(kernel);
         }
     }
     let t1 = Instant::now();
@@ -68,7 +73,10 @@ pub fn execute(args: &Args) -> Result<(), String> {
     let final_chi2 = file.graph.chi2(&result.values).map_err(|e| e.to_string())?;
 
     println!("gauge: {}", result.gauge);
-    println!("{:>4} {:>18} {:>10} {:>10} {:>4} {:>9}", "iter", "cost", "lambda", "|dx|", "rej", "time[s]");
+    println!(
+        "{:>4} {:>18} {:>10} {:>10} {:>4} {:>9}",
+        "iter", "cost", "lambda", "|dx|", "rej", "time[s]"
+    );
     for r in &result.log {
         println!(
             "{:>4} {:>18.9e} {:>10.3e} {:>10.3e} {:>4} {:>9.4}",
@@ -82,7 +90,11 @@ pub fn execute(args: &Args) -> Result<(), String> {
         args.file.display(),
         result.iterations,
         result.solve_seconds,
-        if result.converged { "converged: " } else { "not converged: " },
+        if result.converged {
+            "converged: "
+        } else {
+            "not converged: "
+        },
         result.termination
     );
     if let Some(out) = &args.out {

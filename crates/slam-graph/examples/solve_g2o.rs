@@ -1,5 +1,5 @@
 //! Solve a g2o file with Levenberg-Marquardt and print the iteration log:
-//! `cargo run --release -p slam-graph --example solve_g2o -- FILE [TAU] [gn]`.
+//! `cargo run --release -p slam-graph --example solve_g2o -- FILE [TAU] [gn|chordal]`.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use slam_graph::io::g2o;
@@ -14,10 +14,18 @@ fn main() {
     if let Some(tau) = args.get(2) {
         params.tau = tau.parse().unwrap();
     }
-    let result = if args.get(3).map(String::as_str) == Some("gn") {
-        GaussNewton::new(params).optimize(&f.graph, f.values.clone())
+    let mode = args.get(3).map(String::as_str);
+    let initial = if mode == Some("chordal") {
+        let v = slam_graph::init::chordal_initialization(&f.graph, &f.values).unwrap();
+        println!("chordal chi2 {}", f.graph.chi2(&v).unwrap());
+        v
     } else {
-        LevenbergMarquardt::new(params).optimize(&f.graph, f.values.clone())
+        f.values.clone()
+    };
+    let result = if mode == Some("gn") {
+        GaussNewton::new(params).optimize(&f.graph, initial)
+    } else {
+        LevenbergMarquardt::new(params).optimize(&f.graph, initial)
     }
     .unwrap();
     for r in &result.log {

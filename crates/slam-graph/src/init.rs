@@ -1,13 +1,17 @@
-//! Initial values: composing odometry along a spanning tree of the between factors.
+//! Initial values: composing odometry along a spanning tree of the between factors, and
+//! the chordal (LAGO-style) initialization.
 
 use std::collections::{BTreeMap, BTreeSet};
 
+use faer::Par;
+use nalgebra::{Matrix3, Vector3};
 use slam_core::{Point2, Pose2};
 
-use crate::error::Result;
+use crate::error::{GraphError, Result};
 use crate::factor::Measurement;
 use crate::graph::Graph;
-use crate::key::{PointKey, PoseKey};
+use crate::key::{Key, PointKey, PoseKey};
+use crate::sparse::NormalEquations;
 use crate::values::Values;
 
 /// Adjacency of the between factors: for each pose, `(neighbour, relative pose from this
@@ -106,6 +110,169 @@ pub fn odometry_initialization(graph: &Graph, values: &Values) -> Result<Values>
     };
     out.insert(first, values.get(first).unwrap_or_else(Pose2::identity));
     compose_from(&adj, &[first], &mut out);
+    fill_missing_points(graph, &mut out);
+    Ok(out)
+}
+
+/// One linear residual `e = J_a x_a + J_b x_b + e0` (dimension `dim`) weighted by `omega`,
+/// over free variables `a`, `b` (`None`: the fixed anchor, already folded into `e0`).
+struct LinearTerm {
+    vars: [Option<usize>; 2],
+    jacobians: [Matrix3<f64>; 2],
+    e0: Vector3<f64>,
+    omega: Matrix3<f64>,
+}
+
+/// Minimize `sum e^T omega e` over `n` free variables of dimension `dim` by one sparse
+/// Cholesky solve of the normal equations (exact: the terms are linear). `names` maps a
+/// free variable to its key for errors.
+fn solve_linear(n: usize, dim: usize, terms: &[LinearTerm], names: &[PoseKey]) -> Result<Vec<f64>> {
+    let pairs: Vec<(usize, usize)> = terms
+        .iter()
+        .filter_map(|t| match t.vars {
+            [Some(a), Some(b)] => Some((a, b)),
+            _ => None,
+        })
+        .collect();
+    let mut eq = NormalEquations::new(vec![dim; n], &pairs, Par::Seq)?;
+    eq.clear();
+    for t in terms {
+        let wj = [t.omega * t.jacobians[0], t.omega * t.jacobians[1]];
+        for ((var, j), wjk) in t.vars.iter().zip(&t.jacobians).zip(&wj) {
+            let Some(v) = *var else { continue };
+            eq.add_gradient(v, &(j.transpose() * t.omega * t.e0));
+            if let Some(pos) = eq.block(v, v) {
+                eq.add_block(pos, v, v, &(j.transpose() * wjk));
+            }
+        }
+        if let [Some(a), Some(b)] = t.vars
+            && a != b
+        {
+            let (r, c, kr, kc) = if a < b { (a, b, 0, 1) } else { (b, a, 1, 0) };
+            if let Some(pos) = eq.block(r, c) {
+                eq.add_block(pos, r, c, &(t.jacobians[kr].transpose() * wj[kc]));
+            }
+        }
+    }
+    let ones = vec![1.0; n * dim];
+    eq.factorize(0.0, &ones).map_err(|e| GraphError::Indeterminate {
+        key: Key::Pose(names[e.variable]),
+        reason: "the chordal initialization's linear system is singular".into(),
+    })?;
+    let mut x: Vec<f64> = eq.gradient.iter().map(|g| -g).collect();
+    eq.solve_in_place(&mut x);
+    Ok(x)
+}
+
+/// Chordal (LAGO-style) initialization of the poses, from a spanning tree and two linear
+/// least-squares problems (Carlone, Aragues, Castellanos & Bona, *A fast and accurate
+/// approximation for planar pose graph optimization*, IJRR 33(7), 2014, sec. 4):
+///
+/// 1. orientations: the spanning tree (odometry first) gives unwrapped headings; each
+///    between factor's angle is shifted by the multiple of `2 pi` that agrees with the
+///    tree (`z' = z + 2 pi round((theta_j - theta_i - z) / 2 pi)`), and
+///    `sum w (theta_j - theta_i - z')^2` with `w = 1 / Sigma_thetatheta` is minimized;
+/// 2. positions: with headings fixed, `e_t = R_z^T (R_i^T (t_j - t_i) - t_z)` is linear in
+///    the positions; minimizing `sum e_t^T Omega_tt e_t` gives them.
+///
+/// The lowest pose keeps its value in `values` (the origin if absent); landmarks are placed
+/// from their first measurement.
+pub fn chordal_initialization(graph: &Graph, values: &Values) -> Result<Values> {
+    let adj = pose_adjacency(graph);
+    let Some((&anchor, _)) = adj.iter().next() else {
+        return Ok(values.clone());
+    };
+    let start = values.get(anchor).unwrap_or_else(Pose2::identity);
+    let poses: Vec<PoseKey> = adj.keys().copied().collect();
+    let index = |k: PoseKey| poses.binary_search(&k).ok();
+    // Free variable index of each pose (the anchor is fixed).
+    let free = |k: PoseKey| index(k).and_then(|i| if i == 0 { None } else { Some(i - 1) });
+    let names: Vec<PoseKey> = poses[1..].to_vec();
+    let n = poses.len() - 1;
+
+    // Unwrapped tree headings by depth-first composition (odometry first).
+    let mut tree = vec![f64::NAN; poses.len()];
+    tree[0] = start.theta;
+    let mut stack = vec![anchor];
+    while let Some(p) = stack.pop() {
+        let tp = index(p).map_or(f64::NAN, |i| tree[i]);
+        let mut ordered: Vec<&(PoseKey, Pose2, bool)> = adj.get(&p).map(|v| v.iter().collect()).unwrap_or_default();
+        ordered.sort_by_key(|(_, _, odo)| *odo);
+        for &(q, z, _) in ordered {
+            if let Some(iq) = index(q)
+                && tree[iq].is_nan()
+            {
+                tree[iq] = tp + z.theta;
+                stack.push(q);
+            }
+        }
+    }
+    if let Some(i) = tree.iter().position(|t| t.is_nan()) {
+        return Err(GraphError::Indeterminate {
+            key: Key::Pose(poses[i]),
+            reason: "not connected to the first pose by between factors".into(),
+        });
+    }
+
+    // 1. Orientations.
+    let between: Vec<(PoseKey, PoseKey, Pose2, Matrix3<f64>)> = graph
+        .factors()
+        .iter()
+        .filter_map(|f| match *f.measurement() {
+            Measurement::Between { from, to, measured } => Some((from, to, measured, *f.information().matrix())),
+            _ => None,
+        })
+        .collect();
+    let two_pi = 2.0 * std::f64::consts::PI;
+    let unit = Matrix3::new(1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let mut terms = Vec::with_capacity(between.len());
+    for &(i, j, z, omega) in &between {
+        let (Some(ii), Some(ij)) = (index(i), index(j)) else {
+            continue;
+        };
+        let shift = two_pi * ((tree[ij] - tree[ii] - z.theta) / two_pi).round();
+        let known = |k: PoseKey, idx: usize| if free(k).is_none() { tree[idx] } else { 0.0 };
+        let weight = omega.try_inverse().map_or(omega[(2, 2)], |cov| 1.0 / cov[(2, 2)]);
+        terms.push(LinearTerm {
+            vars: [free(i), free(j)],
+            jacobians: [-unit, unit],
+            e0: Vector3::new(known(j, ij) - known(i, ii) - (z.theta + shift), 0.0, 0.0),
+            omega: unit * weight,
+        });
+    }
+    let theta_free = solve_linear(n, 1, &terms, &names)?;
+    let theta = |k: PoseKey| free(k).map_or(start.theta, |v| theta_free[v]);
+
+    // 2. Positions.
+    terms.clear();
+    for &(i, j, z, omega) in &between {
+        let a = z.rotation().transpose() * slam_core::pose::rotation(theta(i)).transpose();
+        let mut ja = Matrix3::zeros();
+        ja.fixed_view_mut::<2, 2>(0, 0).copy_from(&a);
+        let known = |k: PoseKey| {
+            if free(k).is_none() {
+                start.translation()
+            } else {
+                nalgebra::Vector2::zeros()
+            }
+        };
+        let e0 = a * (known(j) - known(i)) - z.rotation().transpose() * z.translation();
+        let mut w = Matrix3::zeros();
+        w.fixed_view_mut::<2, 2>(0, 0)
+            .copy_from(&omega.fixed_view::<2, 2>(0, 0));
+        terms.push(LinearTerm {
+            vars: [free(i), free(j)],
+            jacobians: [-ja, ja],
+            e0: Vector3::new(e0[0], e0[1], 0.0),
+            omega: w,
+        });
+    }
+    let t_free = solve_linear(n, 2, &terms, &names)?;
+    let mut out = Values::new();
+    out.insert(anchor, start);
+    for (v, &k) in names.iter().enumerate() {
+        out.insert(k, Pose2::new(t_free[2 * v], t_free[2 * v + 1], theta_free[v]));
+    }
     fill_missing_points(graph, &mut out);
     Ok(out)
 }

@@ -66,3 +66,58 @@ fn freiburg_simulation_landmarks() {
         474.099540,
     );
 }
+
+/// Chordal initialization then LM, against the README's chi2_min.
+fn check_chordal(file: &str, minimum: f64) {
+    let path = match dataset_path(file) {
+        Ok(p) => p,
+        Err(reason) => {
+            println!("skipping: {reason}");
+            return;
+        }
+    };
+    let f = g2o::read(&path).unwrap();
+    let initial = slam_graph::init::chordal_initialization(&f.graph, &f.values).unwrap();
+    let result = LevenbergMarquardt::new(OptimizerParams::default())
+        .optimize(&f.graph, initial)
+        .unwrap();
+    let final_chi2 = f.graph.chi2(&result.values).unwrap();
+    assert!(result.converged, "{file}: {}", result.termination);
+    assert!(
+        rel(final_chi2, minimum) < 1e-6,
+        "{file}: chordal + LM chi2 {final_chi2} vs {minimum}"
+    );
+}
+
+#[test]
+fn mit_file_initialization_stops_in_the_local_minimum() {
+    let path = match dataset_path("pose_graph_2d/MIT.g2o") {
+        Ok(p) => p,
+        Err(reason) => {
+            println!("skipping: {reason}");
+            return;
+        }
+    };
+    let f = g2o::read(&path).unwrap();
+    assert!(rel(f.graph.chi2(&f.values).unwrap(), 4414181662.5) < 1e-6);
+    let result = LevenbergMarquardt::new(OptimizerParams::default())
+        .optimize(&f.graph, f.values.clone())
+        .unwrap();
+    let chi2 = f.graph.chi2(&result.values).unwrap();
+    assert!(rel(chi2, 770.66350) < 1e-4, "{chi2}");
+}
+
+#[test]
+fn mit_chordal_reaches_the_global_minimum() {
+    check_chordal("pose_graph_2d/MIT.g2o", 41.1632688);
+}
+
+#[test]
+fn input_intel_chordal_reaches_the_minimum() {
+    check_chordal("pose_graph_2d/input_INTEL_g2o.g2o", 215.830235);
+}
+
+#[test]
+fn manhattan_without_vertices_from_odometry() {
+    check_chordal("pose_graph_2d/manhattan.g2o", 3549.03680);
+}

@@ -35,7 +35,14 @@ pub fn parse(text: &str, file: &str) -> Result<GraphFile> {
     let mut fixed_ids = Vec::new();
     let mut unknown: BTreeMap<String, (usize, usize)> = BTreeMap::new();
     for line in lines(file, text) {
-        let what = || format!("{file}:{}: {}", line.number, line.fields[0]);
+        let what = || {
+            format!(
+                "{} {} -> {}",
+                line.fields[0],
+                line.fields.get(1).unwrap_or(&"?"),
+                line.fields.get(2).unwrap_or(&"?")
+            )
+        };
         match line.fields[0] {
             "VERTEX_SE2" => {
                 line.expect_len(4)?;

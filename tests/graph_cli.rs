@@ -1,0 +1,119 @@
+//! `slam optimize` driven as a user would: the binary on the public g2o files, its JSON
+//! summary checked against the data README's reference chi2 values (section 3.2).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::process::Command;
+
+use slam::datasets::dataset_path;
+
+fn optimize(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_slam"))
+        .arg("optimize")
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.success(),
+        String::from_utf8(out.stdout).unwrap(),
+        String::from_utf8(out.stderr).unwrap(),
+    )
+}
+
+fn last_json(stdout: &str) -> serde_json::Value {
+    serde_json::from_str(stdout.lines().last().unwrap()).unwrap()
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b
+}
+
+#[test]
+fn mit_chordal_initialization_escapes_the_local_minimum() {
+    let path = match dataset_path("pose_graph_2d/MIT.g2o") {
+        Ok(p) => p,
+        Err(reason) => {
+            println!("skipping: {reason}");
+            return;
+        }
+    };
+    let file = path.to_str().unwrap();
+    let (ok, stdout, stderr) = optimize(&[file, "--json"]);
+    assert!(ok, "{stderr}");
+    let from_file = last_json(&stdout);
+    assert_eq!(from_file["vertices"], 808);
+    assert_eq!(from_file["edges"], 827);
+    assert!(rel(from_file["initial_chi2"].as_f64().unwrap(), 4414181662.5) < 1e-6);
+    // File-initialized LM stops in the local minimum near 770.66 (README 3.2, 3.4).
+    let local = from_file["final_chi2"].as_f64().unwrap();
+    assert!(rel(local, 770.66350) < 1e-4, "{local}");
+
+    let (ok, stdout, stderr) = optimize(&[file, "--init", "chordal", "--json"]);
+    assert!(ok, "{stderr}");
+    let chordal = last_json(&stdout);
+    let global = chordal["final_chi2"].as_f64().unwrap();
+    assert!(rel(global, 41.1632688) < 1e-6, "{global}");
+    assert_eq!(chordal["converged"], true);
+    assert!(chordal["iterations"].as_u64().unwrap() >= 1);
+    assert!(chordal["solve_seconds"].as_f64().unwrap() > 0.0);
+    // The iteration log precedes the JSON line.
+    assert!(stdout.contains("lambda") && stdout.lines().count() > 3);
+}
+
+#[test]
+fn manhattan_without_vertices_is_initialized_by_odometry() {
+    let path = match dataset_path("pose_graph_2d/manhattan.g2o") {
+        Ok(p) => p,
+        Err(reason) => {
+            println!("skipping: {reason}");
+            return;
+        }
+    };
+    let (ok, stdout, stderr) = optimize(&[path.to_str().unwrap(), "--solver", "gn", "--json"]);
+    assert!(ok, "{stderr}");
+    let j = last_json(&stdout);
+    assert!(stderr.contains("initialised by composing odometry"), "{stderr}");
+    assert_eq!(j["vertices"], 3500);
+    assert!(rel(j["final_chi2"].as_f64().unwrap(), 3549.03680) < 1e-6, "{j}");
+}
+
+#[test]
+fn written_result_reads_back_at_the_optimum() {
+    let path = match dataset_path("pose_graph_2d/intel.g2o") {
+        Ok(p) => p,
+        Err(reason) => {
+            println!("skipping: {reason}");
+            return;
+        }
+    };
+    let out = std::env::temp_dir().join(format!("slam-graph-cli-{}.g2o", std::process::id()));
+    let (ok, _, stderr) = optimize(&[path.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(ok, "{stderr}");
+    let back = slam::graph::io::g2o::read(&out).unwrap();
+    let chi2 = back.graph.chi2(&back.values).unwrap();
+    assert!(rel(chi2, 45.0046958) < 1e-6, "{chi2}");
+    std::fs::remove_file(&out).unwrap();
+}
+
+#[test]
+fn bad_input_fails_with_a_message_not_a_panic() {
+    let dir = std::env::temp_dir().join(format!("slam-graph-cli-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.g2o");
+    std::fs::write(
+        &bad,
+        "VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 1 0 0\nEDGE_SE2 0 1 1 0 0 1 0 0 -1 0 1\n",
+    )
+    .unwrap();
+    let (ok, _, stderr) = optimize(&[bad.to_str().unwrap()]);
+    assert!(!ok);
+    assert!(
+        stderr.contains("bad.g2o:3:") && stderr.contains("not positive definite"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    let (ok, _, stderr) = optimize(&[dir.join("missing.g2o").to_str().unwrap()]);
+    assert!(!ok && stderr.contains("missing.g2o"), "{stderr}");
+    let (ok, _, stderr) = optimize(&[bad.to_str().unwrap(), "--robust", "huber:-2"]);
+    assert!(!ok && stderr.contains("robust"), "{stderr}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
