@@ -184,3 +184,88 @@ fn city_trees_counts_match_the_readme_and_truth_is_exact() {
     let m = evaluate(&log, &dead_reckon(&log));
     println!("City Trees dead reckoning: {m}");
 }
+
+/// A scratch folder with the given files.
+fn scratch(name: &str, files: &[(&str, &str)]) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("slam-sim-bad-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (file, text) in files {
+        std::fs::write(dir.join(file), text).unwrap();
+    }
+    dir
+}
+
+#[test]
+fn malformed_files_are_reported_as_file_and_line() {
+    let dir = scratch(
+        "freiburg",
+        &[
+            ("sensor_data.dat", "ODOMETRY 0.1 0.1 0\nSENSOR 1 2.0 abc\n"),
+            ("world.dat", "1 2 1\n"),
+        ],
+    );
+    let err = load_freiburg(&dir).unwrap_err().to_string();
+    assert!(
+        err.ends_with("sensor_data.dat:2: `abc` is not a finite number"),
+        "{err}"
+    );
+    std::fs::write(dir.join("sensor_data.dat"), "SENSOR 1 2.0 0.1\n").unwrap();
+    let err = load_freiburg(&dir).unwrap_err().to_string();
+    assert!(
+        err.ends_with("sensor_data.dat:1: SENSOR line before the first ODOMETRY line"),
+        "{err}"
+    );
+
+    let dir = scratch(
+        "isam",
+        &[(
+            "g.txt",
+            "ODOMETRY 0 1 1 0 0 100 0 0 500 0 500\nODOMETRY 1 2 1 0 0 100 0 0 500 0 500\nEDGE2 0 2 2 0 0 100 0 0 500 0 500\n",
+        )],
+    );
+    let err = load_isam(&dir.join("g.txt"), None, "g").unwrap_err().to_string();
+    assert!(
+        err.contains("g.txt:3: pose edge 0 -> 2 does not continue the odometry chain"),
+        "{err}"
+    );
+    std::fs::write(
+        dir.join("g.txt"),
+        "ODOMETRY 0 1 1 0 0 100 0 0 500 0 500\nLANDMARK 7 9 1 2 1 0 1\n",
+    )
+    .unwrap();
+    let err = load_isam(&dir.join("g.txt"), None, "g").unwrap_err().to_string();
+    assert!(err.contains("g.txt:2: landmark seen from pose 7"), "{err}");
+
+    let dir = scratch(
+        "utias",
+        &[
+            ("Barcodes.dat", "# header\n1 5\n6 72\n"),
+            ("Landmark_Groundtruth.dat", "6 1.0 2.0 0.1 0.1\n"),
+            ("Robot1_Odometry.dat", "0 0 0\n0.02 0.1 0\n"),
+            ("Robot1_Groundtruth.dat", "0 0 0 0\n0.02 0.002 0 0\n"),
+            ("Robot1_Measurement.dat", "0.02 72 1.5 0.1\n0.02 99 1.5 0.1\n"),
+        ],
+    );
+    let err = load_utias(&dir).unwrap_err().to_string();
+    assert!(
+        err.ends_with("Robot1_Measurement.dat:2: barcode 99 is not in Barcodes.dat"),
+        "{err}"
+    );
+    std::fs::write(dir.join("Robot1_Measurement.dat"), "0.02 72 1.5 0.1\n0.02 5 1.5 0.1\n").unwrap();
+    let log = load_utias(&dir).unwrap();
+    assert_eq!(
+        observations(&log),
+        1,
+        "the observation of robot 1 (barcode 5) is dropped"
+    );
+
+    let dir = scratch(
+        "vp",
+        &[("inputs.dat", "1.0 2.0\n"), ("measurements.dat", ""), ("gps.dat", "")],
+    );
+    let err = load_victoria_park(&dir).unwrap_err().to_string();
+    assert!(
+        err.ends_with("inputs.dat:1: expected 3 numbers, found 2 fields"),
+        "{err}"
+    );
+}
