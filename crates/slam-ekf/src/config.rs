@@ -32,6 +32,18 @@ pub enum Mode {
     },
 }
 
+/// How the observations of one step update the state.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum UpdateMode {
+    /// One batched update of all associated observations, linearized at the prediction:
+    /// one pass over the covariance per step.
+    #[default]
+    Batched,
+    /// One update per observation, each relinearized at the state its predecessors
+    /// corrected (less linearization error, one pass over the covariance per observation).
+    Sequential,
+}
+
 /// Settings of [`crate::EkfSlam`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct EkfConfig {
@@ -41,6 +53,8 @@ pub struct EkfConfig {
     pub candidates: Option<CandidatePolicy>,
     /// The sensor's view, for counting misses (needed when `candidates` drops on misses).
     pub view: Option<ViewRegion>,
+    /// Batched or sequential update.
+    pub update: UpdateMode,
 }
 
 impl Default for EkfConfig {
@@ -49,6 +63,7 @@ impl Default for EkfConfig {
             reserve_landmarks: 64,
             candidates: None,
             view: None,
+            update: UpdateMode::Batched,
         }
     }
 }

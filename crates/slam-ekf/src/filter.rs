@@ -8,7 +8,7 @@ use slam_core::{
     MeasurementModel, MotionModel, OnlineSlam, Point2, Pose2, Step, wrap_angle,
 };
 
-use crate::config::{EkfConfig, Mode};
+use crate::config::{EkfConfig, Mode, UpdateMode};
 use crate::covariance::Covariance;
 use crate::error::{EkfError, Result, at};
 use crate::innovation::{LinearizedLandmark, PredictedBlocks};
@@ -112,6 +112,8 @@ struct StepPlan {
     outcomes: Vec<ObservationOutcome>,
     new_landmarks: Vec<(usize, InverseMeasurement)>,
     rows: Vec<SparseJacobian>,
+    /// The observation of each row of `rows`.
+    paired: Vec<usize>,
     chol_l: DMatrix<f64>,
     nu: DVector<f64>,
     joint_nis: f64,
@@ -414,6 +416,7 @@ impl EkfSlam {
             outcomes,
             new_landmarks,
             rows,
+            paired: pairings.iter().map(|p| p.observation).collect(),
             chol_l,
             joint_nis: w.norm_squared(),
             nu,
@@ -441,22 +444,35 @@ impl EkfSlam {
             }
             outcomes[*i].association = Association::New;
         }
-        if !plan.rows.is_empty() {
-            apply(
-                &mut st.mean,
-                &mut st.cov,
-                &plan.rows,
-                &plan.chol_l,
-                &plan.nu,
-                &mut st.scratch,
-            );
-            st.mean[2] = wrap_angle(st.mean[2]);
+        let mut joint_nis = plan.joint_nis;
+        match self.config.update {
+            UpdateMode::Batched if !plan.rows.is_empty() => {
+                apply(
+                    &mut st.mean,
+                    &mut st.cov,
+                    &plan.rows,
+                    &plan.chol_l,
+                    &plan.nu,
+                    &mut st.scratch,
+                );
+                st.mean[2] = wrap_angle(st.mean[2]);
+            }
+            UpdateMode::Batched => {}
+            UpdateMode::Sequential => {
+                joint_nis = 0.0;
+                for (row, &i) in plan.rows.iter().zip(&plan.paired) {
+                    let nis =
+                        sequential_update(st, self.measurement.as_ref(), row.slot, &step.observations[i].z, &noise);
+                    outcomes[i].nis = nis;
+                    joint_nis += nis.unwrap_or(0.0);
+                }
+            }
         }
         st.time = step.time;
         st.steps += 1;
         st.report = UpdateReport {
             outcomes,
-            joint_nis: plan.joint_nis,
+            joint_nis,
             dof: plan.nu.len(),
         };
         self.track_candidates(k, &plan.seen);
@@ -510,6 +526,43 @@ impl EkfSlam {
             .as_ref()
             .is_none_or(|t| t.status(key) == Some(TrackStatus::Confirmed))
     }
+}
+
+/// One observation's update relinearized at the current state (the iterated alternative to
+/// the batched update: each observation sees the estimate its predecessors corrected).
+/// Returns its NIS, or `None` when the landmark cannot be linearized now (it is skipped,
+/// which keeps the commit infallible).
+fn sequential_update(
+    st: &mut EkfState,
+    model: &dyn MeasurementModel,
+    slot: usize,
+    z: &nalgebra::Vector2<f64>,
+    noise: &Matrix2<f64>,
+) -> Option<f64> {
+    let pose = Pose2::new(st.mean[0], st.mean[1], st.mean[2]);
+    let l = 3 + 2 * slot;
+    let lin = model.linearize(&pose, &Point2::new(st.mean[l], st.mean[l + 1])).ok()?;
+    let (hx, hl) = (lin.jac_pose, lin.jac_landmark);
+    let pxl = st.cov.block::<3, 2>(0, l);
+    let s = hx * st.cov.block::<3, 3>(0, 0) * hx.transpose()
+        + hx * pxl * hl.transpose()
+        + hl * pxl.transpose() * hx.transpose()
+        + hl * st.cov.block::<2, 2>(l, l) * hl.transpose()
+        + noise;
+    let s = (s + s.transpose()) * 0.5;
+    let chol = nalgebra::Cholesky::new(s)?;
+    let nu = model.innovation(z, &lin.z);
+    let nis = nu.dot(&chol.solve(&nu));
+    let chol_l = DMatrix::from_column_slice(2, 2, chol.l().as_slice());
+    let nu = DVector::from_column_slice(nu.as_slice());
+    let row = SparseJacobian {
+        slot,
+        jac_pose: hx,
+        jac_landmark: hl,
+    };
+    apply(&mut st.mean, &mut st.cov, &[row], &chol_l, &nu, &mut st.scratch);
+    st.mean[2] = wrap_angle(st.mean[2]);
+    Some(nis)
 }
 
 impl OnlineSlam for EkfSlam {

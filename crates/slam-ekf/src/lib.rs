@@ -26,7 +26,7 @@ mod noise;
 mod predict;
 mod update;
 
-pub use config::{EkfConfig, Mode, ViewRegion};
+pub use config::{EkfConfig, Mode, UpdateMode, ViewRegion};
 pub use covariance::Covariance;
 pub use error::{EkfError, Result};
 pub use filter::{EkfSlam, EkfState, LandmarkSlot, ObservationOutcome, UpdateReport};

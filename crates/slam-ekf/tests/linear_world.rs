@@ -11,7 +11,7 @@ mod common;
 use nalgebra::{DMatrix, DVector, Matrix2};
 use slam_assoc::KnownIds;
 use slam_core::{Control, MeasurementModel, MotionModel, OnlineSlam, Pose2};
-use slam_ekf::{EkfConfig, EkfSlam};
+use slam_ekf::{EkfConfig, EkfSlam, UpdateMode};
 
 /// Dense linear least squares over positions `x_1..x_T` (x_0 is the known start) and the
 /// landmarks: odometry factors `x_t - x_{t-1} = u_t` with covariance `M`, observations
@@ -112,8 +112,18 @@ fn slot_of(ekf: &EkfSlam, id: usize) -> usize {
 
 #[test]
 fn ekf_equals_batch_least_squares() {
+    for mode in [UpdateMode::Batched, UpdateMode::Sequential] {
+        ekf_equals_batch_least_squares_with(mode);
+    }
+}
+
+fn ekf_equals_batch_least_squares_with(update: UpdateMode) {
     let sim = common::linear_world(11, 40);
-    let mut f = ekf(&sim);
+    let config = EkfConfig {
+        update,
+        ..EkfConfig::default()
+    };
+    let mut f = EkfSlam::from_log(&sim.log, Box::new(KnownIds), config).unwrap();
     for s in &sim.log.steps {
         f.step(s).unwrap();
     }
@@ -144,7 +154,10 @@ fn ekf_equals_batch_least_squares() {
         );
         for &c in &states {
             let (e, want) = (cov.get(r, c), b.cov[(index(r), index(c))]);
-            assert!(close(e, want, cov_scale), "cov ({r}, {c}): ekf {e} batch {want}");
+            assert!(
+                close(e, want, cov_scale),
+                "{update:?} cov ({r}, {c}): ekf {e} batch {want}"
+            );
         }
     }
     // The heading is never observed nor moved: it keeps its zero variance.
