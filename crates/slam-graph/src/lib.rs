@@ -11,7 +11,9 @@
 //! - [`robust`]: [`RobustKernel`]s applied by IRLS;
 //! - [`graph`]: [`Graph`], factors plus fixed variables;
 //! - [`optimizer`]: [`GaussNewton`] and [`LevenbergMarquardt`] on sparse normal equations;
-//! - [`io`]: g2o reading and writing.
+//! - [`init`]: odometry and chordal (LAGO-style) initial values;
+//! - [`marginals`]: marginal covariances from the sparse factorization;
+//! - [`io`]: g2o, TORO and iSAM reading and writing.
 //!
 //! ```
 //! use slam_graph::{Factor, Graph, Information, LevenbergMarquardt, OptimizerParams, PoseKey, Values};
@@ -34,7 +36,9 @@ pub mod init;
 pub mod io;
 pub mod key;
 pub mod linear;
+pub mod marginals;
 pub mod noise;
+pub mod online;
 pub mod optimizer;
 mod problem;
 pub mod robust;
@@ -45,6 +49,7 @@ pub use error::{GraphError, Result};
 pub use factor::{ErrorJacobians, Factor, Measurement, Var};
 pub use graph::Graph;
 pub use key::{Key, PointKey, PoseKey, VariableKey};
+pub use marginals::{Marginals, marginals};
 pub use noise::Information;
 pub use optimizer::{GaussNewton, IterationRecord, LevenbergMarquardt, OptimizationResult, OptimizerParams};
 pub use problem::Gauge;

@@ -1,0 +1,455 @@
+//! Graph SLAM from a [`Log`]: the full-SLAM front end.
+//!
+//! Every control becomes an SE(2) between factor through the log's motion model: the
+//! measured increment is `x_k^-1 g(x_k, u)` and its covariance is the motion model's
+//! state-space noise `R = V M V^T` rotated into the frame of `x_k`
+//! (`Sigma_z = B R B^T`, `B = diag(R(theta_k)^T, 1)`, the Jacobian of `between` with respect
+//! to its second argument). Every observation becomes a landmark factor through the
+//! measurement model; new landmarks are initialized from the inverse model. Association
+//! goes through [`slam_assoc::Associator`], with each landmark's predicted measurement and an
+//! innovation covariance `S = H_l Sigma_l H_l^T + H_x P H_x^T + Q`, where `Sigma_l` is the
+//! landmark's information accumulated from its observations (pose held fixed) and `P` the
+//! odometry covariance accumulated since the last solve. This is the GraphSLAM of Thrun &
+//! Montemerlo (IJRR 2006) with the sparse nonlinear solver of this crate.
+//!
+//! The whole graph is solved by Levenberg-Marquardt when the estimate is asked for (batch);
+//! with [`GraphSlamConfig::solve_every`] it is also re-solved every k steps from the
+//! previous solution (online mode), so the front end associates against a corrected map.
+
+use std::sync::Mutex;
+
+use nalgebra::{Matrix2, Matrix3};
+use slam_assoc::{Association, AssociationProblem, Associator, Candidate};
+use slam_core::{
+    Estimate, EstimatedLandmark, EstimatedPose, LandmarkId, Log, MeasurementModel, MeasurementModelKind, MotionModel,
+    MotionModelKind, OnlineSlam, Point2, Pose2, Step,
+};
+
+use crate::error::{GraphError, Result};
+use crate::factor::Factor;
+use crate::graph::Graph;
+use crate::key::{PointKey, PoseKey};
+use crate::noise::Information;
+use crate::optimizer::{GaussNewton, LevenbergMarquardt, OptimizerParams};
+use crate::robust::RobustKernel;
+use crate::values::Values;
+
+/// Which nonlinear least-squares method solves the graph.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Solver {
+    /// Gauss-Newton: full steps. From an odometry initialization this converges in a few
+    /// iterations on SLAM graphs whose motion factors are stiff (nearly rank-deficient
+    /// noise, e.g. a velocity model with little lateral slip).
+    GaussNewton,
+    /// Levenberg-Marquardt: damped steps, safer from a poor initialization.
+    LevenbergMarquardt,
+}
+
+/// Settings of the graph front end.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GraphSlamConfig {
+    /// The method.
+    pub solver: Solver,
+    /// Optimizer settings for every solve.
+    pub optimizer: OptimizerParams,
+    /// Re-solve every this many steps (online mode); `None`: solve only at the end.
+    pub solve_every: Option<usize>,
+    /// Robust kernel on every landmark factor.
+    pub robust: Option<RobustKernel>,
+    /// Variance added to the diagonal of each odometry covariance before inversion, so that
+    /// models with an exactly known component (e.g. world translation never turns) still
+    /// give a finite information.
+    pub odometry_floor: f64,
+}
+
+impl Default for GraphSlamConfig {
+    fn default() -> Self {
+        Self {
+            solver: Solver::GaussNewton,
+            optimizer: OptimizerParams::default(),
+            solve_every: None,
+            robust: None,
+            odometry_floor: 1e-9,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct LandmarkState {
+    key: PointKey,
+    id: Option<LandmarkId>,
+    information: Matrix2<f64>,
+}
+
+/// The graph-SLAM front end; see the module documentation.
+pub struct GraphSlam {
+    config: GraphSlamConfig,
+    motion: MotionModelKind,
+    measurement: MeasurementModelKind,
+    associator: Box<dyn Associator>,
+    graph: Graph,
+    values: Values,
+    times: Vec<f64>,
+    landmarks: Vec<LandmarkState>,
+    odometry_covariance: Matrix3<f64>,
+    steps_since_solve: usize,
+    last_time: f64,
+    /// The last batch solution, keyed by the number of factors it was computed for.
+    solved: Mutex<Option<(usize, Values)>>,
+}
+
+impl std::fmt::Debug for GraphSlam {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GraphSlam")
+            .field("poses", &self.times.len())
+            .field("landmarks", &self.landmarks.len())
+            .field("factors", &self.graph.len())
+            .finish()
+    }
+}
+
+fn invalid(name: &str, reason: impl Into<String>) -> GraphError {
+    GraphError::InvalidParameter {
+        name: name.into(),
+        reason: reason.into(),
+    }
+}
+
+impl GraphSlam {
+    /// A front end for `log`'s models, anchored at its initial pose by a prior with the
+    /// inverse of its initial covariance (or a tight 1e-9 variance when that is zero).
+    pub fn for_log(log: &Log, associator: Box<dyn Associator>, config: GraphSlamConfig) -> Result<Self> {
+        log.motion
+            .validate()
+            .map_err(|e| invalid("motion model", e.to_string()))?;
+        log.measurement
+            .validate()
+            .map_err(|e| invalid("measurement model", e.to_string()))?;
+        let mut graph = Graph::new();
+        let prior_cov = log.initial_covariance + Matrix3::identity() * 1e-9;
+        let prior_info = prior_cov
+            .try_inverse()
+            .ok_or_else(|| invalid("initial covariance", "not invertible"))?;
+        graph.add_factor(Factor::pose_prior(
+            PoseKey(0),
+            log.initial_pose,
+            Information::pose(&sym3(&prior_info), "initial pose prior")?,
+        )?);
+        let mut values = Values::new();
+        values.insert(PoseKey(0), log.initial_pose);
+        Ok(Self {
+            config,
+            motion: log.motion,
+            measurement: log.measurement,
+            associator,
+            graph,
+            values,
+            times: vec![log.start_time],
+            landmarks: Vec::new(),
+            odometry_covariance: Matrix3::zeros(),
+            steps_since_solve: 0,
+            last_time: log.start_time,
+            solved: Mutex::new(None),
+        })
+    }
+
+    /// The factor graph built so far.
+    pub fn graph(&self) -> &Graph {
+        &self.graph
+    }
+
+    /// The current values (dead reckoning and inverse-model landmarks, corrected by every
+    /// online solve).
+    pub fn values(&self) -> &Values {
+        &self.values
+    }
+
+    fn current_key(&self) -> PoseKey {
+        PoseKey(self.times.len() as u64 - 1)
+    }
+
+    fn current_pose(&self) -> Result<Pose2> {
+        let key = self.current_key();
+        self.values.get(key).ok_or(GraphError::MissingValue { key: key.into() })
+    }
+
+    /// The between factor and the predicted pose of one control.
+    fn odometry_factor(&self, pose: &Pose2, control: &slam_core::Control) -> Result<(Factor, Pose2, Matrix3<f64>)> {
+        let core = |e: slam_core::CoreError| invalid("control", e.to_string());
+        let predicted = self.motion.predict(pose, control).map_err(core)?;
+        let r = self.motion.state_noise(pose, control).map_err(core)?;
+        let (_, _, b) = pose.between_with_jacobians(&predicted);
+        let sigma = b * r * b.transpose() + Matrix3::identity() * self.config.odometry_floor;
+        let info = sigma
+            .try_inverse()
+            .ok_or_else(|| invalid("odometry covariance", "not invertible"))?;
+        let key = self.current_key();
+        let factor = Factor::between(
+            key,
+            PoseKey(key.0 + 1),
+            pose.between(&predicted),
+            Information::pose(&sym3(&info), "odometry")?,
+        )?;
+        Ok((factor, predicted, r))
+    }
+
+    /// The landmark factor of one observation from pose `pose` of landmark `point`.
+    fn landmark_factor(&self, pose: PoseKey, point: PointKey, z: &nalgebra::Vector2<f64>) -> Result<Factor> {
+        let factor = match &self.measurement {
+            MeasurementModelKind::RangeBearing(rb) if rb.sensor_offset == Pose2::identity() => {
+                let q = self.measurement.noise();
+                let info = q
+                    .try_inverse()
+                    .ok_or_else(|| invalid("measurement noise", "not invertible"))?;
+                Factor::range_bearing(pose, point, z[0], z[1], Information::point(&info, "range-bearing")?)?
+            }
+            MeasurementModelKind::RobotFrameOffset(_) => {
+                let q = self.measurement.noise();
+                let info = q
+                    .try_inverse()
+                    .ok_or_else(|| invalid("measurement noise", "not invertible"))?;
+                Factor::pose_point(
+                    pose,
+                    point,
+                    Point2::new(z[0], z[1]),
+                    Information::point(&info, "pose-point")?,
+                )?
+            }
+            other => {
+                return Err(invalid(
+                    "measurement model",
+                    format!(
+                        "the graph front end has no factor for `{}` measurements yet",
+                        MeasurementModel::name(other)
+                    ),
+                ));
+            }
+        };
+        Ok(factor.with_robust(self.config.robust))
+    }
+
+    /// Candidates for association: every landmark, linearized at `pose`.
+    fn candidates(&self, pose: &Pose2, odometry_covariance: &Matrix3<f64>) -> Vec<Candidate> {
+        let q = self.measurement.noise();
+        self.landmarks
+            .iter()
+            .enumerate()
+            .filter_map(|(index, lm)| {
+                let position = self.values.get(lm.key)?;
+                let lin = self.measurement.linearize(pose, &position).ok()?;
+                let sigma_l = lm.information.try_inverse()?;
+                let s = lin.jac_landmark * sigma_l * lin.jac_landmark.transpose()
+                    + lin.jac_pose * odometry_covariance * lin.jac_pose.transpose()
+                    + q;
+                Some(Candidate {
+                    landmark: index,
+                    id: lm.id,
+                    predicted: lin.z,
+                    innovation_covariance: 0.5 * (s + s.transpose()),
+                })
+            })
+            .collect()
+    }
+
+    /// Solve the whole graph from the current values.
+    fn solve(&self, values: Values) -> Result<Values> {
+        let result = match self.config.solver {
+            Solver::GaussNewton => GaussNewton::new(self.config.optimizer).optimize(&self.graph, values)?,
+            Solver::LevenbergMarquardt => {
+                LevenbergMarquardt::new(self.config.optimizer).optimize(&self.graph, values)?
+            }
+        };
+        Ok(result.values)
+    }
+
+    /// Everything one step adds, computed without touching the graph, so that a step that
+    /// fails changes nothing.
+    fn plan(&mut self, step: &Step) -> Result<Plan> {
+        step.validate_with(&self.motion, self.last_time)
+            .map_err(|e| invalid("step", e.to_string()))?;
+        let mut plan = Plan::default();
+        let mut pose = self.current_pose()?;
+        let mut pose_key = self.current_key();
+        let mut odometry_covariance = self.odometry_covariance;
+        if let Some(control) = &step.control {
+            let (factor, predicted, r) = self.odometry_factor(&pose, control)?;
+            plan.factors.push(factor);
+            let (_, j_a, _) = pose.compose_with_jacobians(&pose.between(&predicted));
+            odometry_covariance = j_a * odometry_covariance * j_a.transpose() + r;
+            pose = predicted;
+            pose_key = PoseKey(pose_key.0 + 1);
+            plan.new_pose = Some(predicted);
+        }
+        plan.odometry_covariance = odometry_covariance;
+        if step.observations.is_empty() {
+            return Ok(plan);
+        }
+        let candidates = self.candidates(&pose, &odometry_covariance);
+        let problem = AssociationProblem {
+            observations: &step.observations,
+            candidates: &candidates,
+            model: &self.measurement,
+            joint: None,
+        };
+        let decisions = self
+            .associator
+            .associate(&problem)
+            .map_err(|e| invalid("association", e.to_string()))?;
+        let q_inv = self
+            .measurement
+            .noise()
+            .try_inverse()
+            .ok_or_else(|| invalid("measurement noise", "not invertible"))?;
+        for (o, decision) in step.observations.iter().zip(decisions) {
+            let (index, position) = match decision {
+                Association::Rejected => continue,
+                Association::Landmark(index) => {
+                    let key = self.landmarks[index].key;
+                    (
+                        index,
+                        self.values
+                            .get(key)
+                            .ok_or(GraphError::MissingValue { key: key.into() })?,
+                    )
+                }
+                Association::New => {
+                    let inv = self
+                        .measurement
+                        .inverse(&pose, &o.z)
+                        .map_err(|e| invalid("observation", e.to_string()))?;
+                    plan.new_landmarks.push((inv.landmark, o.id));
+                    (self.landmarks.len() + plan.new_landmarks.len() - 1, inv.landmark)
+                }
+            };
+            let lin = self
+                .measurement
+                .linearize(&pose, &position)
+                .map_err(|e| invalid("observation", e.to_string()))?;
+            plan.information
+                .push((index, lin.jac_landmark.transpose() * q_inv * lin.jac_landmark));
+            plan.factors
+                .push(self.landmark_factor(pose_key, PointKey(index as u64), &o.z)?);
+        }
+        Ok(plan)
+    }
+
+    /// Apply a plan (cannot fail), then re-solve in online mode.
+    fn apply(&mut self, step: &Step, plan: Plan) {
+        if let Some(pose) = plan.new_pose {
+            let key = PoseKey(self.current_key().0 + 1);
+            self.values.insert(key, pose);
+            self.times.push(step.time);
+        }
+        for (position, id) in plan.new_landmarks {
+            let key = PointKey(self.landmarks.len() as u64);
+            self.values.insert(key, position);
+            self.landmarks.push(LandmarkState {
+                key,
+                id,
+                information: Matrix2::zeros(),
+            });
+        }
+        for (index, info) in plan.information {
+            if let Some(lm) = self.landmarks.get_mut(index) {
+                lm.information += info;
+            }
+        }
+        for factor in plan.factors {
+            self.graph.add_factor(factor);
+        }
+        self.odometry_covariance = plan.odometry_covariance;
+        self.last_time = step.time;
+        self.steps_since_solve += 1;
+        if let Some(k) = self.config.solve_every
+            && self.steps_since_solve >= k.max(1)
+        {
+            // A failed intermediate solve keeps the unsolved values; the next one retries.
+            if let Ok(values) = self.solve(self.values.clone()) {
+                self.values = values;
+                self.odometry_covariance = Matrix3::zeros();
+            }
+            self.steps_since_solve = 0;
+        }
+    }
+
+    /// The batch solution of the current graph (cached until the graph changes).
+    pub fn solution(&self) -> Result<Values> {
+        let factors = self.graph.len();
+        if let Ok(cache) = self.solved.lock()
+            && let Some((n, values)) = cache.as_ref()
+            && *n == factors
+        {
+            return Ok(values.clone());
+        }
+        let values = self.solve(self.values.clone())?;
+        if let Ok(mut cache) = self.solved.lock() {
+            *cache = Some((factors, values.clone()));
+        }
+        Ok(values)
+    }
+}
+
+/// What one step adds to the graph.
+#[derive(Debug, Default)]
+struct Plan {
+    factors: Vec<Factor>,
+    new_pose: Option<Pose2>,
+    new_landmarks: Vec<(Point2, Option<LandmarkId>)>,
+    information: Vec<(usize, Matrix2<f64>)>,
+    odometry_covariance: Matrix3<f64>,
+}
+
+fn sym3(m: &Matrix3<f64>) -> Matrix3<f64> {
+    0.5 * (m + m.transpose())
+}
+
+impl OnlineSlam for GraphSlam {
+    type Error = GraphError;
+
+    fn name(&self) -> &str {
+        "graph"
+    }
+
+    /// Add the step's factors (and re-solve in online mode). A step that fails (bad input,
+    /// an association error) adds nothing.
+    fn step(&mut self, step: &Step) -> Result<()> {
+        let plan = self.plan(step)?;
+        self.apply(step, plan);
+        Ok(())
+    }
+
+    /// The batch least-squares solution of every pose and landmark (without covariances:
+    /// the marginals are computed on request, not per estimate). When the solve fails, the
+    /// current (unsolved) values are returned.
+    fn estimate(&self) -> Estimate {
+        let values = self.solution().unwrap_or_else(|_| self.values.clone());
+        let poses = self
+            .times
+            .iter()
+            .enumerate()
+            .filter_map(|(k, &time)| {
+                values.get(PoseKey(k as u64)).map(|pose| EstimatedPose {
+                    time,
+                    pose,
+                    covariance: None,
+                })
+            })
+            .collect();
+        let landmarks = self
+            .landmarks
+            .iter()
+            .filter_map(|lm| {
+                values.get(lm.key).map(|position| EstimatedLandmark {
+                    id: lm.id.unwrap_or(LandmarkId(lm.key.0 as usize)),
+                    position,
+                    covariance: None,
+                })
+            })
+            .collect();
+        Estimate {
+            backend: "graph".into(),
+            poses,
+            landmarks,
+        }
+    }
+}

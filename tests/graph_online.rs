@@ -1,0 +1,74 @@
+//! The graph-SLAM front end on simulated logs, through the facade.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic
+
+use slam::assoc::{KnownIds, Mahalanobis};
+use slam::core::{Control, OnlineSlam, run_log};
+use slam::graph::online::{GraphSlam, GraphSlamConfig};
+use slam::sim::{DeadReckoning, Scenario, evaluate};
+
+#[test]
+fn batch_graph_slam_on_loop_beats_dead_reckoning_and_maps_all_landmarks() {
+    for seed in [1, 2] {
+        let log = Scenario::Loop.generate(seed).unwrap();
+        let mut graph = GraphSlam::for_log(&log, Box::new(KnownIds), GraphSlamConfig::default()).unwrap();
+        let est = run_log(&mut graph, &log).unwrap();
+        let eval = evaluate(&log, &est);
+        let mut dr = DeadReckoning::for_log(&log);
+        let dead = evaluate(&log, &run_log(&mut dr, &log).unwrap());
+        let (ate, dr_ate) = (eval.ate_rmse.unwrap(), dead.ate_rmse.unwrap());
+        println!(
+            "seed {seed}: graph ATE {ate:.3} m, landmark RMSE {:?}, dead reckoning {dr_ate:.3} m",
+            eval.landmark_rmse
+        );
+        assert_eq!(est.poses.len(), log.steps.len() + 1);
+        assert_eq!(est.landmarks.len(), 8);
+        assert!(
+            ate < 0.1 && ate < 0.5 * dr_ate,
+            "seed {seed}: {ate} vs dead reckoning {dr_ate}"
+        );
+        assert!(eval.landmark_rmse.unwrap() < 0.1);
+    }
+}
+
+#[test]
+fn online_mode_with_unknown_association_finds_the_eight_landmarks() {
+    let mut log = Scenario::Loop.generate(3).unwrap();
+    for s in &mut log.steps {
+        for o in &mut s.observations {
+            o.id = None;
+        }
+    }
+    let config = GraphSlamConfig {
+        solve_every: Some(50),
+        ..GraphSlamConfig::default()
+    };
+    let mut graph = GraphSlam::for_log(&log, Box::new(Mahalanobis::default()), config).unwrap();
+    let est = run_log(&mut graph, &log).unwrap();
+    assert_eq!(est.landmarks.len(), 8, "{:?}", est.landmarks);
+    assert!(evaluate(&log, &est).ate_rmse.unwrap() < 0.2);
+}
+
+#[test]
+fn a_rejected_step_adds_nothing() {
+    let log = Scenario::Loop.generate(4).unwrap();
+    let mut graph = GraphSlam::for_log(&log, Box::new(KnownIds), GraphSlamConfig::default()).unwrap();
+    for s in &log.steps[..20] {
+        graph.step(s).unwrap();
+    }
+    let (factors, values) = (graph.graph().len(), graph.values().clone());
+    let mut bad = log.steps[20].clone();
+    bad.control = Some(Control::Velocity {
+        v: f64::NAN,
+        omega: 0.1,
+        dt: 0.1,
+    });
+    assert!(graph.step(&bad).is_err());
+    let mut bad = log.steps[20].clone();
+    bad.observations[0].id = None; // known ids need an id
+    assert!(graph.step(&bad).is_err());
+    assert_eq!(graph.graph().len(), factors);
+    assert_eq!(graph.values(), &values);
+    graph.step(&log.steps[20]).unwrap();
+    assert!(graph.graph().len() > factors);
+}
