@@ -657,9 +657,7 @@ impl FastSlam {
             let Some(lm) = particle.landmarks.get(key) else {
                 continue;
             };
-            let local = pose.transform_to(&lm.mean);
-            let range = local.coords.norm();
-            if range > e.max_range || wrap_angle(local.y.atan2(local.x)).abs() > e.half_fov {
+            if !self.in_view(&pose, &lm.mean, e) {
                 continue;
             }
             let mean = lm.mean;
@@ -677,6 +675,22 @@ impl FastSlam {
                 }
             }
         }
+    }
+
+    /// Whether a landmark at `l` is inside the sensor's range and field of view from `pose`,
+    /// in the sensor's own frame (range-bearing sensors may be mounted off the robot origin).
+    fn in_view(&self, pose: &Pose2, l: &Point2, e: &ExistenceModel) -> bool {
+        let (range, bearing) = match &self.measurement {
+            MeasurementModelKind::RangeBearing(rb) => match rb.predict(pose, l) {
+                Ok(z) => (z[0], z[1]),
+                Err(_) => return false,
+            },
+            _ => {
+                let local = pose.transform_to(l);
+                (local.coords.norm(), local.y.atan2(local.x))
+            }
+        };
+        range <= e.max_range && wrap_angle(bearing).abs() <= e.half_fov
     }
 
     /// Weighted mean pose and its weighted sample covariance (heading by circular mean).
