@@ -288,9 +288,12 @@ fn city_scales_by_its_landmark_count() {
 }
 
 #[test]
-#[ignore = "10^5 landmarks: ~100k steps; run with cargo test -p slam-sim --release -- --ignored"]
+#[ignore = "10^5 landmarks: ~200k steps; run with cargo test -p slam-sim --release -- --ignored"]
 fn city_generates_a_hundred_thousand_landmarks() {
     let log = Scenario::City { landmarks: 100_000 }.generate(1).unwrap();
     assert_eq!(landmarks(&log).len(), 100_000);
-    assert_eq!(log.metadata.extra["blocks_per_side"], "50");
+    // 0.5 trees per metre of street: 2 * 72 streets of 1420 m hold 102240 >= 10^5.
+    assert_eq!(log.metadata.extra["blocks_per_side"], "71");
+    let observations: usize = log.steps.iter().map(|s| s.observations.len()).sum();
+    println!("city:100000: {} steps, {observations} observations", log.steps.len());
 }
