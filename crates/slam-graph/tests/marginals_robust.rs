@@ -1,0 +1,190 @@
+//! Marginal covariances against a dense inverse, and robust kernels against outliers.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use nalgebra::{DMatrix, Matrix2, Matrix3};
+use slam_core::{Point2, Pose2};
+use slam_graph::{
+    Factor, Graph, Information, Key, LevenbergMarquardt, OptimizerParams, PointKey, PoseKey, RobustKernel, Values, Var,
+    marginals,
+};
+
+/// A small SLAM graph: 4 poses (prior on the first), odometry, a loop closure, 2 landmarks
+/// seen by position and by range-bearing.
+fn small_graph() -> (Graph, Values) {
+    let mut g = Graph::new();
+    let odo = Information::pose(&Matrix3::new(50.0, 5.0, 1.0, 5.0, 40.0, 2.0, 1.0, 2.0, 200.0), "odo").unwrap();
+    g.add_factor(Factor::pose_prior(PoseKey(0), Pose2::new(0.1, 0.0, 0.05), odo).unwrap());
+    let step = Pose2::new(1.0, 0.1, 0.3);
+    for i in 0..3 {
+        g.add_factor(Factor::between(PoseKey(i), PoseKey(i + 1), step, odo).unwrap());
+    }
+    g.add_factor(Factor::between(PoseKey(0), PoseKey(3), Pose2::new(2.6, 1.5, 0.88), odo).unwrap());
+    let xy = Information::point(&Matrix2::new(10.0, 1.0, 1.0, 8.0), "xy").unwrap();
+    let rb = Information::point(&Matrix2::new(20.0, 0.0, 0.0, 300.0), "rb").unwrap();
+    g.add_factor(Factor::pose_point(PoseKey(1), PointKey(0), Point2::new(2.0, 1.0), xy).unwrap());
+    g.add_factor(Factor::pose_point(PoseKey(2), PointKey(0), Point2::new(1.1, 0.6), xy).unwrap());
+    g.add_factor(Factor::range_bearing(PoseKey(2), PointKey(1), 2.0, -0.4, rb).unwrap());
+    g.add_factor(Factor::range_bearing(PoseKey(3), PointKey(1), 1.5, -1.2, rb).unwrap());
+    let mut v = Values::new();
+    let mut p = Pose2::new(0.1, 0.0, 0.05);
+    for i in 0..4 {
+        v.insert(PoseKey(i), p);
+        p = p.compose(&step);
+    }
+    v.insert(PointKey(0), Point2::new(3.0, 1.5));
+    v.insert(PointKey(1), Point2::new(3.5, 0.0));
+    (g, v)
+}
+
+/// Dense whitened Jacobian of the graph at `values`, columns in key order.
+fn dense_hessian(g: &Graph, values: &Values, keys: &[Key]) -> DMatrix<f64> {
+    let mut offsets = Vec::new();
+    let mut n = 0;
+    for k in keys {
+        offsets.push(n);
+        n += k.dim();
+    }
+    let rows: usize = g.factors().iter().map(|f| f.dim()).sum();
+    let mut j = DMatrix::zeros(rows, n);
+    let mut r0 = 0;
+    for f in g.factors() {
+        let (fk, nk) = f.keys();
+        let vars: Vec<Var> = fk[..nk]
+            .iter()
+            .map(|k| match k {
+                Key::Pose(p) => Var::Pose(values.get(*p).unwrap()),
+                Key::Point(p) => Var::Point(values.get(*p).unwrap()),
+            })
+            .collect();
+        let ej = f.error_jacobians(&vars).unwrap();
+        for (slot, k) in fk[..nk].iter().enumerate() {
+            let col = offsets[keys.iter().position(|x| x == k).unwrap()];
+            let wj = f.information().sqrt() * ej.jacobians[slot];
+            for r in 0..f.dim() {
+                for c in 0..k.dim() {
+                    j[(r0 + r, col + c)] = wj[(r, c)];
+                }
+            }
+        }
+        r0 += f.dim();
+    }
+    j.transpose() * j
+}
+
+#[test]
+fn marginal_blocks_equal_the_dense_inverse() {
+    let (g, v) = small_graph();
+    let result = LevenbergMarquardt::new(OptimizerParams::default())
+        .optimize(&g, v)
+        .unwrap();
+    let m = marginals(&g, &result.values).unwrap();
+    let keys: Vec<Key> = g.keys().into_iter().collect();
+    let cov = dense_hessian(&g, &result.values, &keys).try_inverse().unwrap();
+    let mut o = 0;
+    for k in &keys {
+        let d = k.dim();
+        let dense = cov.view((o, o), (d, d)).into_owned();
+        let sparse = match k {
+            Key::Pose(p) => slam_core::numdiff::to_dmatrix(&m.pose_covariance(*p).unwrap()),
+            Key::Point(p) => slam_core::numdiff::to_dmatrix(&m.point_covariance(*p).unwrap()),
+        };
+        assert!(
+            (&dense - &sparse).norm() < 1e-10 * dense.norm(),
+            "{k}: {dense} vs {sparse}"
+        );
+        o += d;
+    }
+    assert_eq!(m.poses().count(), 4);
+    assert_eq!(m.points().count(), 2);
+}
+
+#[test]
+fn the_anchored_first_pose_has_no_marginal() {
+    let (mut g, v) = small_graph();
+    g.factors_mut()[0] = Factor::between(
+        PoseKey(0),
+        PoseKey(1),
+        Pose2::new(1.0, 0.1, 0.3),
+        *g.factors()[0].information(),
+    )
+    .unwrap();
+    let m = marginals(&g, &v).unwrap();
+    assert!(m.pose_covariance(PoseKey(0)).is_none());
+    assert!(m.pose_covariance(PoseKey(1)).unwrap().determinant() > 0.0);
+}
+
+/// A straight corridor of 10 poses with exact, precise odometry and one grossly wrong,
+/// less precise loop closure.
+fn corridor_with_outlier(kernel: Option<RobustKernel>) -> (Graph, Values) {
+    let mut g = Graph::new();
+    let info = Information::isotropic(3, 0.01, "odo").unwrap();
+    let loop_info = Information::isotropic(3, 0.1, "loop").unwrap();
+    let step = Pose2::new(1.0, 0.0, 0.0);
+    for i in 0..9 {
+        g.add_factor(
+            Factor::between(PoseKey(i), PoseKey(i + 1), step, info)
+                .unwrap()
+                .with_robust(kernel),
+        );
+    }
+    g.add_factor(
+        Factor::between(PoseKey(0), PoseKey(9), Pose2::new(2.0, 5.0, 1.5), loop_info)
+            .unwrap()
+            .with_robust(kernel),
+    );
+    let mut v = Values::new();
+    for i in 0..10 {
+        v.insert(PoseKey(i), Pose2::new(i as f64 + 0.05, 0.02, 0.01));
+    }
+    (g, v)
+}
+
+fn endpoint_error(kernel: Option<RobustKernel>) -> f64 {
+    let (g, v) = corridor_with_outlier(kernel);
+    let r = LevenbergMarquardt::new(OptimizerParams::default())
+        .optimize(&g, v)
+        .unwrap();
+    let p = r.values.get(PoseKey(9)).unwrap();
+    let start = r.values.get(PoseKey(0)).unwrap();
+    p.vector_difference(&start.compose(&Pose2::new(9.0, 0.0, 0.0))).norm()
+}
+
+#[test]
+fn robust_kernels_reject_a_wrong_loop_closure() {
+    let plain = endpoint_error(None);
+    assert!(plain > 0.1, "least squares is pulled by the outlier: {plain}");
+    for k in [
+        RobustKernel::Huber(1.0),
+        RobustKernel::Cauchy(1.0),
+        RobustKernel::GemanMcClure(1.0),
+        RobustKernel::Dcs(1.0),
+    ] {
+        let e = endpoint_error(Some(k));
+        assert!(e < 0.2 * plain, "{k:?}: {e} vs least squares {plain}");
+    }
+}
+
+#[test]
+fn robust_cost_is_the_sum_of_kernel_values() {
+    let kernel = RobustKernel::Cauchy(2.0);
+    let (g, v) = corridor_with_outlier(Some(kernel));
+    let r = LevenbergMarquardt::new(OptimizerParams {
+        max_iterations: 0,
+        ..OptimizerParams::default()
+    })
+    .optimize(&g, v.clone())
+    .unwrap();
+    let (plain, _) = corridor_with_outlier(None);
+    let mut expected = 0.0;
+    for f in plain.factors() {
+        let mut one = Graph::new();
+        one.add_factor(*f);
+        expected += kernel.evaluate(one.chi2(&v).unwrap()).0;
+    }
+    assert!(
+        (r.initial_cost - expected).abs() < 1e-9 * expected,
+        "{} vs {expected}",
+        r.initial_cost
+    );
+    assert!(g.chi2(&v).unwrap() > r.initial_cost);
+}
