@@ -80,16 +80,39 @@ impl Information {
     }
 
     /// From an upper-triangular square-root information `R` with `Omega = R^T R`, as the
-    /// iSAM text format stores it.
+    /// iSAM text format stores it (the lower triangle of `r` is ignored). `R` is kept as the
+    /// square root (rows with a negative diagonal are negated, which leaves `R^T R`
+    /// unchanged), so writing it back reproduces the file; a zero diagonal entry is not
+    /// positive definite.
     pub fn from_sqrt_upper(dim: usize, r: &Matrix3<f64>, what: &str) -> Result<Self> {
-        let mut upper = Matrix3::zeros();
+        let mut sqrt = Matrix3::zeros();
         for i in 0..dim {
             for j in i..dim {
-                upper[(i, j)] = r[(i, j)];
+                sqrt[(i, j)] = flush_subnormal(r[(i, j)]);
+                if !sqrt[(i, j)].is_finite() {
+                    return Err(GraphError::NonFinite {
+                        what: format!("{what}: square-root information entry ({i}, {j})"),
+                        value: sqrt[(i, j)],
+                    });
+                }
+            }
+            if sqrt[(i, i)] < 0.0 {
+                for j in i..dim {
+                    sqrt[(i, j)] = -sqrt[(i, j)];
+                }
+            }
+            if sqrt[(i, i)] <= 0.0 {
+                return Err(GraphError::NotPositiveDefinite {
+                    what: what.to_string(),
+                    detail: format!("square-root diagonal entry {i} is zero"),
+                });
             }
         }
-        let omega = upper.transpose() * upper;
-        Self::from_upper(dim, &omega, what)
+        Ok(Self {
+            dim,
+            information: sqrt.transpose() * sqrt,
+            sqrt,
+        })
     }
 
     /// Dimension of the error this information weighs.

@@ -1,12 +1,16 @@
 //! Graph file formats.
 //!
-//! - [`g2o`]: `VERTEX_SE2`, `VERTEX_XY`, `EDGE_SE2`, `EDGE_SE2_XY`, `FIX`.
+//! - [`g2o`]: `VERTEX_SE2`, `VERTEX_XY`, `EDGE_SE2`, `EDGE_SE2_XY`, `FIX`;
+//! - [`toro`]: `VERTEX2`, `EDGE2`;
+//! - [`isam`]: `ODOMETRY`/`EDGE2`, `LANDMARK` with square-root information.
 //!
 //! Readers report a line they cannot use as `FILE:LINE: reason` and collect unknown tags
 //! as warnings in the returned [`GraphFile`]; writers print every number with Rust's
 //! shortest round-trip formatting, so write-then-read reproduces the graph exactly.
 
 pub mod g2o;
+pub mod isam;
+pub mod toro;
 
 use crate::graph::Graph;
 use crate::values::Values;

@@ -1,0 +1,82 @@
+//! File formats on the public datasets: exact g2o and TORO round trips, iSAM files.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use slam_core::datasets::dataset_path;
+use slam_graph::io::{g2o, isam, toro};
+use slam_graph::{LevenbergMarquardt, OptimizerParams};
+
+macro_rules! data {
+    ($rel:expr) => {
+        match dataset_path($rel) {
+            Ok(p) => p,
+            Err(reason) => {
+                println!("skipping: {reason}");
+                return;
+            }
+        }
+    };
+}
+
+#[test]
+fn g2o_write_then_read_reproduces_dlr_exactly() {
+    let f = g2o::read(data!("landmark_2d/dlr/dlr.g2o")).unwrap();
+    assert_eq!(
+        (f.values.num_poses(), f.values.num_points(), f.graph.len()),
+        (3297, 576, 3296 + 14309)
+    );
+    let back = g2o::parse(&g2o::to_string(&f.graph, &f.values).unwrap(), "dlr-again").unwrap();
+    assert_eq!(back.graph, f.graph);
+    assert_eq!(back.values, f.values);
+}
+
+#[test]
+fn frh_denormal_information_entries_are_harmless() {
+    let f = g2o::read(data!("pose_graph_2d/FRH.g2o")).unwrap();
+    let chi2 = f.graph.chi2(&f.values).unwrap();
+    assert!((chi2 - 0.73357886).abs() < 1e-6 * 0.73357886, "{chi2}");
+}
+
+#[test]
+fn victoria_park_noassoc_reports_its_unknown_tag() {
+    let f = g2o::read(data!("landmark_2d/victoria_park/victoriaPark-noassoc.g2o")).unwrap();
+    assert_eq!(f.warnings.len(), 1, "{:?}", f.warnings);
+    assert!(f.warnings[0].contains("DATA_FEATURE_POINTXY") && f.warnings[0].contains("3640 line(s)"));
+}
+
+#[test]
+fn toro_round_trip_of_intel_keeps_its_chi2() {
+    let f = g2o::read(data!("pose_graph_2d/intel.g2o")).unwrap();
+    let text = toro::to_string(&f.graph, &f.values).unwrap();
+    let t = toro::parse(&text, "intel.graph").unwrap();
+    assert_eq!(t.graph, f.graph);
+    assert_eq!(t.values, f.values);
+    assert!((t.graph.chi2(&t.values).unwrap() - 551.735731).abs() < 1e-6 * 551.735731);
+}
+
+#[test]
+fn isam_victoria_park_has_the_documented_size_and_solves() {
+    let f = isam::read(data!("landmark_2d/victoria_park/victoriaPark.txt")).unwrap();
+    assert_eq!(f.values.num_poses(), 6969);
+    assert_eq!(f.values.num_points(), 151);
+    assert_eq!(f.graph.len(), 6968 + 3640);
+    let text = isam::to_string(&f.graph).unwrap();
+    let back = isam::parse(&text, "vp-again").unwrap();
+    assert_eq!(back.graph, f.graph);
+    let r = LevenbergMarquardt::new(OptimizerParams::default())
+        .optimize(&f.graph, f.values.clone())
+        .unwrap();
+    assert!(
+        r.final_cost < 0.01 * r.initial_cost,
+        "{} -> {}",
+        r.initial_cost,
+        r.final_cost
+    );
+}
+
+#[test]
+fn isam_city_trees_keeps_landmark_ids_separate_from_poses() {
+    let f = isam::read(data!("landmark_2d/city_trees/cityTrees10000.txt")).unwrap();
+    assert_eq!(f.values.num_poses(), 10000);
+    assert_eq!(f.values.num_points(), 100);
+    assert_eq!(f.graph.len(), 9999 + 4443);
+}
