@@ -188,22 +188,24 @@ fn run(method: Method, params: &OptimizerParams, graph: &Graph, initial: &Values
         termination = "no free variables".into();
         converged = true;
     } else {
-        // An undamped factorization at the start: a singular Hessian names its variable.
-        if let Err(e) = problem.eq.factorize(0.0, &damping) {
-            return Err(GraphError::Indeterminate {
-                key: problem.key_of_free(e.variable),
-                reason: "the Hessian is not positive definite in its block".into(),
-            });
-        }
         if method == Method::LevenbergMarquardt {
             lambda = if params.diagonal_damping {
                 params.tau
             } else {
                 params.tau * problem.eq.max_diagonal()
             };
+            problem.eq.damping_diagonal(marquardt, &mut damping);
+        }
+        // The first factorization (at the starting damping, tiny by default) doubles as the
+        // singularity check: a Hessian that is not positive definite names its variable.
+        if let Err(e) = problem.eq.factorize(lambda, &damping) {
+            return Err(GraphError::Indeterminate {
+                key: problem.key_of_free(e.variable),
+                reason: "the Hessian is not positive definite in its block".into(),
+            });
         }
     }
-    let mut factored_lambda = Some(0.0);
+    let mut factored_lambda = Some(lambda);
     while !converged && iterations < params.max_iterations && n > 0 {
         iterations += 1;
         let mut rejected = 0;

@@ -11,7 +11,7 @@ use crate::error::{GraphError, Result};
 use crate::factor::{Factor, Measurement, Var};
 use crate::graph::{Graph, var_of};
 use crate::key::{Key, PoseKey};
-use crate::sparse::NormalEquations;
+use crate::sparse::{BlockPosition, NormalEquations};
 use crate::values::Values;
 
 /// How the gauge freedom (a global rigid motion leaves the relative factors unchanged)
@@ -46,6 +46,24 @@ struct Linearized {
     cost: f64,
 }
 
+/// Where one factor's contributions go in `H`, resolved once: the diagonal block of each
+/// free variable and the off-diagonal block of the pair.
+#[derive(Debug, Clone, Copy)]
+struct ScatterPlan {
+    diagonal: [Option<(usize, BlockPosition)>; 2],
+    off_diagonal: Option<OffDiagonal>,
+}
+
+/// The upper-triangle block `(row, col)` a two-variable factor fills; `swapped` when its
+/// second variable is the block row.
+#[derive(Debug, Clone, Copy)]
+struct OffDiagonal {
+    row: usize,
+    col: usize,
+    position: BlockPosition,
+    swapped: bool,
+}
+
 pub(crate) struct Problem<'g> {
     graph: &'g Graph,
     pub(crate) keys: Vec<Key>,
@@ -56,6 +74,7 @@ pub(crate) struct Problem<'g> {
     factor_arity: Vec<usize>,
     pub(crate) gauge: Gauge,
     pub(crate) eq: NormalEquations,
+    plans: Vec<ScatterPlan>,
     linearized: Vec<Linearized>,
 }
 
@@ -175,6 +194,30 @@ impl<'g> Problem<'g> {
             }
         }
         let eq = NormalEquations::new(dims, &pairs, par)?;
+        let plans = factor_slots
+            .iter()
+            .zip(&factor_arity)
+            .map(|(s, &n)| {
+                let fv = [free[s[0]], if n == 2 { free[s[1]] } else { None }];
+                let diag = |v: Option<usize>| v.and_then(|v| eq.block(v, v).map(|p| (v, p)));
+                let off_diagonal = match fv {
+                    [Some(a), Some(b)] if a != b => {
+                        let (row, col) = (a.min(b), a.max(b));
+                        eq.block(row, col).map(|position| OffDiagonal {
+                            row,
+                            col,
+                            position,
+                            swapped: b < a,
+                        })
+                    }
+                    _ => None,
+                };
+                ScatterPlan {
+                    diagonal: [diag(fv[0]), diag(fv[1])],
+                    off_diagonal,
+                }
+            })
+            .collect();
         Ok(Self {
             graph,
             keys,
@@ -184,6 +227,7 @@ impl<'g> Problem<'g> {
             factor_arity,
             gauge,
             eq,
+            plans,
             linearized: vec![Linearized::default(); graph.len()],
         })
     }
@@ -284,31 +328,22 @@ impl<'g> Problem<'g> {
             return self.check_finite(total, &state);
         }
         self.eq.clear();
-        for i in 0..factors.len() {
-            let lin = &self.linearized[i];
-            let s = self.factor_slots[i];
-            let n = self.factor_arity[i];
-            let free = [self.free[s[0]], if n == 2 { self.free[s[1]] } else { None }];
-            for (k, fk) in free.iter().enumerate().take(n) {
-                if let Some(v) = *fk {
+        for (lin, plan) in self.linearized.iter().zip(&self.plans) {
+            for (k, diag) in plan.diagonal.iter().enumerate() {
+                if let Some((v, pos)) = *diag {
                     let jk = &lin.jacobians[k];
                     self.eq.add_gradient(v, &(jk.transpose() * lin.residual));
-                    if let Some(pos) = self.eq.block(v, v) {
-                        self.eq.add_block(pos, v, v, &(jk.transpose() * jk));
-                    }
+                    self.eq.add_block(pos, v, v, &(jk.transpose() * jk));
                 }
             }
-            if let [Some(a), Some(b)] = free
-                && a != b
-            {
-                let (r, c, jr, jc) = if a < b {
-                    (a, b, &lin.jacobians[0], &lin.jacobians[1])
+            if let Some(off) = plan.off_diagonal {
+                let (jr, jc) = if off.swapped {
+                    (&lin.jacobians[1], &lin.jacobians[0])
                 } else {
-                    (b, a, &lin.jacobians[1], &lin.jacobians[0])
+                    (&lin.jacobians[0], &lin.jacobians[1])
                 };
-                if let Some(pos) = self.eq.block(r, c) {
-                    self.eq.add_block(pos, r, c, &(jr.transpose() * jc));
-                }
+                self.eq
+                    .add_block(off.position, off.row, off.col, &(jr.transpose() * jc));
             }
         }
         Ok(total)
