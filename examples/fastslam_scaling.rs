@@ -43,7 +43,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             cell_size: 4.0,
         };
         cfg.new_landmark_likelihood = 1e-3;
-        let ml: AssociatorFactory = Arc::new(|_| Box::new(MaximumLikelihood::new(1e-3).expect("p0 > 0")));
+        let strategy = MaximumLikelihood::new(1e-3)?;
+        let ml: AssociatorFactory = Arc::new(move |_| Box::new(strategy.clone()));
         let mut filter = FastSlam::for_log(&unknown, cfg, ml)?;
         let tail_spatial = time_tail(&mut filter, &unknown.steps)?;
 

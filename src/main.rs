@@ -5,6 +5,7 @@ use clap::{Parser, Subcommand};
 /// One module per command (and the helpers they share).
 mod cli {
     pub mod backends;
+    pub mod demo;
     pub mod eval;
     pub mod input;
     pub mod optimize;
@@ -37,7 +38,8 @@ enum Command {
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        None | Some(Command::Info) => {
+        None => cli::demo::execute(),
+        Some(Command::Info) => {
             print_info();
             Ok(())
         }

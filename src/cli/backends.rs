@@ -5,13 +5,31 @@ use slam::core::{DynOnlineSlam, Log};
 
 /// Settings shared by every back end's constructor; each back end adds the knobs it takes
 /// (a seed for particle sampling, an association strategy, ...). Dead reckoning takes none.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct BackendOptions {
     /// Data-association strategy (`slam::assoc::STRATEGIES`); `None` means known ids.
     pub assoc: Option<String>,
-    /// Seed of a random association strategy (`ml-sampled`).
+    /// Seed of every random draw of the back end (particles, sampled association).
     pub seed: u64,
+    /// Number of particles of the FastSLAM back ends.
+    pub particles: usize,
 }
+
+impl Default for BackendOptions {
+    fn default() -> Self {
+        Self {
+            assoc: None,
+            seed: 0,
+            particles: DEFAULT_PARTICLES,
+        }
+    }
+}
+
+/// Particles of the FastSLAM back ends unless `--particles` says otherwise.
+pub const DEFAULT_PARTICLES: usize = 100;
+
+/// Candidate search radius and grid cell (metres) of FastSLAM with unknown association.
+const SPATIAL_SEARCH: (f64, f64) = (5.0, 5.0);
 
 impl BackendOptions {
     /// The association strategy these options name (known ids by default).
@@ -21,7 +39,7 @@ impl BackendOptions {
 }
 
 /// The names [`build`] accepts.
-pub const BACKENDS: &[&str] = &["odometry", "ekf"];
+pub const BACKENDS: &[&str] = &["odometry", "ekf", "fastslam1", "fastslam2", "graph"];
 
 /// Build the back end `name` for `log` (its motion and measurement models, its start).
 pub fn build(name: &str, log: &Log, options: &BackendOptions) -> Result<Box<dyn DynOnlineSlam>, String> {
@@ -30,6 +48,40 @@ pub fn build(name: &str, log: &Log, options: &BackendOptions) -> Result<Box<dyn 
         "ekf" => slam::ekf::EkfSlam::from_log(log, options.associator()?, slam::ekf::EkfConfig::default())
             .map(|f| Box::new(f) as Box<dyn DynOnlineSlam>)
             .map_err(|e| e.to_string()),
+        "fastslam1" => fastslam(slam::fastslam::Variant::V1, log, options),
+        "fastslam2" => fastslam(slam::fastslam::Variant::V2, log, options),
+        "graph" => slam::graph::online::GraphSlam::for_log(
+            log,
+            options.associator()?,
+            slam::graph::online::GraphSlamConfig::default(),
+        )
+        .map(|g| Box::new(g) as Box<dyn DynOnlineSlam>)
+        .map_err(|e| e.to_string()),
         other => Err(format!("unknown back end `{other}` (known: {})", BACKENDS.join(", "))),
     }
+}
+
+/// FastSLAM with `options.particles` particles; known ids search candidates by id, any other
+/// strategy through the spatial index, with one associator per particle and step (seeded).
+fn fastslam(
+    variant: slam::fastslam::Variant,
+    log: &Log,
+    options: &BackendOptions,
+) -> Result<Box<dyn DynOnlineSlam>, String> {
+    use slam::fastslam::{AssociatorFactory, CandidateSearch, FastSlam, FastSlamConfig};
+    let name = options.assoc.clone().unwrap_or_else(|| "known".into());
+    options.associator()?; // reject an unknown strategy name before the run
+    let mut config = FastSlamConfig::new(variant, options.particles, options.seed);
+    if name != "known" {
+        config.candidates = CandidateSearch::Spatial {
+            radius: SPATIAL_SEARCH.0,
+            cell_size: SPATIAL_SEARCH.1,
+        };
+    }
+    let factory: AssociatorFactory = std::sync::Arc::new(move |seed| {
+        slam::assoc::by_name(&name, seed).unwrap_or_else(|_| Box::new(slam::assoc::KnownIds))
+    });
+    FastSlam::for_log(log, config, factory)
+        .map(|f| Box::new(f) as Box<dyn DynOnlineSlam>)
+        .map_err(|e| e.to_string())
 }

@@ -15,12 +15,15 @@ use crate::cli::input::Input;
 /// Arguments of `slam run`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Back end (`odometry`: dead reckoning, the baseline).
+    /// Back end: odometry (dead reckoning, the baseline), ekf, fastslam1, fastslam2, graph.
     #[arg(long, default_value = "odometry")]
     pub backend: String,
     /// Data association: known, nn, mahalanobis, gnn, jcbb, ml, ml-sampled (default: known ids).
     #[arg(long, value_name = "STRATEGY")]
     pub assoc: Option<String>,
+    /// Particles of the FastSLAM back ends.
+    #[arg(long, default_value_t = backends::DEFAULT_PARTICLES)]
+    pub particles: usize,
     /// The log to process.
     #[command(flatten)]
     pub input: Input,
@@ -39,6 +42,7 @@ pub fn execute(args: &Args) -> Result<(), String> {
     let options = BackendOptions {
         assoc: args.assoc.clone(),
         seed: args.input.seed,
+        particles: args.particles,
     };
     let mut slam = backends::build(&args.backend, &log, &options)?;
     let started = Instant::now();
@@ -69,7 +73,7 @@ pub fn execute(args: &Args) -> Result<(), String> {
 }
 
 /// Step through the log, with a progress bar on a terminal.
-fn run_with_progress(slam: &mut dyn DynOnlineSlam, log: &Log, show: bool) -> Result<Estimate, String> {
+pub(crate) fn run_with_progress(slam: &mut dyn DynOnlineSlam, log: &Log, show: bool) -> Result<Estimate, String> {
     let bar = if show {
         indicatif::ProgressBar::new(log.steps.len() as u64)
     } else {
@@ -96,7 +100,7 @@ fn summary_json(log: &Log, metrics: &Evaluation, seconds: f64) -> Result<String,
     serde_json::to_string(&value).map_err(|e| e.to_string())
 }
 
-fn write_outputs(dir: &Path, log: &Log, estimate: &Estimate) -> Result<(), String> {
+pub(crate) fn write_outputs(dir: &Path, log: &Log, estimate: &Estimate) -> Result<(), String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let err = |e: slam::sim::SimError| e.to_string();
     json::write_json(&dir.join("estimate.json"), estimate).map_err(err)?;

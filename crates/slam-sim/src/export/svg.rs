@@ -401,6 +401,33 @@ pub fn estimate_plot(title: &str, truth: Option<&GroundTruth>, estimate: &Estima
     plot
 }
 
+/// Colours of the estimates in an [`overlay_plot`], in order.
+const OVERLAY_COLORS: [&str; 6] = ["#1f5fd0", "#d02020", "#20a040", "#d08010", "#8030c0", "#10a0a0"];
+
+/// Every estimate's path and landmarks over the reference, one colour per back end: the
+/// picture that compares back ends on one log.
+pub fn overlay_plot(title: &str, truth: Option<&GroundTruth>, estimates: &[Estimate]) -> Plot {
+    let mut plot = Plot::new(title);
+    if let Some(t) = truth {
+        let gps = t.poses.iter().any(|p| p.heading.is_none());
+        let label = if gps { "reference (GPS)" } else { "true path" };
+        plot.path(label, "black", t.poses.iter().map(|p| p.position).collect(), gps);
+        if !t.landmarks.is_empty() {
+            let points = t.landmarks.iter().map(|l| l.position).collect();
+            plot.points("true landmarks", "black", Marker::Cross, points);
+        }
+    }
+    for (estimate, color) in estimates.iter().zip(OVERLAY_COLORS.iter().cycle()) {
+        let path = estimate.poses.iter().map(|p| p.pose.position()).collect();
+        plot.path(&estimate.backend, color, path, false);
+        if !estimate.landmarks.is_empty() {
+            let points = estimate.landmarks.iter().map(|l| l.position).collect();
+            plot.points(&format!("{} landmarks", estimate.backend), color, Marker::Dot, points);
+        }
+    }
+    plot
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used)]
