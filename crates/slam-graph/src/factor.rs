@@ -83,23 +83,20 @@ pub struct Factor {
     robust: Option<RobustKernel>,
 }
 
-fn check_dim(what: &str, info: &Information, dim: usize) -> Result<()> {
+fn check_dim(what: impl Fn() -> String, info: &Information, dim: usize) -> Result<()> {
     if info.dim() == dim {
         Ok(())
     } else {
         Err(GraphError::InvalidParameter {
             name: "information".into(),
-            reason: format!("{what}: needs a {dim}x{dim} information, got {0}x{0}", info.dim()),
+            reason: format!("{}: needs a {dim}x{dim} information, got {1}x{1}", what(), info.dim()),
         })
     }
 }
 
-fn finite(what: &str, values: &[f64]) -> Result<()> {
+fn finite(what: impl Fn() -> String, values: &[f64]) -> Result<()> {
     match values.iter().find(|v| !v.is_finite()) {
-        Some(&value) => Err(GraphError::NonFinite {
-            what: what.to_string(),
-            value,
-        }),
+        Some(&value) => Err(GraphError::NonFinite { what: what(), value }),
         None => Ok(()),
     }
 }
@@ -108,15 +105,15 @@ impl Factor {
     /// A factor from a measurement and an information matrix of the right dimension
     /// (3 for priors and between factors, 2 for the landmark factors).
     pub fn new(measurement: Measurement, information: Information) -> Result<Self> {
-        let what = format!("{measurement:?}");
-        let (dim, numbers): (usize, Vec<f64>) = match measurement {
-            Measurement::PosePrior { prior, .. } => (3, vec![prior.x, prior.y, prior.theta]),
-            Measurement::Between { measured, .. } => (3, vec![measured.x, measured.y, measured.theta]),
-            Measurement::PosePoint { measured, .. } => (2, vec![measured.x, measured.y]),
-            Measurement::RangeBearing { range, bearing, .. } => (2, vec![range, bearing]),
+        let (dim, numbers): (usize, [f64; 3]) = match measurement {
+            Measurement::PosePrior { prior, .. } => (3, [prior.x, prior.y, prior.theta]),
+            Measurement::Between { measured, .. } => (3, [measured.x, measured.y, measured.theta]),
+            Measurement::PosePoint { measured, .. } => (2, [measured.x, measured.y, 0.0]),
+            Measurement::RangeBearing { range, bearing, .. } => (2, [range, bearing, 0.0]),
         };
-        check_dim(&what, &information, dim)?;
-        finite(&what, &numbers)?;
+        let what = || format!("{measurement:?}");
+        check_dim(what, &information, dim)?;
+        finite(what, &numbers)?;
         Ok(Self {
             measurement,
             information,
