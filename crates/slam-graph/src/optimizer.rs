@@ -32,7 +32,10 @@ pub struct OptimizerParams {
     /// Stop when `|dx| <= step_tolerance * (|x| + step_tolerance)`.
     pub step_tolerance: f64,
     /// Levenberg-Marquardt: initial `lambda = tau` with diagonal damping, else
-    /// `tau * max(diag H)`.
+    /// `tau * max(diag H)`. The default 1e-15 makes the first trial an (almost) undamped
+    /// Gauss-Newton step; damping only grows when steps are rejected. Pose graphs such as
+    /// ais2klinik have weakly curved directions in which even `lambda = 1e-8 diag(H)`
+    /// slows convergence from 8 to over 100 iterations.
     pub tau: f64,
     /// Levenberg-Marquardt: give up when `lambda` exceeds this.
     pub max_lambda: f64,
