@@ -18,8 +18,14 @@ use slam::sim::Scenario;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let sizes: Vec<usize> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
-    let sizes = if sizes.is_empty() { vec![1_000, 10_000, 100_000] } else { sizes };
-    println!("| landmarks | steps | mapped | known ids: us/step (last 10%) | spatial+ML: us/step (last 10%) | map memory MB (shared) | M full copies MB | ratio |");
+    let sizes = if sizes.is_empty() {
+        vec![1_000, 10_000, 100_000]
+    } else {
+        sizes
+    };
+    println!(
+        "| landmarks | steps | mapped | known ids: us/step (last 10%) | spatial+ML: us/step (last 10%) | map memory MB (shared) | M full copies MB | ratio |"
+    );
     println!("|---:|---:|---:|---:|---:|---:|---:|---:|");
     for n in sizes {
         let log = Scenario::City { landmarks: n }.generate(1)?;

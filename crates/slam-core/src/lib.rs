@@ -27,8 +27,8 @@ pub mod gaussian;
 pub mod measurement;
 pub mod motion;
 pub mod numdiff;
-pub mod pose;
 pub mod online;
+pub mod pose;
 
 pub use angle::wrap_angle;
 pub use data::{
@@ -45,5 +45,5 @@ pub use motion::{
     AckermannMotion, MotionLinearization, MotionModel, MotionModelKind, OdometryIncrement, RotTransRotOdometry,
     VelocityMotion, WorldTranslation,
 };
-pub use pose::{Point2, Pose2};
 pub use online::{BoxError, DynOnlineSlam, OnlineSlam, run_log};
+pub use pose::{Point2, Pose2};

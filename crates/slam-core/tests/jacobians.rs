@@ -405,7 +405,10 @@ fn models_reject_bad_input_with_named_errors() {
         Err(CoreError::Degenerate { .. })
     ));
     // A slightly negative range (Gaussian noise near zero range) inverts to the point behind.
-    let behind = rb.inverse(&Pose2::identity(), &Vector2::new(-0.01, 0.0)).unwrap().landmark;
+    let behind = rb
+        .inverse(&Pose2::identity(), &Vector2::new(-0.01, 0.0))
+        .unwrap()
+        .landmark;
     assert!((behind - Point2::new(-0.01, 0.0)).norm() < 1e-15);
     assert!(rb.inverse(&Pose2::identity(), &Vector2::new(f64::NAN, 0.0)).is_err());
     let bad = OdometryIncrement {
