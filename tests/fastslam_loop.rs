@@ -1,4 +1,5 @@
-//! FastSLAM on the simulator's `loop` scenario, through the facade as a user would run it.
+//! FastSLAM on the simulator's `loop` scenario, through the facade as a user would run it:
+//! against the Python reference's accuracy and against EKF SLAM on the same seeds.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic
 
@@ -6,6 +7,7 @@ use std::sync::Arc;
 
 use slam::assoc::KnownIds;
 use slam::core::run_log;
+use slam::ekf::{EkfConfig, EkfSlam};
 use slam::fastslam::{AssociatorFactory, FastSlam, FastSlamConfig, Variant};
 use slam::sim::{Scenario, evaluate};
 
@@ -37,14 +39,30 @@ fn median_ate(variant: Variant) -> f64 {
     median(ates)
 }
 
-#[test]
-fn fastslam2_median_aligned_ate_on_loop_is_below_the_python_reference() {
-    let m = median_ate(Variant::V2);
-    assert!(m < 0.18, "FastSLAM 2.0 median aligned ATE {m}");
+/// Median aligned ATE of EKF SLAM (known ids) on the same 10 seeds.
+fn ekf_median_ate() -> f64 {
+    let ates: Vec<f64> = (0..10)
+        .map(|seed| {
+            let log = Scenario::Loop.generate(seed).unwrap();
+            let mut ekf = EkfSlam::from_log(&log, Box::new(KnownIds), EkfConfig::default()).unwrap();
+            evaluate(&log, &run_log(&mut ekf, &log).unwrap()).ate_rmse.unwrap()
+        })
+        .collect();
+    median(ates)
 }
 
 #[test]
-fn fastslam1_median_aligned_ate_on_loop_is_below_the_python_reference() {
-    let m = median_ate(Variant::V1);
+fn fastslam2_median_aligned_ate_on_loop_is_below_the_python_reference_and_near_the_ekf() {
+    let (m, ekf) = (median_ate(Variant::V2), ekf_median_ate());
+    println!("FastSLAM 2.0 median {m:.3} m, EKF median {ekf:.3} m");
+    assert!(m < 0.18, "FastSLAM 2.0 median aligned ATE {m}");
+    assert!(m <= 1.5 * ekf, "FastSLAM 2.0 {m} vs EKF {ekf}: more than 1.5x");
+}
+
+#[test]
+fn fastslam1_median_aligned_ate_on_loop_is_below_the_python_reference_and_near_the_ekf() {
+    let (m, ekf) = (median_ate(Variant::V1), ekf_median_ate());
+    println!("FastSLAM 1.0 median {m:.3} m, EKF median {ekf:.3} m");
     assert!(m < 0.18, "FastSLAM 1.0 median aligned ATE {m}");
+    assert!(m <= 3.0 * ekf, "FastSLAM 1.0 {m} vs EKF {ekf}: more than 3x");
 }
