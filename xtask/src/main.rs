@@ -1,17 +1,14 @@
 //! `cargo xtask`: workspace automation.
 //!
-//! `cargo xtask verify` runs the cross-crate consistency checks, prints a table
-//! (check, expected, measured, pass/fail) and exits non-zero on any failure.
+//! `cargo xtask verify` runs the cross-crate consistency checks ([`checks`]), prints a table
+//! (check, expected, measured, pass/fail) and exits non-zero on any failure. `--full` also
+//! runs every test of the workspace, the `#[ignore]`d heavy ones included, and more seeds.
+
+mod checks;
 
 use std::process::{Command, ExitCode};
 
-/// One row of the verification table.
-struct CheckResult {
-    name: String,
-    expected: String,
-    measured: String,
-    pass: bool,
-}
+use checks::CheckResult;
 
 fn cargo() -> Command {
     Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
@@ -33,7 +30,7 @@ fn cargo_check(name: &str, args: &[&str]) -> CheckResult {
         name: name.into(),
         expected: "exit 0".into(),
         measured,
-        pass,
+        pass: Some(pass),
     }
 }
 
@@ -42,15 +39,19 @@ fn verify(full: bool) -> ExitCode {
         "workspace builds (all targets)",
         &["build", "--workspace", "--all-targets", "--quiet"],
     )];
-    if results.iter().all(|r| r.pass) {
-        let mut args = vec!["test", "--workspace", "--quiet"];
-        if full {
-            args.extend(["--", "--include-ignored"]);
-        }
-        results.push(cargo_check("every crate's tests pass", &args));
+    let seeds = if full { 10 } else { 2 };
+    results.push(checks::linear_gaussian_equivalence(if full { 20 } else { 3 }));
+    results.extend(checks::loop_accuracy(seeds));
+    results.push(checks::tum_round_trip());
+    results.extend(checks::reference_optima());
+    if full {
+        results.push(cargo_check(
+            "every test, ignored ones included (release)",
+            &["test", "--workspace", "--release", "--quiet", "--", "--include-ignored"],
+        ));
     }
     print_table(&results);
-    if results.iter().all(|r| r.pass) {
+    if results.iter().all(|r| r.pass != Some(false)) {
         ExitCode::SUCCESS
     } else {
         ExitCode::FAILURE
@@ -58,19 +59,28 @@ fn verify(full: bool) -> ExitCode {
 }
 
 fn print_table(results: &[CheckResult]) {
-    let w = results.iter().map(|r| r.name.len()).max().unwrap_or(5).max(5);
-    println!("{:<w$}  {:<10}  {:<12}  result", "check", "expected", "measured");
+    let w = |f: fn(&CheckResult) -> usize, min: usize| results.iter().map(f).max().unwrap_or(min).max(min);
+    let (wn, we, wm) = (
+        w(|r| r.name.len(), 5),
+        w(|r| r.expected.len(), 8),
+        w(|r| r.measured.len(), 8),
+    );
+    println!("{:<wn$}  {:<we$}  {:<wm$}  result", "check", "expected", "measured");
     for r in results {
-        println!(
-            "{:<w$}  {:<10}  {:<12}  {}",
-            r.name,
-            r.expected,
-            r.measured,
-            if r.pass { "pass" } else { "FAIL" }
-        );
+        let verdict = match r.pass {
+            Some(true) => "pass",
+            Some(false) => "FAIL",
+            None => "skip",
+        };
+        println!("{:<wn$}  {:<we$}  {:<wm$}  {verdict}", r.name, r.expected, r.measured);
     }
-    let failed = results.iter().filter(|r| !r.pass).count();
-    println!("verify: {} passed, {} failed", results.len() - failed, failed);
+    let count = |v: Option<bool>| results.iter().filter(|r| r.pass == v).count();
+    println!(
+        "verify: {} passed, {} failed, {} skipped",
+        count(Some(true)),
+        count(Some(false)),
+        count(None)
+    );
 }
 
 fn main() -> ExitCode {

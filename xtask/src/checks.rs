@@ -1,0 +1,246 @@
+//! The cross-crate consistency checks of `cargo xtask verify`: each compares back ends with
+//! each other or with an independent reference, and reports expected against measured.
+
+use std::sync::Arc;
+
+use slam::assoc::KnownIds;
+use slam::core::{BoxError, DynOnlineSlam, Estimate, Log, run_log};
+use slam::ekf::{EkfConfig, EkfSlam};
+use slam::fastslam::{AssociatorFactory, FastSlam, FastSlamConfig, Variant};
+use slam::graph::linear::OmegaXi2d;
+use slam::graph::online::{GraphSlam, GraphSlamConfig};
+use slam::graph::{LevenbergMarquardt, OptimizerParams};
+use slam::sim::{Scenario, evaluate};
+
+/// One row of the verification table.
+pub struct CheckResult {
+    /// What is checked.
+    pub name: String,
+    /// The expectation, as text.
+    pub expected: String,
+    /// What was measured, as text.
+    pub measured: String,
+    /// Whether the expectation holds; `None` when the check was skipped (data absent).
+    pub pass: Option<bool>,
+}
+
+fn row(name: impl Into<String>, expected: impl Into<String>, measured: impl Into<String>, pass: bool) -> CheckResult {
+    CheckResult {
+        name: name.into(),
+        expected: expected.into(),
+        measured: measured.into(),
+        pass: Some(pass),
+    }
+}
+
+fn failed(name: impl Into<String>, error: impl std::fmt::Display) -> CheckResult {
+    row(name, "runs", format!("error: {error}"), false)
+}
+
+/// Largest absolute difference of two equally long slices, relative to the largest
+/// magnitude of the reference.
+fn relative_difference(a: &[f64], reference: &[f64]) -> f64 {
+    let scale = reference
+        .iter()
+        .fold(0.0f64, |m, v| m.max(v.abs()))
+        .max(f64::MIN_POSITIVE);
+    a.iter().zip(reference).fold(0.0f64, |m, (x, y)| m.max((x - y).abs())) / scale
+}
+
+/// Means and covariances of the final pose and of every landmark, flattened in id order.
+fn final_marginals(e: &Estimate) -> Option<(Vec<f64>, Vec<f64>)> {
+    let pose = e.poses.last()?;
+    let mut means = vec![pose.pose.x, pose.pose.y];
+    let c = pose.covariance?;
+    let mut covs = vec![c[(0, 0)], c[(0, 1)], c[(1, 1)]];
+    for l in &e.landmarks {
+        means.extend([l.position.x, l.position.y]);
+        let c = l.covariance?;
+        covs.extend([c[(0, 0)], c[(0, 1)], c[(1, 1)]]);
+    }
+    Some((means, covs))
+}
+
+/// Check 1: in the linear-Gaussian case the Kalman filter's final estimate is exactly the
+/// marginal of the batch least-squares posterior (the classroom world, known ids).
+pub fn linear_gaussian_equivalence(seeds: u64) -> CheckResult {
+    let name = "EKF = Omega/Xi marginals (classroom, linear-Gaussian)";
+    let mut worst = 0.0f64;
+    for seed in 0..seeds {
+        let result = (|| -> Result<f64, BoxError> {
+            let mut log = Scenario::Classroom.generate(seed)?;
+            // The same prior for both: unit variance on x and y, heading known.
+            log.initial_covariance = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, 1.0, 0.0));
+            let mut ekf = EkfSlam::from_log(&log, Box::new(KnownIds), EkfConfig::default())?;
+            let filtered = run_log(&mut ekf, &log)?;
+            let batch = OmegaXi2d::from_log(&log)?.estimate(log.initial_pose.theta);
+            let ((m1, c1), (m2, c2)) = (
+                final_marginals(&filtered).ok_or("EKF estimate lacks covariances")?,
+                final_marginals(&batch).ok_or("Omega/Xi estimate lacks covariances")?,
+            );
+            if m1.len() != m2.len() {
+                return Err(format!("EKF has {} numbers, Omega/Xi {}", m1.len(), m2.len()).into());
+            }
+            Ok(relative_difference(&m1, &m2).max(relative_difference(&c1, &c2)))
+        })();
+        match result {
+            Ok(d) => worst = worst.max(d),
+            Err(e) => return failed(name, e),
+        }
+    }
+    row(
+        name,
+        "<= 1e-9 relative",
+        format!("{worst:.2e} over {seeds} seeds"),
+        worst <= 1e-9,
+    )
+}
+
+/// Check 4: every back end on `loop` (known ids) below its ATE bound.
+pub fn loop_accuracy(seeds: u64) -> Vec<CheckResult> {
+    let known: AssociatorFactory = Arc::new(|_| Box::new(KnownIds));
+    type Build = Box<dyn Fn(&Log, u64) -> Result<Box<dyn DynOnlineSlam>, BoxError>>;
+    let backends: Vec<(&str, f64, Build)> = vec![
+        (
+            "ekf",
+            0.2,
+            Box::new(|log: &Log, _| {
+                Ok(Box::new(EkfSlam::from_log(log, Box::new(KnownIds), EkfConfig::default())?) as _)
+            }),
+        ),
+        (
+            "fastslam1",
+            0.2,
+            Box::new({
+                let known = known.clone();
+                move |log: &Log, seed| {
+                    let f = FastSlam::for_log(log, FastSlamConfig::new(Variant::V1, 100, seed), known.clone())?;
+                    Ok(Box::new(f) as _)
+                }
+            }),
+        ),
+        (
+            "fastslam2",
+            0.2,
+            Box::new(move |log: &Log, seed| {
+                let f = FastSlam::for_log(log, FastSlamConfig::new(Variant::V2, 100, seed), known.clone())?;
+                Ok(Box::new(f) as _)
+            }),
+        ),
+        (
+            "graph",
+            0.15,
+            Box::new(|log: &Log, _| {
+                Ok(Box::new(GraphSlam::for_log(log, Box::new(KnownIds), GraphSlamConfig::default())?) as _)
+            }),
+        ),
+    ];
+    backends
+        .into_iter()
+        .map(|(name, bound, build)| {
+            let check = format!("{name} on loop: aligned ATE");
+            let mut worst = 0.0f64;
+            for seed in 0..seeds {
+                let run = (|| -> Result<(f64, usize), BoxError> {
+                    let log = Scenario::Loop.generate(seed)?;
+                    let mut slam = build(&log, seed)?;
+                    let estimate = run_log(slam.as_mut(), &log)?;
+                    let eval = evaluate(&log, &estimate);
+                    Ok((eval.ate_rmse.ok_or("no ATE")?, estimate.landmarks.len()))
+                })();
+                match run {
+                    Ok((ate, 8)) => worst = worst.max(ate),
+                    Ok((_, n)) => return row(check, "8 landmarks", format!("{n} landmarks (seed {seed})"), false),
+                    Err(e) => return failed(check, e),
+                }
+            }
+            row(
+                check,
+                format!("< {bound} m, 8 landmarks"),
+                format!("max {worst:.3} m over {seeds} seeds"),
+                worst < bound,
+            )
+        })
+        .collect()
+}
+
+/// Checks 5 and 6: g2o files read, solved to the reference chi2 of the data README, written,
+/// read back and re-evaluated to the same chi2. Skipped when the data folder is absent.
+pub fn reference_optima() -> Vec<CheckResult> {
+    [
+        ("pose_graph_2d/M3500.g2o", 137.912951),
+        ("pose_graph_2d/intel.g2o", 45.0046958),
+    ]
+    .into_iter()
+    .flat_map(|(file, reference)| {
+        let name = format!("{file}: final chi2 = reference");
+        let path = match slam::core::datasets::dataset_path(file) {
+            Ok(p) => p,
+            Err(reason) => {
+                return vec![CheckResult {
+                    name,
+                    expected: format!("{reference}"),
+                    measured: format!("skipped: {reason}"),
+                    pass: None,
+                }];
+            }
+        };
+        let run = (|| -> Result<(f64, f64), BoxError> {
+            let f = slam::graph::io::g2o::read(&path)?;
+            let solved = LevenbergMarquardt::new(OptimizerParams::default()).optimize(&f.graph, f.values.clone())?;
+            let chi2 = f.graph.chi2(&solved.values)?;
+            let out = std::env::temp_dir().join(format!("xtask-verify-{}.g2o", std::process::id()));
+            slam::graph::io::g2o::write(&out, &f.graph, &solved.values)?;
+            let back = slam::graph::io::g2o::read(&out)?;
+            std::fs::remove_file(&out)?;
+            Ok((chi2, back.graph.chi2(&back.values)?))
+        })();
+        match run {
+            Err(e) => vec![failed(name, e)],
+            Ok((chi2, reread)) => {
+                let rel = (chi2 - reference).abs() / reference;
+                let round = (reread - chi2).abs() / chi2;
+                vec![
+                    row(
+                        name,
+                        format!("{reference} (1e-6 rel)"),
+                        format!("{chi2:.6} ({rel:.1e})"),
+                        rel < 1e-6,
+                    ),
+                    row(
+                        format!("{file}: written, read back, same chi2"),
+                        "1e-12 rel",
+                        format!("{round:.1e}"),
+                        round < 1e-12,
+                    ),
+                ]
+            }
+        }
+    })
+    .collect()
+}
+
+/// Check 5 (TUM): an estimate written as TUM and read back gives the same poses.
+pub fn tum_round_trip() -> CheckResult {
+    let name = "TUM written and read back (loop, graph estimate)";
+    let run = (|| -> Result<f64, BoxError> {
+        let log = Scenario::Loop.generate(0)?;
+        let mut graph = GraphSlam::for_log(&log, Box::new(KnownIds), GraphSlamConfig::default())?;
+        let estimate = run_log(&mut graph, &log)?;
+        let poses = slam::sim::export::tum::estimate_trajectory(&estimate);
+        let text = slam::sim::export::tum::to_tum_string(&poses);
+        let back = slam::sim::export::tum::parse_tum(&text, std::path::Path::new("<memory>"))?;
+        if back.len() != poses.len() {
+            return Err(format!("{} poses written, {} read", poses.len(), back.len()).into());
+        }
+        Ok(poses
+            .iter()
+            .zip(&back)
+            .map(|((t1, p1), (t2, p2))| (t1 - t2).abs().max(p1.vector_difference(p2).amax()))
+            .fold(0.0, f64::max))
+    })();
+    match run {
+        Ok(d) => row(name, "<= 1e-9", format!("{d:.1e}"), d <= 1e-9),
+        Err(e) => failed(name, e),
+    }
+}
