@@ -145,10 +145,10 @@ fn a_dataset_runs_from_its_default_folder() {
 }
 
 #[test]
-fn no_arguments_prints_the_info() {
-    let (ok, stdout, _) = slam(&[]);
+fn info_lists_the_back_ends() {
+    let (ok, stdout, _) = slam(&["info"]);
     assert!(
-        ok && stdout.contains("back ends:") && stdout.contains("odometry"),
+        ok && stdout.contains("back ends:") && stdout.contains("odometry") && stdout.contains("fastslam2"),
         "{stdout}"
     );
 }
