@@ -244,3 +244,114 @@ pub fn tum_round_trip() -> CheckResult {
         Err(e) => failed(name, e),
     }
 }
+
+/// Landmark positions of an estimate, sorted, for comparing maps whose ids differ.
+fn sorted_landmarks(e: &Estimate) -> Vec<(f64, f64)> {
+    let mut v: Vec<(f64, f64)> = e.landmarks.iter().map(|l| (l.position.x, l.position.y)).collect();
+    v.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    v
+}
+
+/// `log` with every measurement replaced by its noise-free value from the true pose and the
+/// true landmark (the controls keep their noise).
+fn clean_measurements(mut log: Log) -> Result<Log, BoxError> {
+    use slam::core::MeasurementModel;
+    let truth = log.truth.clone().ok_or("the log has no ground truth")?;
+    if truth.poses.len() != log.steps.len() + 1 {
+        return Err("ground truth is not one pose per step".into());
+    }
+    for (step, reference) in log.steps.iter_mut().zip(&truth.poses[1..]) {
+        let pose = slam::core::Pose2::new(
+            reference.position.x,
+            reference.position.y,
+            reference.heading.ok_or("no true heading")?,
+        );
+        for o in &mut step.observations {
+            let id = o.id.ok_or("observation without id")?;
+            let l = truth
+                .landmarks
+                .iter()
+                .find(|l| l.id == id)
+                .ok_or("unknown landmark id")?;
+            o.z = log.measurement.predict(&pose, &l.position)?;
+        }
+    }
+    Ok(log)
+}
+
+/// Check 3: on `loop` with noise-free measurements (well-separated landmarks) the gated
+/// associators (Mahalanobis, GNN, JCBB) find the associations the ids give, so every back end
+/// builds the same map without ids as with `KnownIds`. (Nearest neighbour is left out: its
+/// Euclidean gate mixes metres and radians and starts a ninth landmark on `loop`.)
+pub fn association_invariance() -> Vec<CheckResult> {
+    use slam::fastslam::CandidateSearch;
+    let strategies = ["mahalanobis", "gnn", "jcbb"];
+    let run = |backend: &str, log: &Log, strategy: &str| -> Result<Estimate, BoxError> {
+        let assoc = || slam::assoc::by_name(strategy, 0);
+        Ok(match backend {
+            "ekf" => run_log(&mut EkfSlam::from_log(log, assoc()?, EkfConfig::default())?, log)?,
+            "graph" => {
+                let config = GraphSlamConfig {
+                    solve_every: Some(50),
+                    ..GraphSlamConfig::default()
+                };
+                run_log(&mut GraphSlam::for_log(log, assoc()?, config)?, log)?
+            }
+            _ => {
+                let mut config = FastSlamConfig::new(Variant::V2, 20, 1);
+                if strategy != "known" {
+                    config.candidates = CandidateSearch::Spatial {
+                        radius: 5.0,
+                        cell_size: 5.0,
+                    };
+                }
+                let name = strategy.to_string();
+                let factory: AssociatorFactory =
+                    Arc::new(move |seed| slam::assoc::by_name(&name, seed).unwrap_or_else(|_| Box::new(KnownIds)));
+                run_log(&mut FastSlam::for_log(log, config, factory)?, log)?
+            }
+        })
+    };
+    ["ekf", "fastslam2", "graph"]
+        .into_iter()
+        .map(|backend| {
+            let name = format!("{backend}: mahalanobis/gnn/jcbb map = known-ids map (clean loop)");
+            // The filters apply identical updates in identical order: bit-identical maps. The
+            // graph's landmark keys come in another order, so the same graph is solved with
+            // another variable ordering, equal up to the solver's tolerance.
+            let tolerance = if backend == "graph" { 1e-3 } else { 1e-9 };
+            let result = (|| -> Result<f64, BoxError> {
+                let log = clean_measurements(Scenario::Loop.generate(5)?)?;
+                let reference = sorted_landmarks(&run(backend, &log, "known")?);
+                let mut unknown = log.clone();
+                unknown
+                    .steps
+                    .iter_mut()
+                    .flat_map(|s| s.observations.iter_mut())
+                    .for_each(|o| o.id = None);
+                let mut worst = 0.0f64;
+                for strategy in strategies {
+                    let map = sorted_landmarks(&run(backend, &unknown, strategy)?);
+                    if map.len() != reference.len() {
+                        return Err(
+                            format!("{strategy}: {} landmarks, known ids {}", map.len(), reference.len()).into(),
+                        );
+                    }
+                    for (a, b) in map.iter().zip(&reference) {
+                        worst = worst.max((a.0 - b.0).abs()).max((a.1 - b.1).abs());
+                    }
+                }
+                Ok(worst)
+            })();
+            match result {
+                Ok(d) => row(
+                    name,
+                    format!("same map (<= {tolerance:.0e} m)"),
+                    format!("{d:.1e} m"),
+                    d <= tolerance,
+                ),
+                Err(e) => failed(name, e),
+            }
+        })
+        .collect()
+}

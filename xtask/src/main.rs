@@ -41,6 +41,7 @@ fn verify(full: bool) -> ExitCode {
     )];
     let seeds = if full { 10 } else { 2 };
     results.push(checks::linear_gaussian_equivalence(if full { 20 } else { 3 }));
+    results.extend(checks::association_invariance());
     results.extend(checks::loop_accuracy(seeds));
     results.push(checks::tum_round_trip());
     results.extend(checks::reference_optima());
