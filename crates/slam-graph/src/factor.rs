@@ -42,7 +42,8 @@ pub enum Measurement {
         /// `z`, the landmark in the robot frame.
         measured: Point2,
     },
-    /// Range and bearing of a landmark from a pose: with `d = R^T (l - t)`,
+    /// Range and bearing of a landmark from a sensor mounted at `sensor` in the robot frame:
+    /// with `S = X * sensor` and `d = R_S^T (l - t_S)`,
     /// `e = (|d| - range, wrap(atan2(d_y, d_x) - bearing))`.
     RangeBearing {
         /// The observing pose.
@@ -53,6 +54,9 @@ pub enum Measurement {
         range: f64,
         /// Measured bearing (rad).
         bearing: f64,
+        /// Pose of the sensor in the robot frame (identity for a sensor at the origin).
+        #[serde(default)]
+        sensor: Pose2,
     },
 }
 
@@ -136,7 +140,7 @@ impl Factor {
         Self::new(Measurement::PosePoint { pose, point, measured }, information)
     }
 
-    /// Landmark range and bearing.
+    /// Landmark range and bearing from a sensor at the robot origin.
     pub fn range_bearing(
         pose: PoseKey,
         point: PointKey,
@@ -144,12 +148,30 @@ impl Factor {
         bearing: f64,
         information: Information,
     ) -> Result<Self> {
+        Self::range_bearing_from(pose, point, range, bearing, Pose2::identity(), information)
+    }
+
+    /// Landmark range and bearing from a sensor mounted at `sensor` in the robot frame
+    /// (e.g. the Victoria Park laser, 3.78 m ahead of and 0.5 m beside the rear axle).
+    pub fn range_bearing_from(
+        pose: PoseKey,
+        point: PointKey,
+        range: f64,
+        bearing: f64,
+        sensor: Pose2,
+        information: Information,
+    ) -> Result<Self> {
+        finite(
+            || "range-bearing sensor offset".into(),
+            &[sensor.x, sensor.y, sensor.theta],
+        )?;
         Self::new(
             Measurement::RangeBearing {
                 pose,
                 point,
                 range,
                 bearing,
+                sensor,
             },
             information,
         )
@@ -207,9 +229,12 @@ impl Factor {
             (Measurement::PosePoint { measured, .. }, [Var::Pose(x), Var::Point(l)]) => {
                 Ok(pose_point_error(x, l, &measured))
             }
-            (Measurement::RangeBearing { range, bearing, .. }, [Var::Pose(x), Var::Point(l)]) => {
-                Ok(range_bearing_error(x, l, range, bearing))
-            }
+            (
+                Measurement::RangeBearing {
+                    range, bearing, sensor, ..
+                },
+                [Var::Pose(x), Var::Point(l)],
+            ) => Ok(range_bearing_error(x, l, range, bearing, &sensor)),
             _ => Err(wrong()),
         }
     }
@@ -259,8 +284,10 @@ pub(crate) fn pose_point_error(x: &Pose2, l: &Point2, z: &Point2) -> ErrorJacobi
 /// Range-bearing error; `d(|d|)/dd = d^T / |d|`, `d(atan2)/dd = (-d_y, d_x) / |d|^2`.
 /// At range zero the bearing is undefined and the result is NaN, which the optimizer
 /// reports with the factor.
-pub(crate) fn range_bearing_error(x: &Pose2, l: &Point2, range: f64, bearing: f64) -> ErrorJacobians {
-    let (p, j_x, j_l) = x.transform_to_with_jacobians(l);
+pub(crate) fn range_bearing_error(x: &Pose2, l: &Point2, range: f64, bearing: f64, sensor: &Pose2) -> ErrorJacobians {
+    let (s, j_s_x, _) = x.compose_with_jacobians(sensor);
+    let (p, j_s, j_l) = s.transform_to_with_jacobians(l);
+    let j_x = j_s * j_s_x;
     let d = p.coords;
     let r2 = d.norm_squared();
     let r = r2.sqrt();
@@ -351,6 +378,16 @@ mod tests {
         check(&xy, DVector::from_vec(vec![0.5, -1.0, 2.2, 3.0, 4.0]), &[]);
         let rb = Factor::range_bearing(PoseKey(0), PointKey(0), 3.0, 2.5, info2()).unwrap();
         check(&rb, DVector::from_vec(vec![0.5, -1.0, 2.2, -3.0, 1.0]), &[1]);
+        let offset = Pose2::new(3.78, 0.5, 0.3);
+        let rb = Factor::range_bearing_from(PoseKey(0), PointKey(0), 3.0, 2.5, offset, info2()).unwrap();
+        check(&rb, DVector::from_vec(vec![0.5, -1.0, 2.2, -3.0, 1.0]), &[1]);
+        check(&rb, DVector::from_vec(vec![-2.0, 4.0, -3.1, 8.0, 9.0]), &[1]);
+        // Agrees with slam-core's range-bearing model with the same offset.
+        let model = slam_core::RangeBearing::with_offset(0.1, 0.01, offset).unwrap();
+        let (x, l) = (Pose2::new(-2.0, 4.0, -3.1), Point2::new(8.0, 9.0));
+        let z = slam_core::MeasurementModel::predict(&model, &x, &l).unwrap();
+        let e = range_bearing_error(&x, &l, z[0], z[1], &offset).error;
+        assert!(e.norm() < 1e-12, "{e}");
     }
 
     #[test]

@@ -86,7 +86,12 @@ fn fill_missing_points(graph: &Graph, values: &mut Values) -> usize {
                 point,
                 range,
                 bearing,
-            } => (pose, point, Point2::new(range * bearing.cos(), range * bearing.sin())),
+                sensor,
+            } => (
+                pose,
+                point,
+                sensor.transform_from(&Point2::new(range * bearing.cos(), range * bearing.sin())),
+            ),
             _ => continue,
         };
         if values.get(point).is_none()

@@ -196,12 +196,13 @@ impl GraphSlam {
     /// The landmark factor of one observation from pose `pose` of landmark `point`.
     fn landmark_factor(&self, pose: PoseKey, point: PointKey, z: &nalgebra::Vector2<f64>) -> Result<Factor> {
         let factor = match &self.measurement {
-            MeasurementModelKind::RangeBearing(rb) if rb.sensor_offset == Pose2::identity() => {
+            MeasurementModelKind::RangeBearing(rb) => {
                 let q = self.measurement.noise();
                 let info = q
                     .try_inverse()
                     .ok_or_else(|| invalid("measurement noise", "not invertible"))?;
-                Factor::range_bearing(pose, point, z[0], z[1], Information::point(&info, "range-bearing")?)?
+                let info = Information::point(&info, "range-bearing")?;
+                Factor::range_bearing_from(pose, point, z[0], z[1], rb.sensor_offset, info)?
             }
             MeasurementModelKind::RobotFrameOffset(_) => {
                 let q = self.measurement.noise();
