@@ -10,18 +10,8 @@
 use slam::assoc::{Associator, Jcbb, KnownIds, Mahalanobis};
 use slam::core::{OnlineSlam, Pose2, run_log};
 use slam::ekf::{EkfConfig, EkfSlam};
-use slam::sim::metrics::{ChiSquareBounds, pose_nees};
+use slam::sim::metrics::{ChiSquareBounds, median, pose_nees};
 use slam::sim::{Scenario, evaluate};
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
 
 fn median_ate_without_ids(make: fn() -> Box<dyn Associator>) -> f64 {
     let ates: Vec<f64> = (0..10)
@@ -40,7 +30,7 @@ fn median_ate_without_ids(make: fn() -> Box<dyn Associator>) -> f64 {
         })
         .collect();
     println!("aligned ATE per seed {ates:.3?}");
-    median(ates)
+    median(&ates).unwrap()
 }
 
 #[test]

@@ -9,17 +9,8 @@ use slam::assoc::KnownIds;
 use slam::core::run_log;
 use slam::ekf::{EkfConfig, EkfSlam};
 use slam::fastslam::{AssociatorFactory, FastSlam, FastSlamConfig, Variant};
+use slam::sim::metrics::median;
 use slam::sim::{Scenario, evaluate};
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
 
 /// Median aligned ATE over 10 seeds of `loop` (500 steps, 8 landmarks, known ids) with
 /// 100 particles. The Python reference the issue names reaches 0.18-0.19 m.
@@ -36,7 +27,7 @@ fn median_ate(variant: Variant) -> f64 {
         })
         .collect();
     println!("{variant:?}: aligned ATE per seed {ates:.3?}");
-    median(ates)
+    median(&ates).unwrap()
 }
 
 /// Median aligned ATE of EKF SLAM (known ids) on the same 10 seeds.
@@ -48,7 +39,7 @@ fn ekf_median_ate() -> f64 {
             evaluate(&log, &run_log(&mut ekf, &log).unwrap()).ate_rmse.unwrap()
         })
         .collect();
-    median(ates)
+    median(&ates).unwrap()
 }
 
 #[test]

@@ -5,75 +5,26 @@
 use std::sync::Arc;
 
 use nalgebra::{Matrix3, Vector2};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
 use slam_assoc::{KnownIds, MaximumLikelihood};
 use slam_core::*;
 use slam_fastslam::*;
 
-const LANDMARKS: [(f64, f64); 8] = [
-    (10.0, -2.0),
-    (15.0, 10.0),
-    (15.0, 15.0),
-    (10.0, 20.0),
-    (3.0, 15.0),
-    (-5.0, 20.0),
-    (-5.0, 5.0),
-    (-10.0, 15.0),
-];
-
-/// The `loop` world: v = 1 m/s, omega = 0.1 rad/s, dt = 0.1 s, range-bearing within 20 m,
-/// sigma 0.3 m and 2 deg; control noise 0.5 m/s and 10 deg/s. Returns the log and the true poses.
+/// The simulator's `loop` scenario cut to `steps` steps, with or without landmark ids,
+/// and its true poses.
 fn loop_log(steps: usize, seed: u64, with_ids: bool) -> (Log, Vec<Pose2>) {
-    let motion = VelocityMotion::new(0.5, 10f64.to_radians()).unwrap();
-    let sensor = RangeBearing::new(0.3, 2f64.to_radians()).unwrap();
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let nv = Normal::new(0.0, motion.sigma_v).unwrap();
-    let nw = Normal::new(0.0, motion.sigma_omega).unwrap();
-    let nr = Normal::new(0.0, sensor.sigma_range).unwrap();
-    let nb = Normal::new(0.0, sensor.sigma_bearing).unwrap();
-    let mut truth = Pose2::identity();
-    let mut poses = vec![truth];
-    let mut log_steps = Vec::new();
-    for k in 1..=steps {
-        let dt = 0.1;
-        truth = motion
-            .predict(&truth, &Control::Velocity { v: 1.0, omega: 0.1, dt })
-            .unwrap();
-        poses.push(truth);
-        let control = Control::Velocity {
-            v: 1.0 + nv.sample(&mut rng),
-            omega: 0.1 + nw.sample(&mut rng),
-            dt,
-        };
-        let mut observations = Vec::new();
-        for (id, &(x, y)) in LANDMARKS.iter().enumerate() {
-            let z = sensor.predict(&truth, &Point2::new(x, y)).unwrap();
-            if z[0] <= 20.0 {
-                observations.push(Observation {
-                    z: Vector2::new(z[0] + nr.sample(&mut rng), wrap_angle(z[1] + nb.sample(&mut rng))),
-                    id: with_ids.then_some(LandmarkId(id)),
-                });
-            }
-        }
-        log_steps.push(Step {
-            time: k as f64 * dt,
-            control: Some(control),
-            observations,
-        });
+    let mut log = slam_sim::Scenario::Loop.generate(seed).unwrap();
+    log.steps.truncate(steps);
+    if !with_ids {
+        log.steps
+            .iter_mut()
+            .flat_map(|s| s.observations.iter_mut())
+            .for_each(|o| o.id = None);
     }
-    let log = Log {
-        metadata: Metadata::default(),
-        motion: MotionModelKind::Velocity(motion),
-        measurement: MeasurementModelKind::RangeBearing(sensor),
-        start_time: 0.0,
-        initial_pose: Pose2::identity(),
-        initial_covariance: Matrix3::zeros(),
-        steps: log_steps,
-        truth: None,
-    };
-    (log, poses)
+    let truth: Vec<Pose2> = log.truth.as_ref().unwrap().poses[..=steps]
+        .iter()
+        .map(|p| Pose2::new(p.position.x, p.position.y, p.heading.unwrap()))
+        .collect();
+    (log, truth)
 }
 
 fn known() -> AssociatorFactory {
@@ -136,33 +87,24 @@ fn one_particle_without_pose_noise_is_the_closed_form_kalman_filter() {
 
 #[test]
 fn fastslam_beats_dead_reckoning_on_the_loop_world() {
-    let (log, truth) = loop_log(500, 3, true);
-    let mut dead = Pose2::identity();
-    let mut dr = vec![dead];
-    for s in &log.steps {
-        dead = log.motion.predict(&dead, s.control.as_ref().unwrap()).unwrap();
-        dr.push(dead);
-    }
-    let dr_err: f64 = (dr
-        .iter()
-        .zip(&truth)
-        .map(|(a, b)| (a.position() - b.position()).norm_squared())
-        .sum::<f64>()
-        / truth.len() as f64)
-        .sqrt();
+    let (log, _) = loop_log(500, 3, true);
+    let mut dr = slam_sim::DeadReckoning::for_log(&log);
+    let dead = slam_sim::evaluate(&log, &run_log(&mut dr, &log).unwrap());
     for variant in [Variant::V1, Variant::V2] {
         let mut f = FastSlam::for_log(&log, FastSlamConfig::new(variant, 50, 9), known()).unwrap();
         let est = run_log(&mut f, &log).unwrap();
-        let err = rmse(&est, &truth);
+        let eval = slam_sim::evaluate(&log, &est);
+        let (ate, dr_ate) = (eval.ate_rmse.unwrap(), dead.ate_rmse.unwrap());
         assert_eq!(est.landmarks.len(), 8);
-        // Landmarks within a metre of the truth.
-        for l in &est.landmarks {
-            let (x, y) = LANDMARKS[l.id.0];
-            assert!((l.position - Point2::new(x, y)).norm() < 1.0, "{variant:?} {l:?}");
-        }
+        // Aligned errors: the map within 0.3 m RMS, the path far better than dead reckoning.
         assert!(
-            err < 0.5 * dr_err && err < 1.0,
-            "{variant:?}: rmse {err} vs dead reckoning {dr_err}"
+            eval.landmark_rmse.unwrap() < 0.3,
+            "{variant:?}: {:?}",
+            eval.landmark_rmse
+        );
+        assert!(
+            ate < 0.5 * dr_ate && ate < 0.3,
+            "{variant:?}: ATE {ate} vs dead reckoning {dr_ate}"
         );
     }
 }

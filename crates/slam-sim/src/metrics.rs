@@ -300,3 +300,15 @@ pub fn consistency(values: &[Vec<f64>], dof: usize) -> Result<Consistency> {
         bounds,
     })
 }
+/// The median of `values` (the mean of the middle two for an even count), `None` when empty.
+/// Monte Carlo summaries use it: a median over seeds is robust to one unlucky run.
+pub fn median(values: &[f64]) -> Option<f64> {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    match n {
+        0 => None,
+        _ if n % 2 == 1 => Some(v[n / 2]),
+        _ => Some(0.5 * (v[n / 2 - 1] + v[n / 2])),
+    }
+}
