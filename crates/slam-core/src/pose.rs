@@ -43,6 +43,12 @@ fn rotation_derivative(theta: f64) -> Matrix2<f64> {
     Matrix2::new(-s, -c, c, -s)
 }
 
+/// The 3x3 Jacobian `[[a, c], [0, d]]` (2x2 block `a`, column `c`, corner `d`): the shape of
+/// every SE(2) group-operation Jacobian in `(x, y, theta)` coordinates.
+fn block_jacobian(a: &Matrix2<f64>, c: &Vector2<f64>, d: f64) -> Matrix3<f64> {
+    Matrix3::new(a[(0, 0)], a[(0, 1)], c[0], a[(1, 0)], a[(1, 1)], c[1], 0.0, 0.0, d)
+}
+
 /// Coefficients of the SE(2) left Jacobian `V(w) = [[a, -b], [b, a]]` with
 /// `a = sin(w)/w`, `b = (1 - cos w)/w`, and their derivatives, by Taylor series near 0.
 #[derive(Debug, Clone, Copy)]
@@ -157,8 +163,8 @@ impl Pose2 {
     pub fn compose_with_jacobians(&self, other: &Pose2) -> (Pose2, Matrix3<f64>, Matrix3<f64>) {
         let r = self.rotation();
         let dr_tb = rotation_derivative(self.theta) * other.translation();
-        let j_a = Matrix3::new(1.0, 0.0, dr_tb[0], 0.0, 1.0, dr_tb[1], 0.0, 0.0, 1.0);
-        let j_b = Matrix3::new(r[(0, 0)], r[(0, 1)], 0.0, r[(1, 0)], r[(1, 1)], 0.0, 0.0, 0.0, 1.0);
+        let j_a = block_jacobian(&Matrix2::identity(), &dr_tb, 1.0);
+        let j_b = block_jacobian(&r, &Vector2::zeros(), 1.0);
         (self.compose(other), j_a, j_b)
     }
 
@@ -172,18 +178,7 @@ impl Pose2 {
     pub fn inverse_with_jacobian(&self) -> (Pose2, Matrix3<f64>) {
         let rt = self.rotation().transpose();
         let col = -(rotation_derivative(self.theta).transpose() * self.translation());
-        let j = Matrix3::new(
-            -rt[(0, 0)],
-            -rt[(0, 1)],
-            col[0],
-            -rt[(1, 0)],
-            -rt[(1, 1)],
-            col[1],
-            0.0,
-            0.0,
-            -1.0,
-        );
-        (self.inverse(), j)
+        (self.inverse(), block_jacobian(&(-rt), &col, -1.0))
     }
 
     /// The relative pose `self^-1 * other`: `other` expressed in the frame of `self`.
@@ -197,18 +192,8 @@ impl Pose2 {
     pub fn between_with_jacobians(&self, other: &Pose2) -> (Pose2, Matrix3<f64>, Matrix3<f64>) {
         let rt = self.rotation().transpose();
         let col = rotation_derivative(self.theta).transpose() * (other.translation() - self.translation());
-        let j_a = Matrix3::new(
-            -rt[(0, 0)],
-            -rt[(0, 1)],
-            col[0],
-            -rt[(1, 0)],
-            -rt[(1, 1)],
-            col[1],
-            0.0,
-            0.0,
-            -1.0,
-        );
-        let j_b = Matrix3::new(rt[(0, 0)], rt[(0, 1)], 0.0, rt[(1, 0)], rt[(1, 1)], 0.0, 0.0, 0.0, 1.0);
+        let j_a = block_jacobian(&(-rt), &col, -1.0);
+        let j_b = block_jacobian(&rt, &Vector2::zeros(), 1.0);
         (self.between(other), j_a, j_b)
     }
 
@@ -254,17 +239,7 @@ impl Pose2 {
         let v = Vector2::new(xi[0], xi[1]);
         let big_v = c.v();
         let col = c.dv() * v;
-        let j = Matrix3::new(
-            big_v[(0, 0)],
-            big_v[(0, 1)],
-            col[0],
-            big_v[(1, 0)],
-            big_v[(1, 1)],
-            col[1],
-            0.0,
-            0.0,
-            1.0,
-        );
+        let j = block_jacobian(&big_v, &col, 1.0);
         (Self::exp(xi), j)
     }
 
@@ -282,17 +257,7 @@ impl Pose2 {
     pub fn log_with_jacobian(&self) -> (Vector3<f64>, Matrix3<f64>) {
         let (m, dm) = log_coefficients(self.theta);
         let col = dm * self.translation();
-        let j = Matrix3::new(
-            m[(0, 0)],
-            m[(0, 1)],
-            col[0],
-            m[(1, 0)],
-            m[(1, 1)],
-            col[1],
-            0.0,
-            0.0,
-            1.0,
-        );
+        let j = block_jacobian(&m, &col, 1.0);
         (self.log(), j)
     }
 

@@ -20,17 +20,8 @@ pub struct Sim {
     pub landmarks: Vec<Point2>,
 }
 
-/// The eight landmarks of the `loop` scenario.
-pub const LOOP_LANDMARKS: [(f64, f64); 8] = [
-    (10.0, -2.0),
-    (15.0, 10.0),
-    (15.0, 15.0),
-    (10.0, 20.0),
-    (3.0, 15.0),
-    (-5.0, 20.0),
-    (-5.0, 5.0),
-    (-10.0, 15.0),
-];
+/// The landmarks of the `loop` world (the simulator's).
+pub use slam_sim::scenarios::LOOP_LANDMARKS;
 
 fn gaussian(rng: &mut ChaCha8Rng, sigma: f64) -> f64 {
     if sigma == 0.0 {
