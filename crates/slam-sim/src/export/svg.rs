@@ -343,25 +343,28 @@ fn escape(s: &str) -> String {
 /// Number of pose ellipses drawn along an estimated path.
 pub const POSE_ELLIPSES: usize = 25;
 
-/// The standard plot of a run: the reference path (black; dashed when it is GPS, i.e. has no
-/// heading) and true landmarks (black crosses), the estimated path (blue) with 95% ellipses
-/// at [`POSE_ELLIPSES`] evenly spaced poses, and the estimated landmarks (red dots) with
-/// their 95% ellipses.
-pub fn estimate_plot(title: &str, truth: Option<&GroundTruth>, estimate: &Estimate) -> Plot {
+/// A plot holding the reference path (black; dashed when it is GPS, i.e. has no heading) and
+/// the true landmarks (black crosses), for the estimates to be drawn over.
+fn reference_plot(title: &str, truth: Option<&GroundTruth>) -> Plot {
     let mut plot = Plot::new(title);
     if let Some(t) = truth {
         let gps = t.poses.iter().any(|p| p.heading.is_none());
         let label = if gps { "reference (GPS)" } else { "true path" };
         plot.path(label, "black", t.poses.iter().map(|p| p.position).collect(), gps);
         if !t.landmarks.is_empty() {
-            plot.points(
-                "true landmarks",
-                "black",
-                Marker::Cross,
-                t.landmarks.iter().map(|l| l.position).collect(),
-            );
+            let points = t.landmarks.iter().map(|l| l.position).collect();
+            plot.points("true landmarks", "black", Marker::Cross, points);
         }
     }
+    plot
+}
+
+/// The standard plot of a run: the reference path (black; dashed when it is GPS, i.e. has no
+/// heading) and true landmarks (black crosses), the estimated path (blue) with 95% ellipses
+/// at [`POSE_ELLIPSES`] evenly spaced poses, and the estimated landmarks (red dots) with
+/// their 95% ellipses.
+pub fn estimate_plot(title: &str, truth: Option<&GroundTruth>, estimate: &Estimate) -> Plot {
+    let mut plot = reference_plot(title, truth);
     let label = format!("{} path", estimate.backend);
     plot.path(
         &label,
@@ -407,16 +410,7 @@ const OVERLAY_COLORS: [&str; 6] = ["#1f5fd0", "#d02020", "#20a040", "#d08010", "
 /// Every estimate's path and landmarks over the reference, one colour per back end: the
 /// picture that compares back ends on one log.
 pub fn overlay_plot(title: &str, truth: Option<&GroundTruth>, estimates: &[Estimate]) -> Plot {
-    let mut plot = Plot::new(title);
-    if let Some(t) = truth {
-        let gps = t.poses.iter().any(|p| p.heading.is_none());
-        let label = if gps { "reference (GPS)" } else { "true path" };
-        plot.path(label, "black", t.poses.iter().map(|p| p.position).collect(), gps);
-        if !t.landmarks.is_empty() {
-            let points = t.landmarks.iter().map(|l| l.position).collect();
-            plot.points("true landmarks", "black", Marker::Cross, points);
-        }
-    }
+    let mut plot = reference_plot(title, truth);
     for (estimate, color) in estimates.iter().zip(OVERLAY_COLORS.iter().cycle()) {
         let path = estimate.poses.iter().map(|p| p.pose.position()).collect();
         plot.path(&estimate.backend, color, path, false);
