@@ -75,6 +75,15 @@ pub enum CoreError {
         /// What went wrong there.
         source: Box<CoreError>,
     },
+    /// A state file (an estimator's checkpoint) could not be written or read, or does not
+    /// fit the estimator that reads it (another format, version or back end).
+    #[error("state file {path}: {reason}")]
+    StateFile {
+        /// The file (or a description of the bytes when there is no file).
+        path: String,
+        /// What went wrong.
+        reason: String,
+    },
     /// The geometry makes a model singular, e.g. a landmark at the sensor origin
     /// (range zero, bearing undefined).
     #[error("degenerate geometry: {what}")]

@@ -12,7 +12,9 @@
 //!   world-frame offset, robot-frame offset);
 //! - [`data`]: the types that flow between crates ([`Control`], [`Observation`], [`Step`],
 //!   [`Log`], [`Estimate`]), all serde;
-//! - [`online`]: the [`OnlineSlam`] trait every online back end implements;
+//! - [`online`]: the [`OnlineSlam`] trait every online back end implements, and
+//!   [`Checkpoint`] for the ones that save and resume their state;
+//! - [`persist`]: versioned state files ([`persist::StateFile`]) and atomic file replacement;
 //! - [`datasets`]: where the public benchmark files are (`$SLAM_DATA_DIR`);
 //! - [`numdiff`]: the central-difference Jacobian checker used by every test.
 //!
@@ -28,6 +30,7 @@ pub mod measurement;
 pub mod motion;
 pub mod numdiff;
 pub mod online;
+pub mod persist;
 pub mod pose;
 
 pub use angle::wrap_angle;
@@ -45,5 +48,5 @@ pub use motion::{
     AckermannMotion, MotionLinearization, MotionModel, MotionModelKind, OdometryIncrement, RotTransRotOdometry,
     VelocityMotion, WorldTranslation,
 };
-pub use online::{BoxError, DynOnlineSlam, OnlineSlam, run_log};
+pub use online::{BoxError, Checkpoint, DynCheckpoint, DynOnlineSlam, OnlineSlam, run_log};
 pub use pose::{Point2, Pose2};

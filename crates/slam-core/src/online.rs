@@ -58,3 +58,91 @@ pub fn run_log<S: DynOnlineSlam + ?Sized>(slam: &mut S, log: &Log) -> Result<Est
     }
     Ok(slam.dyn_estimate())
 }
+
+/// An online estimator whose whole state can be saved to a [`crate::persist::StateFile`] and
+/// resumed: a run stopped after step k and resumed from the file continues bit for bit as
+/// the uninterrupted run. What a file cannot hold (the association strategy objects) the
+/// caller passes back in as [`Checkpoint::Resources`]; the back end checks they fit.
+pub trait Checkpoint: OnlineSlam + Sized {
+    /// The serializable state: the payload of the state file.
+    type State: serde::Serialize + serde::de::DeserializeOwned;
+    /// What resuming needs besides the file (e.g. the associator, rebuilt by name).
+    type Resources;
+    /// Layout version of [`Checkpoint::State`]; raise it whenever the layout changes.
+    const STATE_VERSION: u32;
+    /// The back-end names ([`OnlineSlam::name`]) this type writes and reads.
+    const BACKENDS: &'static [&'static str];
+
+    /// Number of steps consumed so far.
+    fn steps_done(&self) -> u64;
+
+    /// A copy of the whole state.
+    fn checkpoint(&self) -> Result<Self::State, Self::Error>;
+
+    /// The estimator a state was taken from, with `resources` for what the file cannot hold.
+    fn restore(state: Self::State, resources: Self::Resources) -> Result<Self, Self::Error>;
+
+    /// How this back end reports a state-file error.
+    fn state_error(error: crate::CoreError) -> Self::Error;
+
+    /// The state file as JSON bytes (checked to read back).
+    fn state_bytes(&self) -> Result<Vec<u8>, Self::Error> {
+        let file =
+            crate::persist::StateFile::new(self.name(), Self::STATE_VERSION, self.steps_done(), self.checkpoint()?);
+        file.encode().map_err(Self::state_error)
+    }
+
+    /// Save the state to `path`, atomically ([`crate::persist::write_atomic`]).
+    fn save_state(&self, path: &std::path::Path) -> Result<(), Self::Error> {
+        let bytes = self.state_bytes()?;
+        crate::persist::write_atomic(path, &bytes).map_err(Self::state_error)
+    }
+
+    /// Resume from state-file bytes (`source` names them in errors).
+    fn resume_bytes(bytes: &[u8], source: &str, resources: Self::Resources) -> Result<Self, Self::Error> {
+        let expected = crate::persist::Expected {
+            backends: Self::BACKENDS,
+            version: Self::STATE_VERSION,
+        };
+        let file =
+            crate::persist::StateFile::<Self::State>::decode(bytes, source, expected).map_err(Self::state_error)?;
+        let resumed = Self::restore(file.payload, resources)?;
+        if resumed.name() != file.backend || resumed.steps_done() != file.steps {
+            return Err(Self::state_error(crate::CoreError::StateFile {
+                path: source.into(),
+                reason: format!(
+                    "header says `{}` after {} steps, payload is `{}` after {} steps",
+                    file.backend,
+                    file.steps,
+                    resumed.name(),
+                    resumed.steps_done()
+                ),
+            }));
+        }
+        Ok(resumed)
+    }
+
+    /// Resume from the state file at `path`.
+    fn resume(path: &std::path::Path, resources: Self::Resources) -> Result<Self, Self::Error> {
+        let bytes = crate::persist::read_file(path).map_err(Self::state_error)?;
+        Self::resume_bytes(&bytes, &path.display().to_string(), resources)
+    }
+}
+
+/// Object-safe form of [`Checkpoint`]'s saving half, for code that holds a back end as a
+/// trait object (the command line's `--save-state`).
+pub trait DynCheckpoint: DynOnlineSlam {
+    /// See [`Checkpoint::steps_done`].
+    fn dyn_steps_done(&self) -> u64;
+    /// See [`Checkpoint::save_state`].
+    fn dyn_save_state(&self, path: &std::path::Path) -> Result<(), BoxError>;
+}
+
+impl<T: Checkpoint> DynCheckpoint for T {
+    fn dyn_steps_done(&self) -> u64 {
+        self.steps_done()
+    }
+    fn dyn_save_state(&self, path: &std::path::Path) -> Result<(), BoxError> {
+        self.save_state(path).map_err(|e| Box::new(e) as BoxError)
+    }
+}
