@@ -8,10 +8,12 @@
 
 use std::collections::BTreeMap;
 
+use serde::{Deserialize, Serialize};
+
 use crate::error::{AssocError, Result};
 
 /// Parameters of [`CandidateTracker`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct CandidatePolicy {
     /// A new landmark is confirmed once seen this many times (including its first) ...
     pub confirm_after: usize,
@@ -44,7 +46,7 @@ impl CandidatePolicy {
 }
 
 /// Where a tracked landmark stands.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum TrackStatus {
     /// Not yet seen `confirm_after` times.
     Provisional,
@@ -52,7 +54,7 @@ pub enum TrackStatus {
     Confirmed,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 struct Track {
     created: u64,
     sightings: usize,
@@ -73,7 +75,7 @@ pub struct TrackerEvents {
 /// calls [`CandidateTracker::start`] when it creates a landmark and
 /// [`CandidateTracker::update`] once per step with the landmarks it associated and the
 /// landmarks that were in the sensor's view, and removes the ones reported dropped.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CandidateTracker {
     policy: CandidatePolicy,
     tracks: BTreeMap<usize, Track>,

@@ -46,6 +46,14 @@ pub enum AssocError {
         /// Expected size (2 per pair).
         expected: usize,
     },
+    /// A saved strategy state does not fit the strategy it is restored into.
+    #[error("association strategy `{strategy}` cannot take a saved {state} state")]
+    StateMismatch {
+        /// The strategy restored into.
+        strategy: &'static str,
+        /// The kind of state offered.
+        state: &'static str,
+    },
     /// No strategy has this name.
     #[error("unknown association strategy `{name}` (known: {known})")]
     UnknownStrategy {

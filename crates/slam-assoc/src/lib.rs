@@ -47,6 +47,6 @@ pub use mahalanobis::Mahalanobis;
 pub use named::{STRATEGIES, by_name};
 pub use nearest::NearestNeighbor;
 pub use problem::{
-    Association, AssociationProblem, Associator, Candidate, JointInnovation, MEASUREMENT_DIM, Pairing,
+    Association, AssociationProblem, Associator, AssociatorState, Candidate, JointInnovation, MEASUREMENT_DIM, Pairing,
     PairwiseDistances,
 };

@@ -4,7 +4,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::error::{AssocError, Result};
-use crate::problem::{Association, AssociationProblem, Associator};
+use crate::problem::{Association, AssociationProblem, Associator, AssociatorState};
 
 /// How [`MaximumLikelihood`] picks among the likelihoods.
 #[derive(Debug, Clone, PartialEq)]
@@ -100,5 +100,89 @@ impl Associator for MaximumLikelihood {
             }));
         }
         Ok(out)
+    }
+
+    fn state(&self) -> AssociatorState {
+        match &self.selection {
+            LikelihoodSelection::Max => AssociatorState::Stateless,
+            LikelihoodSelection::Sampled(rng) => AssociatorState::ChaCha8 {
+                seed: rng.get_seed(),
+                stream: rng.get_stream(),
+                word_pos: rng.get_word_pos(),
+            },
+        }
+    }
+
+    fn restore_state(&mut self, state: &AssociatorState) -> Result<()> {
+        match (&mut self.selection, state) {
+            (LikelihoodSelection::Max, AssociatorState::Stateless) => Ok(()),
+            (LikelihoodSelection::Sampled(rng), AssociatorState::ChaCha8 { seed, stream, word_pos }) => {
+                let mut restored = ChaCha8Rng::from_seed(*seed);
+                restored.set_stream(*stream);
+                restored.set_word_pos(*word_pos);
+                **rng = restored;
+                Ok(())
+            }
+            (_, other) => Err(AssocError::StateMismatch {
+                strategy: self.name(),
+                state: other.kind(),
+            }),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+
+    use super::*;
+    use crate::problem::Candidate;
+    use nalgebra::{Matrix2, Vector2};
+    use slam_core::{Observation, RangeBearing};
+
+    /// Draws of the sampled strategy on a problem with three equally likely candidates.
+    fn draws(ml: &mut MaximumLikelihood, n: usize) -> Vec<Vec<Association>> {
+        let model = RangeBearing::new(0.3, 0.05).unwrap();
+        let observations: Vec<Observation> = (0..4)
+            .map(|_| Observation {
+                z: Vector2::new(5.0, 0.1),
+                id: None,
+            })
+            .collect();
+        let candidates: Vec<Candidate> = (0..3)
+            .map(|j| Candidate {
+                landmark: 10 + j,
+                id: None,
+                predicted: Vector2::new(5.0, 0.1),
+                innovation_covariance: Matrix2::identity(),
+            })
+            .collect();
+        let problem = AssociationProblem {
+            observations: &observations,
+            candidates: &candidates,
+            model: &model,
+            joint: None,
+        };
+        (0..n).map(|_| ml.associate(&problem).unwrap()).collect()
+    }
+
+    #[test]
+    fn a_restored_sampled_strategy_continues_the_same_draws() {
+        let mut original = MaximumLikelihood::sampled(1e-3, 5).unwrap();
+        draws(&mut original, 3);
+        let saved = original.state();
+        let expected = draws(&mut original, 20);
+        // Rebuilt (as by name, with another seed) and restored: the same 20 decisions.
+        let mut resumed = MaximumLikelihood::sampled(1e-3, 999).unwrap();
+        assert_ne!(resumed.state(), saved);
+        resumed.restore_state(&saved).unwrap();
+        assert_eq!(draws(&mut resumed, 20), expected);
+        // The draws are really random: not all decisions are the same landmark.
+        assert!(expected.iter().flatten().any(|a| *a != expected[0][0]));
+        // A deterministic strategy has no generator to restore.
+        let mut max = MaximumLikelihood::new(1e-3).unwrap();
+        assert_eq!(max.state(), AssociatorState::Stateless);
+        let err = max.restore_state(&saved).unwrap_err().to_string();
+        assert!(err.contains("`ml`") && err.contains("chacha8"), "{err}");
     }
 }

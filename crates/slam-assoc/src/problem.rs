@@ -9,6 +9,7 @@
 //! through [`JointInnovation`]; without it the pairings are treated as independent.
 
 use nalgebra::{Cholesky, DMatrix, DVector, Matrix2, U2, Vector2};
+use serde::{Deserialize, Serialize};
 use slam_core::{LandmarkId, MeasurementModel, Observation};
 
 use crate::error::{AssocError, Result};
@@ -50,7 +51,7 @@ pub trait JointInnovation {
 }
 
 /// The decision for one observation.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Association {
     /// The observation is of the landmark with this back-end key ([`Candidate::landmark`]).
     Landmark(usize),
@@ -83,6 +84,50 @@ pub trait Associator: Send {
     /// One decision per observation, in order. Two observations may only share a
     /// landmark when the strategy allows it (NN, Mahalanobis, ML do; GNN and JCBB never do).
     fn associate(&mut self, problem: &AssociationProblem<'_>) -> Result<Vec<Association>>;
+
+    /// The strategy's mutable state (what rebuilding it by name does not restore), for a
+    /// back end's checkpoint. Stateless strategies keep the default.
+    fn state(&self) -> AssociatorState {
+        AssociatorState::Stateless
+    }
+
+    /// Put back a state taken by [`Associator::state`] from a strategy of the same kind.
+    fn restore_state(&mut self, state: &AssociatorState) -> Result<()> {
+        match state {
+            AssociatorState::Stateless => Ok(()),
+            other => Err(AssocError::StateMismatch {
+                strategy: self.name(),
+                state: other.kind(),
+            }),
+        }
+    }
+}
+
+/// The mutable state of a strategy, serializable for checkpoints.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub enum AssociatorState {
+    /// Nothing changes as the strategy runs.
+    Stateless,
+    /// A ChaCha8 generator (sampled association): its seed, stream and word position, which
+    /// determine every later draw (Bernstein's ChaCha counter layout, as `rand_chacha` exposes it).
+    ChaCha8 {
+        /// The 32-byte key.
+        seed: [u8; 32],
+        /// The stream (nonce).
+        stream: u64,
+        /// Position in the stream, in 32-bit words.
+        word_pos: u128,
+    },
+}
+
+impl AssociatorState {
+    /// Short name of the kind of state, for messages.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            AssociatorState::Stateless => "stateless",
+            AssociatorState::ChaCha8 { .. } => "chacha8 generator",
+        }
+    }
 }
 
 /// Squared Mahalanobis distances of every observation to every candidate, with the
