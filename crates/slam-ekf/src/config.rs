@@ -1,12 +1,13 @@
 //! Configuration of the filter: capacity, landmark candidates, mode.
 
+use serde::{Deserialize, Serialize};
 use slam_assoc::CandidatePolicy;
 use slam_core::Pose2;
 
 /// The part of the world the sensor sees from a pose: landmarks closer than `max_range`
 /// and within `half_angle` of the heading. Used by landmark candidate tracking to count a
 /// landmark as missed.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ViewRegion {
     /// Largest range at which a landmark is seen, metres.
     pub max_range: f64,
@@ -17,7 +18,7 @@ pub struct ViewRegion {
 /// What the filter estimates: both pose and map (SLAM), or one of them with the other
 /// known. The same filter handles all three: a known quantity simply has zero covariance
 /// and no correlation, so the update's Kalman gain for it vanishes.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Mode {
     /// Estimate pose and map.
     Slam,
@@ -33,7 +34,7 @@ pub enum Mode {
 }
 
 /// How the observations of one step update the state.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub enum UpdateMode {
     /// One batched update of all associated observations, linearized at the prediction:
     /// one pass over the covariance per step.
@@ -45,7 +46,7 @@ pub enum UpdateMode {
 }
 
 /// Settings of [`crate::EkfSlam`].
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EkfConfig {
     /// Landmarks to reserve covariance room for up front (more are added with 1.5x growth).
     pub reserve_landmarks: usize,

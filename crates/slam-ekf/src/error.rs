@@ -37,6 +37,9 @@ pub enum EkfError {
         /// Eigenvalue or entry that fails.
         detail: String,
     },
+    /// A state file could not be written or read, or does not fit this filter.
+    #[error(transparent)]
+    State(CoreError),
     /// The filter's configuration or construction arguments are inconsistent.
     #[error("invalid EKF configuration: {0}")]
     Config(String),

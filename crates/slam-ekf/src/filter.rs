@@ -2,10 +2,11 @@
 //! update) that either applies completely or leaves the state untouched.
 
 use nalgebra::{DMatrix, DVector, Matrix2, Matrix3};
+use serde::{Deserialize, Serialize};
 use slam_assoc::{Association, AssociationProblem, Associator, Candidate, CandidateTracker, Pairing, TrackStatus};
 use slam_core::{
     Control, Estimate, EstimatedLandmark, EstimatedPose, InverseMeasurement, LandmarkId, LandmarkPosition, Log,
-    MeasurementModel, MotionModel, OnlineSlam, Point2, Pose2, Step, wrap_angle,
+    MeasurementModel, MeasurementModelKind, MotionModel, MotionModelKind, OnlineSlam, Point2, Pose2, Step, wrap_angle,
 };
 
 use crate::config::{EkfConfig, Mode, UpdateMode};
@@ -17,7 +18,7 @@ use crate::predict::{PredictedPose, commit, known, predict, unchanged};
 use crate::update::{SparseJacobian, UpdateScratch, apply, augment};
 
 /// A landmark in the state vector.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LandmarkSlot {
     /// The filter's stable key (what associators return).
     pub key: usize,
@@ -26,7 +27,7 @@ pub struct LandmarkSlot {
 }
 
 /// The result of one observation in the last update.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ObservationOutcome {
     /// Index of the observation in its step.
     pub observation: usize,
@@ -38,7 +39,7 @@ pub struct ObservationOutcome {
 
 /// What the last step did: per-observation outcomes and the joint NIS of the batched
 /// update (chi-square with `dof` degrees of freedom when the filter is consistent).
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct UpdateReport {
     /// One entry per observation.
     pub outcomes: Vec<ObservationOutcome>,
@@ -52,16 +53,16 @@ pub struct UpdateReport {
 /// check a rejected step changes nothing.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EkfState {
-    mean: Vec<f64>,
-    cov: Covariance,
-    landmarks: Vec<LandmarkSlot>,
-    next_key: usize,
-    time: f64,
-    steps: usize,
-    path: Vec<EstimatedPose>,
-    report: UpdateReport,
-    tracker: Option<CandidateTracker>,
-    scratch: UpdateScratch,
+    pub(crate) mean: Vec<f64>,
+    pub(crate) cov: Covariance,
+    pub(crate) landmarks: Vec<LandmarkSlot>,
+    pub(crate) next_key: usize,
+    pub(crate) time: f64,
+    pub(crate) steps: usize,
+    pub(crate) path: Vec<EstimatedPose>,
+    pub(crate) report: UpdateReport,
+    pub(crate) tracker: Option<CandidateTracker>,
+    pub(crate) scratch: UpdateScratch,
 }
 
 impl EkfState {
@@ -86,12 +87,15 @@ impl EkfState {
 /// an update of k observations O(k n^2) in one pass over the covariance, landmark
 /// augmentation O(n). Association is any [`Associator`].
 pub struct EkfSlam {
-    motion: Box<dyn MotionModel>,
-    measurement: Box<dyn MeasurementModel>,
-    associator: Box<dyn Associator>,
-    config: EkfConfig,
-    mode: Mode,
-    state: EkfState,
+    pub(crate) motion: Box<dyn MotionModel>,
+    pub(crate) measurement: Box<dyn MeasurementModel>,
+    pub(crate) associator: Box<dyn Associator>,
+    pub(crate) config: EkfConfig,
+    pub(crate) mode: Mode,
+    pub(crate) state: EkfState,
+    /// The models as data, when the filter was built from them ([`EkfSlam::from_log`]):
+    /// what a checkpoint saves. `None` for filters built from model objects.
+    pub(crate) model_kinds: Option<(MotionModelKind, MeasurementModelKind)>,
 }
 
 impl std::fmt::Debug for EkfSlam {
@@ -176,12 +180,13 @@ impl EkfSlam {
             config,
             mode: Mode::Slam,
             state,
+            model_kinds: None,
         })
     }
 
     /// A filter for a log: its models, initial pose and covariance and start time.
     pub fn from_log(log: &Log, associator: Box<dyn Associator>, config: EkfConfig) -> Result<Self> {
-        Self::new(
+        let mut filter = Self::new(
             Box::new(log.motion),
             Box::new(log.measurement),
             associator,
@@ -189,7 +194,9 @@ impl EkfSlam {
             log.initial_covariance,
             log.start_time,
             config,
-        )
+        )?;
+        filter.model_kinds = Some((log.motion, log.measurement));
+        Ok(filter)
     }
 
     /// Localization-only: put the known `map` in the state with zero covariance (so the

@@ -15,8 +15,11 @@
 //! - localization-only ([`EkfSlam::with_known_map`]) and mapping-only
 //!   ([`EkfSlam::with_known_poses`]) are configurations of the same filter;
 //! - [`EkfSlam::last_report`] gives the NIS of every update;
-//! - a step rejected for bad input leaves the state ([`EkfSlam::state`]) unchanged.
+//! - a step rejected for bad input leaves the state ([`EkfSlam::state`]) unchanged;
+//! - [`slam_core::Checkpoint`]: the whole filter saves to a state file ([`EkfCheckpoint`])
+//!   and resumes bit for bit.
 
+mod checkpoint;
 pub mod config;
 pub mod covariance;
 pub mod error;
@@ -26,6 +29,7 @@ mod noise;
 mod predict;
 mod update;
 
+pub use checkpoint::{CovarianceRecord, EkfCheckpoint};
 pub use config::{EkfConfig, Mode, UpdateMode, ViewRegion};
 pub use covariance::Covariance;
 pub use error::{EkfError, Result};
