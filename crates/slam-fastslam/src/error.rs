@@ -27,3 +27,11 @@ pub enum FastSlamError {
 
 /// Result alias for `slam-fastslam`.
 pub type Result<T> = std::result::Result<T, FastSlamError>;
+
+/// A state-file error: `what` part of a FastSLAM state is malformed.
+pub(crate) fn malformed_state(what: &str, reason: String) -> FastSlamError {
+    FastSlamError::Core(CoreError::StateFile {
+        path: format!("fastslam {what}"),
+        reason,
+    })
+}

@@ -121,7 +121,7 @@ impl FastSlamConfig {
         }
     }
 
-    fn validate(&self) -> Result<()> {
+    pub(crate) fn validate(&self) -> Result<()> {
         let bad = |name, value, reason| Err(FastSlamError::InvalidConfig { name, value, reason });
         if self.particles == 0 {
             return bad("particles", 0.0, "need at least one particle");
@@ -154,7 +154,7 @@ impl FastSlamConfig {
 }
 
 /// One landmark's EKF inside one particle.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LandmarkFilter {
     /// Mean position.
     pub mean: Point2,
@@ -180,10 +180,10 @@ pub struct Particle {
     /// Landmark filters by key.
     pub landmarks: PersistentMap<LandmarkFilter>,
     /// Spatial index: grid cell -> keys of the landmarks whose mean is in it.
-    cells: PersistentMap<Vec<u64>>,
+    pub(crate) cells: PersistentMap<Vec<u64>>,
     /// The path of this particle.
     pub path: Path,
-    next_key: u64,
+    pub(crate) next_key: u64,
 }
 
 /// SplitMix64 (Steele, Lea & Flood, *Fast splittable pseudorandom number generators*,
@@ -253,15 +253,15 @@ fn cell_key(p: &Point2, cell: f64) -> u64 {
 
 /// The FastSLAM filter.
 pub struct FastSlam {
-    config: FastSlamConfig,
-    motion: MotionModelKind,
-    measurement: MeasurementModelKind,
-    associator: AssociatorFactory,
-    particles: Vec<Particle>,
-    step_index: u64,
-    last_time: f64,
-    mean_path: Vec<EstimatedPose>,
-    resample_count: usize,
+    pub(crate) config: FastSlamConfig,
+    pub(crate) motion: MotionModelKind,
+    pub(crate) measurement: MeasurementModelKind,
+    pub(crate) associator: AssociatorFactory,
+    pub(crate) particles: Vec<Particle>,
+    pub(crate) step_index: u64,
+    pub(crate) last_time: f64,
+    pub(crate) mean_path: Vec<EstimatedPose>,
+    pub(crate) resample_count: usize,
 }
 
 impl std::fmt::Debug for FastSlam {

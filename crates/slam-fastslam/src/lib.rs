@@ -9,14 +9,18 @@
 //! - [`Resampling`]: systematic, stratified, residual and multinomial resampling on
 //!   log-weights;
 //! - [`PersistentMap`]: the copy-on-write landmark tree;
-//! - [`Path`]: a particle's path, shared with its ancestors.
+//! - [`Path`]: a particle's path, shared with its ancestors;
+//! - [`FastSlamCheckpoint`]: the filter's state file ([`slam_core::Checkpoint`]), each shared
+//!   map node and path pose stored once.
 
+pub mod checkpoint;
 pub mod error;
 pub mod filter;
 pub mod path;
 pub mod resample;
 pub mod tree;
 
+pub use checkpoint::{FastSlamCheckpoint, ParticleRecord};
 pub use error::{FastSlamError, Result};
 pub use filter::{
     AssociatorFactory, CandidateSearch, ExistenceModel, FastSlam, FastSlamConfig, LandmarkFilter, Particle, Variant,

@@ -1,8 +1,10 @@
 //! A persistent singly linked list of poses: each particle's path, shared with its
 //! ancestors after resampling (Montemerlo et al. 2002 keep the path posterior the same way).
 
+use std::collections::HashMap;
 use std::sync::Arc;
 
+use serde::{Deserialize, Serialize};
 use slam_core::Pose2;
 
 #[derive(Debug)]
@@ -68,5 +70,178 @@ impl Path {
         }
         out.reverse();
         out
+    }
+}
+
+/// One pose of a [`PathTable`] and the index of the pose before it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PathNodeRecord {
+    /// Time of the pose.
+    pub time: f64,
+    /// The pose.
+    pub pose: Pose2,
+    /// Index of the previous pose in the table (an earlier entry).
+    pub previous: Option<u32>,
+}
+
+/// The distinct poses of several paths, each stored once however many paths share it,
+/// oldest first: the serialized form of particles' paths that keeps their common ancestry.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct PathTable {
+    nodes: Vec<PathNodeRecord>,
+}
+
+impl PathTable {
+    /// Number of distinct poses.
+    pub fn len(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// True when the table has no pose.
+    pub fn is_empty(&self) -> bool {
+        self.nodes.is_empty()
+    }
+}
+
+/// One path of a [`PathTable`]: its newest pose and its length.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PathRecord {
+    /// Index of the newest pose (`None` for an empty path).
+    pub head: Option<u32>,
+    /// Number of poses.
+    pub len: usize,
+}
+
+/// Builds a [`PathTable`], identifying shared poses by address.
+#[derive(Debug, Default)]
+pub struct PathTableWriter {
+    index: HashMap<usize, u32>,
+    nodes: Vec<PathNodeRecord>,
+}
+
+impl PathTableWriter {
+    /// Add the poses of `path` that are not in the table yet (iteratively: paths are long).
+    pub fn add(&mut self, path: &Path) -> PathRecord {
+        let mut fresh = Vec::new();
+        let mut node = path.head.as_ref();
+        let mut known = None;
+        while let Some(n) = node {
+            if let Some(&i) = self.index.get(&(Arc::as_ptr(n) as usize)) {
+                known = Some(i);
+                break;
+            }
+            fresh.push(n);
+            node = n.previous.as_ref();
+        }
+        let mut previous = known;
+        for n in fresh.into_iter().rev() {
+            let i = self.nodes.len() as u32;
+            self.nodes.push(PathNodeRecord {
+                time: n.time,
+                pose: n.pose,
+                previous,
+            });
+            self.index.insert(Arc::as_ptr(n) as usize, i);
+            previous = Some(i);
+        }
+        PathRecord {
+            head: previous,
+            len: path.len,
+        }
+    }
+
+    /// The table of every pose added.
+    pub fn finish(self) -> PathTable {
+        PathTable { nodes: self.nodes }
+    }
+}
+
+/// Rebuilds the paths of a [`PathTable`], shared poses shared again.
+#[derive(Debug)]
+pub struct PathTableReader {
+    /// Each pose with the length of the path it ends.
+    nodes: Vec<(Arc<PathNode>, usize)>,
+}
+
+impl PathTableReader {
+    /// Build every pose of `table`; a pose must follow the one it points back to.
+    pub fn new(table: PathTable) -> crate::Result<Self> {
+        let mut nodes: Vec<(Arc<PathNode>, usize)> = Vec::with_capacity(table.nodes.len());
+        for (i, record) in table.nodes.into_iter().enumerate() {
+            let (previous, len) = match record.previous {
+                None => (None, 1),
+                Some(p) => match nodes.get(p as usize).filter(|_| (p as usize) < i) {
+                    Some((node, len)) => (Some(node.clone()), len + 1),
+                    None => return Err(malformed(format!("pose {i} points back to {p}, not an earlier pose"))),
+                },
+            };
+            let node = Arc::new(PathNode {
+                time: record.time,
+                pose: record.pose,
+                previous,
+            });
+            nodes.push((node, len));
+        }
+        Ok(Self { nodes })
+    }
+
+    /// The path `record` describes.
+    pub fn path(&self, record: &PathRecord) -> crate::Result<Path> {
+        let (head, len) = match record.head {
+            None => (None, 0),
+            Some(h) => match self.nodes.get(h as usize) {
+                Some((node, len)) => (Some(node.clone()), *len),
+                None => return Err(malformed(format!("path head {h} is not in the table"))),
+            },
+        };
+        if len != record.len {
+            return Err(malformed(format!("a path of {} poses has {len}", record.len)));
+        }
+        Ok(Path { head, len })
+    }
+}
+
+fn malformed(reason: String) -> crate::FastSlamError {
+    crate::error::malformed_state("path table", reason)
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+
+    use super::*;
+
+    #[test]
+    fn a_path_table_keeps_common_ancestry_once() {
+        let mut trunk = Path::start(0.0, Pose2::identity());
+        for k in 1..50 {
+            trunk.push(k as f64, Pose2::new(k as f64, 0.0, 0.1));
+        }
+        let (mut a, mut b) = (trunk.clone(), trunk.clone());
+        a.push(50.0, Pose2::new(0.0, 1.0, 0.0));
+        b.push(50.0, Pose2::new(0.0, -1.0, 0.0));
+        b.push(51.0, Pose2::new(0.0, -2.0, 0.0));
+        let mut writer = PathTableWriter::default();
+        let records = [
+            writer.add(&a),
+            writer.add(&b),
+            writer.add(&trunk),
+            writer.add(&Path::default()),
+        ];
+        let table = writer.finish();
+        assert_eq!(table.len(), 50 + 1 + 2);
+        let reader = PathTableReader::new(table).unwrap();
+        for (record, path) in records.iter().zip([&a, &b, &trunk, &Path::default()]) {
+            assert_eq!(reader.path(record).unwrap().to_vec(), path.to_vec());
+        }
+        assert!(reader.path(&PathRecord { head: Some(3), len: 9 }).is_err());
+        let looped = PathTable {
+            nodes: vec![PathNodeRecord {
+                time: 0.0,
+                pose: Pose2::identity(),
+                previous: Some(0),
+            }],
+        };
+        assert!(PathTableReader::new(looped).is_err());
     }
 }

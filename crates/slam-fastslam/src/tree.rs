@@ -14,7 +14,10 @@
 //! [`Arc::make_mut`], which clones a node only when another map still points at it, so
 //! memory grows with what particles actually changed.
 
+use std::collections::HashMap;
 use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
 
 const BITS: u32 = 4;
 const FANOUT: usize = 1 << BITS;
@@ -246,6 +249,184 @@ fn collect<'a, V>(node: &'a Node<V>, prefix: u64, out: &mut Vec<(u64, &'a V)>) {
     }
 }
 
+/// One node of a [`NodeTable`]: a leaf's value, or a branch's children as
+/// `(digit, index of the child in the table)`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum NodeRecord<V> {
+    /// A value.
+    Leaf(V),
+    /// Children by base-16 digit.
+    Branch(Vec<(u8, u32)>),
+}
+
+/// The distinct nodes of several maps, each stored once however many maps share it, and
+/// children before their parents; the serialized form of a set of [`PersistentMap`]s that
+/// keeps their sharing (M particles' maps after resampling cost what they share once).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NodeTable<V> {
+    nodes: Vec<NodeRecord<V>>,
+}
+
+impl<V> NodeTable<V> {
+    /// Number of distinct nodes.
+    pub fn len(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// True when the table has no node.
+    pub fn is_empty(&self) -> bool {
+        self.nodes.is_empty()
+    }
+}
+
+/// One map of a [`NodeTable`]: its root node, depth and number of entries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct MapRecord {
+    /// Index of the root in the table (`None` for an empty map).
+    pub root: Option<u32>,
+    /// Branch levels above the leaves.
+    pub depth: u32,
+    /// Number of entries.
+    pub len: usize,
+}
+
+/// Builds a [`NodeTable`] from maps, identifying shared nodes by address.
+#[derive(Debug)]
+pub struct NodeTableWriter<V> {
+    index: HashMap<usize, u32>,
+    nodes: Vec<NodeRecord<V>>,
+}
+
+impl<V: Clone> Default for NodeTableWriter<V> {
+    fn default() -> Self {
+        Self {
+            index: HashMap::new(),
+            nodes: Vec::new(),
+        }
+    }
+}
+
+impl<V: Clone> NodeTableWriter<V> {
+    /// Add `map`'s nodes that are not in the table yet; returns how to find the map again.
+    pub fn add(&mut self, map: &PersistentMap<V>) -> MapRecord {
+        MapRecord {
+            root: map.root.as_ref().map(|root| self.add_node(root)),
+            depth: map.depth,
+            len: map.len,
+        }
+    }
+
+    fn add_node(&mut self, node: &Arc<Node<V>>) -> u32 {
+        let address = Arc::as_ptr(node) as *const () as usize;
+        if let Some(&i) = self.index.get(&address) {
+            return i;
+        }
+        let record = match node.as_ref() {
+            Node::Leaf(v) => NodeRecord::Leaf(v.clone()),
+            Node::Branch(children) => NodeRecord::Branch(
+                children
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(d, c)| c.as_ref().map(|c| (d as u8, self.add_node(c))))
+                    .collect(),
+            ),
+        };
+        let i = self.nodes.len() as u32;
+        self.nodes.push(record);
+        self.index.insert(address, i);
+        i
+    }
+
+    /// The table of every node added.
+    pub fn finish(self) -> NodeTable<V> {
+        NodeTable { nodes: self.nodes }
+    }
+}
+
+/// A state-file error about a malformed node table.
+fn malformed(reason: String) -> crate::FastSlamError {
+    crate::error::malformed_state("node table", reason)
+}
+
+/// A built node of a [`NodeTableReader`]: the node, its height above the leaves and its
+/// number of leaves.
+type BuiltNode<V> = (Arc<Node<V>>, u32, usize);
+
+/// Rebuilds the maps of a [`NodeTable`], shared nodes shared again; checks the table is a
+/// well-formed tree (children before parents, leaves only at the bottom, sizes that agree).
+#[derive(Debug)]
+pub struct NodeTableReader<V> {
+    nodes: Vec<BuiltNode<V>>,
+}
+
+impl<V: Clone> NodeTableReader<V> {
+    /// Build every node of `table`; errors say which node is malformed.
+    pub fn new(table: NodeTable<V>) -> crate::Result<Self> {
+        Self::build(table).map_err(malformed)
+    }
+
+    /// The map `record` describes.
+    pub fn map(&self, record: &MapRecord) -> crate::Result<PersistentMap<V>> {
+        self.checked_map(record).map_err(malformed)
+    }
+
+    fn build(table: NodeTable<V>) -> std::result::Result<Self, String> {
+        let mut nodes: Vec<BuiltNode<V>> = Vec::with_capacity(table.nodes.len());
+        for (i, record) in table.nodes.into_iter().enumerate() {
+            let built = match record {
+                NodeRecord::Leaf(v) => (Arc::new(Node::Leaf(v)), 0, 1),
+                NodeRecord::Branch(children) => {
+                    let mut slots: [Option<Arc<Node<V>>>; FANOUT] = std::array::from_fn(|_| None);
+                    let (mut height, mut leaves) = (None, 0usize);
+                    for (d, c) in children {
+                        let child = nodes.get(c as usize).filter(|_| (c as usize) < i);
+                        let (Some((node, h, n)), Some(slot)) = (child, slots.get_mut(d as usize)) else {
+                            return Err(format!("node {i}: child {c} at digit {d} is not an earlier node"));
+                        };
+                        if slot.is_some() || height.is_some_and(|x| x != *h) {
+                            return Err(format!("node {i}: digit {d} repeated or children of unequal depth"));
+                        }
+                        *slot = Some(node.clone());
+                        height = Some(*h);
+                        leaves += n;
+                    }
+                    let Some(h) = height else {
+                        return Err(format!("node {i}: a branch without children"));
+                    };
+                    (Arc::new(Node::Branch(Box::new(slots))), h + 1, leaves)
+                }
+            };
+            nodes.push(built);
+        }
+        Ok(Self { nodes })
+    }
+
+    fn checked_map(&self, record: &MapRecord) -> std::result::Result<PersistentMap<V>, String> {
+        if !(1..=MAX_DEPTH).contains(&record.depth) {
+            return Err(format!("map depth {} is outside 1..={MAX_DEPTH}", record.depth));
+        }
+        let root = match record.root {
+            None if record.len == 0 => None,
+            None => return Err(format!("an empty map cannot hold {} entries", record.len)),
+            Some(r) => match self.nodes.get(r as usize) {
+                Some((node, h, n)) if *h == record.depth && *n == record.len => Some(node.clone()),
+                Some((_, h, n)) => {
+                    return Err(format!(
+                        "map of depth {} with {} entries has a root of depth {h} with {n}",
+                        record.depth, record.len
+                    ));
+                }
+                None => return Err(format!("map root {r} is not in the table")),
+            },
+        };
+        Ok(PersistentMap {
+            root,
+            depth: record.depth,
+            len: record.len,
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -297,5 +478,65 @@ mod tests {
             nodes.insert(p);
         });
         assert_eq!(nodes.len() - before, 4);
+    }
+
+    #[test]
+    fn a_node_table_rebuilds_maps_with_their_sharing() {
+        let mut a = PersistentMap::new();
+        for k in 0..300u64 {
+            a.insert(k * 7, k as f64);
+        }
+        let mut b = a.clone();
+        *b.get_mut(21).unwrap() = -1.0;
+        b.insert(5000, 2.5);
+        let empty = PersistentMap::<f64>::new();
+        let mut writer = NodeTableWriter::default();
+        let records = [writer.add(&a), writer.add(&b), writer.add(&empty)];
+        let table = writer.finish();
+        let mut unique = HashSet::new();
+        for m in [&a, &b] {
+            m.for_each_node(&mut |p| {
+                unique.insert(p);
+            });
+        }
+        assert_eq!(table.len(), unique.len(), "each shared node stored once");
+        let reader = NodeTableReader::new(table.clone()).unwrap();
+        let (a2, b2, e2) = (
+            reader.map(&records[0]).unwrap(),
+            reader.map(&records[1]).unwrap(),
+            reader.map(&records[2]).unwrap(),
+        );
+        let entries = |m: &PersistentMap<f64>| m.iter().map(|(k, v)| (k, v.to_bits())).collect::<Vec<_>>();
+        assert_eq!(entries(&a2), entries(&a));
+        assert_eq!(entries(&b2), entries(&b));
+        assert!(e2.is_empty());
+        assert!(a2.shares_value(&b2, 14) && !a2.shares_value(&b2, 21));
+        // Malformed tables and records are errors, not panics.
+        assert!(
+            reader
+                .map(&MapRecord {
+                    root: records[0].root,
+                    depth: records[0].depth,
+                    len: 3
+                })
+                .is_err()
+        );
+        assert!(
+            reader
+                .map(&MapRecord {
+                    root: Some(u32::MAX),
+                    depth: 3,
+                    len: 0
+                })
+                .is_err()
+        );
+        let cyclic = NodeTable {
+            nodes: vec![NodeRecord::Branch(vec![(0, 0)])],
+        };
+        assert!(NodeTableReader::<f64>::new(cyclic).is_err());
+        let bad_digit = NodeTable {
+            nodes: vec![NodeRecord::Leaf(1.0), NodeRecord::Branch(vec![(16, 0)])],
+        };
+        assert!(NodeTableReader::new(bad_digit).is_err());
     }
 }

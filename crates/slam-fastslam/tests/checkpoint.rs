@@ -1,0 +1,191 @@
+//! FastSLAM state files: stopped after k steps, saved, dropped and resumed, a run with
+//! resampling and unknown (maximum-likelihood, also sampled) association ends bit for bit
+//! where the uninterrupted run ends; the resumed particles share their maps as the saved
+//! ones did; a rejected step leaves the state byte for byte; bad files are refused.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use slam_core::{Checkpoint, Control, Estimate, Log, OnlineSlam};
+use slam_fastslam::*;
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("slam-fastslam-checkpoint-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn loop_log(steps: usize, seed: u64, ids: bool) -> Log {
+    let mut log = slam_sim::Scenario::Loop.generate(seed).unwrap();
+    log.steps.truncate(steps);
+    if !ids {
+        log.steps
+            .iter_mut()
+            .flat_map(|s| s.observations.iter_mut())
+            .for_each(|o| o.id = None);
+    }
+    log
+}
+
+fn factory(name: &'static str) -> AssociatorFactory {
+    Arc::new(move |seed| slam_assoc::by_name(name, seed).unwrap())
+}
+
+fn estimate_bits(e: &Estimate) -> Vec<u64> {
+    let mut bits = Vec::new();
+    for p in &e.poses {
+        bits.extend([p.time, p.pose.x, p.pose.y, p.pose.theta].map(f64::to_bits));
+        bits.extend(p.covariance.unwrap().iter().map(|v| v.to_bits()));
+    }
+    for l in &e.landmarks {
+        bits.push(l.id.0 as u64);
+        bits.extend([l.position.x, l.position.y].map(f64::to_bits));
+        bits.extend(l.covariance.unwrap().iter().map(|v| v.to_bits()));
+    }
+    bits
+}
+
+fn particle_bits(f: &FastSlam) -> Vec<u64> {
+    f.particles()
+        .iter()
+        .flat_map(|p| {
+            let mut bits = vec![
+                p.log_weight.to_bits(),
+                p.pose.x.to_bits(),
+                p.pose.y.to_bits(),
+                p.pose.theta.to_bits(),
+            ];
+            for (key, lm) in p.landmarks.iter() {
+                bits.push(key);
+                bits.extend([lm.mean.x, lm.mean.y].map(f64::to_bits));
+                bits.extend(lm.covariance.iter().map(|v| v.to_bits()));
+            }
+            bits
+        })
+        .collect()
+}
+
+fn assert_resume_is_lossless(log: &Log, config: FastSlamConfig, strategy: &'static str, k: usize) {
+    let mut whole = FastSlam::for_log(log, config, factory(strategy)).unwrap();
+    for s in &log.steps {
+        whole.step(s).unwrap();
+    }
+    let mut first = FastSlam::for_log(log, config, factory(strategy)).unwrap();
+    for s in &log.steps[..k] {
+        first.step(s).unwrap();
+    }
+    let resampled_before = first.resample_count();
+    let memory = first.map_memory();
+    let path = scratch(&format!("{strategy}-{k}.json"));
+    first.save_state(&path).unwrap();
+    drop(first);
+    let mut resumed = FastSlam::resume(&path, factory(strategy)).unwrap();
+    assert_eq!(
+        resumed.map_memory(),
+        memory,
+        "the resumed particles share what the saved ones shared"
+    );
+    assert_eq!(resumed.steps_done(), k as u64);
+    for s in &log.steps[k..] {
+        resumed.step(s).unwrap();
+    }
+    assert!(
+        resampled_before > 0 && whole.resample_count() > resampled_before,
+        "resampling before and after the stop: {resampled_before} of {}",
+        whole.resample_count()
+    );
+    assert_eq!(resumed.resample_count(), whole.resample_count());
+    assert_eq!(estimate_bits(&resumed.estimate()), estimate_bits(&whole.estimate()));
+    assert_eq!(particle_bits(&resumed), particle_bits(&whole));
+    assert_eq!(resumed.state_bytes().unwrap(), whole.state_bytes().unwrap());
+    std::fs::remove_file(&path).unwrap();
+}
+
+fn spatial(mut config: FastSlamConfig) -> FastSlamConfig {
+    config.candidates = CandidateSearch::Spatial {
+        radius: 5.0,
+        cell_size: 5.0,
+    };
+    config.new_landmark_likelihood = 1e-4;
+    config
+}
+
+#[test]
+fn fastslam2_with_maximum_likelihood_and_resampling_resumes_bit_identically() {
+    let log = loop_log(300, 4, false);
+    assert_resume_is_lossless(&log, spatial(FastSlamConfig::new(Variant::V2, 20, 2)), "ml", 137);
+}
+
+#[test]
+fn fastslam1_with_sampled_association_and_negative_evidence_resumes_bit_identically() {
+    let log = loop_log(240, 8, false);
+    let mut config = spatial(FastSlamConfig::new(Variant::V1, 20, 5));
+    config.resampling = Resampling::Residual;
+    config.existence = Some(ExistenceModel {
+        max_range: 20.0,
+        half_fov: std::f64::consts::PI,
+        initial: 1,
+        remove_below: -3,
+    });
+    assert_resume_is_lossless(&log, config, "ml-sampled", 101);
+}
+
+#[test]
+fn a_rejected_step_leaves_the_state_byte_for_byte() {
+    let log = loop_log(40, 7, true);
+    let mut f = FastSlam::for_log(&log, FastSlamConfig::new(Variant::V2, 10, 1), factory("known")).unwrap();
+    for s in &log.steps[..20] {
+        f.step(s).unwrap();
+    }
+    let before = f.state_bytes().unwrap();
+    let good = &log.steps[20];
+    let observed = log.steps[20..].iter().position(|s| !s.observations.is_empty()).unwrap() + 20;
+    let mut nan_control = good.clone();
+    nan_control.control = Some(Control::Velocity {
+        v: f64::NAN,
+        omega: 0.1,
+        dt: 0.1,
+    });
+    let mut inf_measurement = log.steps[observed].clone();
+    inf_measurement.observations[0].z[0] = f64::INFINITY;
+    let mut no_id = log.steps[observed].clone();
+    no_id.observations[0].id = None;
+    let mut back_in_time = good.clone();
+    back_in_time.time = -5.0;
+    for bad in [nan_control, inf_measurement, no_id, back_in_time] {
+        assert!(f.step(&bad).is_err());
+        assert_eq!(f.state_bytes().unwrap(), before, "changed by {bad:?}");
+    }
+    f.step(good).unwrap();
+    assert_ne!(f.state_bytes().unwrap(), before);
+}
+
+#[test]
+fn files_of_another_back_end_version_or_strategy_are_refused() {
+    let log = loop_log(10, 1, true);
+    let mut f = FastSlam::for_log(&log, FastSlamConfig::new(Variant::V1, 4, 1), factory("known")).unwrap();
+    for s in &log.steps {
+        f.step(s).unwrap();
+    }
+    let bytes = f.state_bytes().unwrap();
+    let text = String::from_utf8(bytes.clone()).unwrap();
+    let err = FastSlam::resume_bytes(&bytes, "f.json", factory("ml"))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("`known`") && err.contains("`ml`"), "{err}");
+    let newer = text.replacen("\"version\":1", "\"version\":7", 1);
+    let err = FastSlam::resume_bytes(newer.as_bytes(), "f.json", factory("known"))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("f.json") && err.contains("version 7"), "{err}");
+    // A header that names the other variant than the payload's configuration.
+    let relabelled = text.replacen("\"backend\":\"fastslam1\"", "\"backend\":\"fastslam2\"", 1);
+    let err = FastSlam::resume_bytes(relabelled.as_bytes(), "f.json", factory("known"))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("fastslam2") && err.contains("fastslam1"), "{err}");
+    let ekf = text.replacen("\"backend\":\"fastslam1\"", "\"backend\":\"ekf\"", 1);
+    assert!(FastSlam::resume_bytes(ekf.as_bytes(), "f.json", factory("known")).is_err());
+}
