@@ -11,14 +11,14 @@ use crate::key::Key;
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum GraphError {
     /// A line of an input file could not be used: `FILE:LINE: reason`.
-    #[error("{file}:{line}: {reason}")]
+    #[error("{file}:{line}: {kind}")]
     Parse {
         /// The file (as given by the caller).
         file: String,
-        /// 1-based line number.
+        /// 1-based line number (one past the last line for errors about the whole file).
         line: usize,
         /// What is wrong with the line.
-        reason: String,
+        kind: ParseErrorKind,
     },
     /// A file could not be read or written.
     #[error("{path}: {reason}")]
@@ -78,6 +78,85 @@ pub enum GraphError {
     /// The sparse linear algebra back end failed for a reason other than definiteness.
     #[error("sparse linear algebra: {0}")]
     Sparse(String),
+}
+
+/// What is wrong with a line of a graph file (the `reason` of [`GraphError::Parse`]).
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ParseErrorKind {
+    /// The line is longer than the readers accept (see [`crate::io::MAX_LINE_BYTES`]).
+    #[error("line is longer than {limit} bytes")]
+    LineTooLong {
+        /// The cap, bytes.
+        limit: usize,
+    },
+    /// The line is not UTF-8 text.
+    #[error("line is not valid UTF-8")]
+    NotUtf8,
+    /// A record has the wrong number of values after its tag.
+    #[error("{tag} needs {expected} values, found {found}")]
+    FieldCount {
+        /// The record's tag.
+        tag: String,
+        /// How many values the tag takes.
+        expected: usize,
+        /// How many the line has.
+        found: usize,
+    },
+    /// A field that must be a number is not one.
+    #[error("field {field} `{text}` is not a number")]
+    NotANumber {
+        /// 1-based field index after the tag.
+        field: usize,
+        /// The field's text.
+        text: String,
+    },
+    /// A number field is NaN or infinite.
+    #[error("field {field} `{text}` is not finite")]
+    NotFinite {
+        /// 1-based field index after the tag.
+        field: usize,
+        /// The field's text.
+        text: String,
+    },
+    /// A field that must be a vertex id is not a non-negative integer below 2^64.
+    #[error("field {field} `{text}` is not a vertex id")]
+    NotAnId {
+        /// 1-based field index after the tag.
+        field: usize,
+        /// The field's text.
+        text: String,
+    },
+    /// A second vertex line for an id (g2o poses and landmarks share one id space).
+    #[error("duplicate vertex {id}")]
+    DuplicateVertex {
+        /// The vertex id.
+        id: u64,
+    },
+    /// A record names a vertex that no vertex line defines and that no chain of edges
+    /// from a defined vertex reaches, so it has no initial value.
+    #[error("vertex {id} is not defined and no chain of edges from a defined vertex reaches it")]
+    MissingVertex {
+        /// The vertex id.
+        id: u64,
+    },
+    /// An information matrix (or its square root) is not positive definite.
+    #[error("information matrix is not positive definite ({detail})")]
+    NotPositiveDefinite {
+        /// The failing pivot or diagonal entry.
+        detail: String,
+    },
+    /// Composing the edges to initialise a vertex overflowed to a non-finite value.
+    #[error("vertex {id} composed from the edges is not finite (coordinates overflow)")]
+    ComposedNotFinite {
+        /// The vertex id.
+        id: u64,
+    },
+    /// The record is well formed but its factor is rejected (the factor's own error).
+    #[error("{0}")]
+    Factor(String),
+    /// The file has no vertex or edge records at all.
+    #[error("no vertex or edge records")]
+    Empty,
 }
 
 /// Result alias for the graph back end.

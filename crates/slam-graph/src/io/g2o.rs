@@ -4,130 +4,87 @@
 //! and `FIX id...`. Information matrices are given by their upper triangle, row-major.
 //! Pose and landmark ids share one number space in the file.
 
-use std::collections::{BTreeMap, BTreeSet};
-use std::fmt::Write;
+use std::collections::BTreeSet;
+use std::io::BufRead;
 use std::path::Path;
 
-use nalgebra::{Matrix2, Matrix3};
-use slam_core::Point2;
-
-use super::{GraphFile, exact_pose, lines, read_text, write_text};
-use crate::error::{GraphError, Result};
+use super::builder::{GraphBuilder, information, point_edge, point_vertex, pose_edge, pose_vertex, upper2, upper3};
+use super::lines::for_each_line;
+use super::{GraphFile, read_file, write_record, write_text};
+use crate::error::{GraphError, ParseErrorKind, Result};
 use crate::factor::{Factor, Measurement};
 use crate::graph::Graph;
-use crate::init::fill_missing_values;
 use crate::key::{Key, PointKey, PoseKey};
 use crate::noise::Information;
 use crate::values::Values;
 
-/// Read a g2o file.
+/// Read a g2o file (streamed; see [`from_reader`]).
 pub fn read(path: impl AsRef<Path>) -> Result<GraphFile> {
-    let path = path.as_ref();
-    parse(&read_text(path)?, &path.display().to_string())
+    read_file(path.as_ref(), from_reader)
 }
 
-/// Parse g2o text; `file` names it in errors. Unknown tags are collected as warnings
-/// (one per tag, with its count and first line). Variables without a vertex line are
-/// initialised by composing the between factors ([`crate::init::fill_missing_values`]).
+/// Parse g2o text; `file` names it in errors (see [`from_reader`]).
 pub fn parse(text: &str, file: &str) -> Result<GraphFile> {
-    let mut graph = Graph::new();
-    let mut values = Values::new();
+    from_reader(text.as_bytes(), file)
+}
+
+/// Read g2o records from `reader` line by line; `file` names it in errors. Unknown tags
+/// are collected as warnings (one per tag, with its count and first line). Variables
+/// without a vertex line are initialised by composing the between factors
+/// ([`crate::init::fill_missing_values`]); one that cannot be reached that way, a
+/// duplicate vertex id, a `FIX` of an undefined vertex, a malformed number and an
+/// information matrix that is not positive definite are errors at their line.
+pub fn from_reader(reader: impl BufRead, file: &str) -> Result<GraphFile> {
+    let mut b = GraphBuilder::new(file);
     let mut fixed_ids = Vec::new();
-    let mut unknown: BTreeMap<String, (usize, usize)> = BTreeMap::new();
-    for line in lines(file, text) {
-        let what = || {
-            format!(
-                "{} {} -> {}",
-                line.fields[0],
-                line.fields.get(1).unwrap_or(&"?"),
-                line.fields.get(2).unwrap_or(&"?")
-            )
-        };
-        match line.fields[0] {
-            "VERTEX_SE2" => {
-                line.expect_len(4)?;
-                let key = PoseKey(line.id(1)?);
-                let pose = exact_pose(line.number(2)?, line.number(3)?, line.number(4)?);
-                if values.insert(key, pose).is_some() {
-                    return Err(line.error(format!("duplicate vertex {}", key.0)));
-                }
-            }
-            "VERTEX_XY" => {
-                line.expect_len(3)?;
-                let key = PointKey(line.id(1)?);
-                if values
-                    .insert(key, Point2::new(line.number(2)?, line.number(3)?))
-                    .is_some()
-                {
-                    return Err(line.error(format!("duplicate vertex {}", key.0)));
-                }
-            }
-            "EDGE_SE2" => {
-                line.expect_len(11)?;
-                let n = |i| line.number(i);
-                let upper = Matrix3::new(n(6)?, n(7)?, n(8)?, 0.0, n(9)?, n(10)?, 0.0, 0.0, n(11)?);
-                let info = Information::pose(&upper, &what()).map_err(|e| line.error(e.to_string()))?;
-                let measured = exact_pose(n(3)?, n(4)?, n(5)?);
-                let factor = Factor::between(PoseKey(line.id(1)?), PoseKey(line.id(2)?), measured, info)
-                    .map_err(|e| line.error(e.to_string()))?;
-                graph.add_factor(factor);
-            }
-            "EDGE_SE2_XY" => {
-                line.expect_len(7)?;
-                let n = |i| line.number(i);
-                let upper = Matrix2::new(n(5)?, n(6)?, 0.0, n(7)?);
-                let info = Information::point(&upper, &what()).map_err(|e| line.error(e.to_string()))?;
-                let factor = Factor::pose_point(
-                    PoseKey(line.id(1)?),
-                    PointKey(line.id(2)?),
-                    Point2::new(n(3)?, n(4)?),
-                    info,
-                )
-                .map_err(|e| line.error(e.to_string()))?;
-                graph.add_factor(factor);
-            }
-            "FIX" => {
-                if line.fields.len() < 2 {
-                    return Err(line.error("FIX needs at least one vertex id"));
-                }
-                for i in 1..line.fields.len() {
-                    fixed_ids.push((line.id(i)?, line.number));
-                }
-            }
-            other => {
-                let entry = unknown.entry(other.to_string()).or_insert((0, line.number));
-                entry.0 += 1;
-            }
+    let lines = for_each_line(reader, file, |line| match line.tag() {
+        "VERTEX_SE2" => b.pose(line, pose_vertex(line)?),
+        "VERTEX_XY" => b.point(line, point_vertex(line)?),
+        "EDGE_SE2" => {
+            let (from, to, measured, upper) = pose_edge(line)?;
+            let info = information(line, |what| Information::pose(&upper3(upper), what))?;
+            b.factor(line, Factor::between(from, to, measured, info))
         }
-    }
-    for (id, line_no) in fixed_ids {
-        if values.contains(Key::Point(PointKey(id))) {
-            graph.fix(PointKey(id));
-        } else if values.contains(Key::Pose(PoseKey(id))) || graph.keys().contains(&Key::Pose(PoseKey(id))) {
-            graph.fix(PoseKey(id));
+        "EDGE_SE2_XY" => {
+            let (pose, point, measured, upper) = point_edge(line)?;
+            let info = information(line, |what| Information::point(&upper2(upper), what))?;
+            b.factor(line, Factor::pose_point(pose, point, measured, info))
+        }
+        "FIX" => {
+            if line.fields.len() < 2 {
+                return Err(line.error(ParseErrorKind::FieldCount {
+                    tag: "FIX".into(),
+                    expected: 1,
+                    found: 0,
+                }));
+            }
+            for i in 1..line.fields.len() {
+                fixed_ids.push((line.id(i)?, line.number));
+            }
+            Ok(())
+        }
+        _ => {
+            b.unknown(line);
+            Ok(())
+        }
+    })?;
+    for (id, line) in fixed_ids {
+        if b.values.contains(Key::Point(PointKey(id))) {
+            b.graph.fix(PointKey(id));
+        } else if b.values.contains(Key::Pose(PoseKey(id))) || b.line_of(Key::Pose(PoseKey(id))).is_some() {
+            b.graph.fix(PoseKey(id));
         } else {
             return Err(GraphError::Parse {
                 file: file.to_string(),
-                line: line_no,
-                reason: format!("FIX names vertex {id}, which no line defines"),
+                line,
+                kind: ParseErrorKind::MissingVertex { id },
             });
         }
     }
-    let mut warnings: Vec<String> = unknown
-        .into_iter()
-        .map(|(tag, (count, first))| format!("{file}:{first}: unknown tag `{tag}` ignored ({count} line(s))"))
-        .collect();
-    let filled = fill_missing_values(&graph, &mut values)?;
-    if filled > 0 {
-        warnings.push(format!(
-            "{file}: {filled} variable(s) had no VERTEX line and were initialised by composing odometry"
-        ));
-    }
-    Ok(GraphFile {
-        graph,
-        values,
-        warnings,
-    })
+    b.finish(
+        lines,
+        Some("had no VERTEX line and were initialised by composing odometry"),
+    )
 }
 
 /// The graph and values as g2o text: vertices in key order, `FIX` lines, then the
@@ -142,29 +99,27 @@ pub fn to_string(graph: &Graph, values: &Values) -> Result<String> {
         });
     }
     let mut out = String::new();
-    // `write!` into a String cannot fail.
     for (k, p) in values.poses() {
-        let _ = writeln!(out, "VERTEX_SE2 {} {:?} {:?} {:?}", k.0, p.x, p.y, p.theta);
+        write_record(&mut out, "VERTEX_SE2", &[k.0], &[p.x, p.y, p.theta]);
     }
     for (k, p) in values.points() {
-        let _ = writeln!(out, "VERTEX_XY {} {:?} {:?}", k.0, p.x, p.y);
+        write_record(&mut out, "VERTEX_XY", &[k.0], &[p.x, p.y]);
     }
     for k in graph.fixed() {
-        let id = match k {
+        let id = match *k {
             Key::Pose(p) => p.0,
             Key::Point(p) => p.0,
         };
-        let _ = writeln!(out, "FIX {id}");
+        write_record(&mut out, "FIX", &[id], &[]);
     }
     for f in graph.factors() {
         let m = f.information().matrix();
         match *f.measurement() {
-            Measurement::Between { from, to, measured } => {
-                let _ = writeln!(
-                    out,
-                    "EDGE_SE2 {} {} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?}",
-                    from.0,
-                    to.0,
+            Measurement::Between { from, to, measured } => write_record(
+                &mut out,
+                "EDGE_SE2",
+                &[from.0, to.0],
+                &[
                     measured.x,
                     measured.y,
                     measured.theta,
@@ -173,22 +128,15 @@ pub fn to_string(graph: &Graph, values: &Values) -> Result<String> {
                     m[(0, 2)],
                     m[(1, 1)],
                     m[(1, 2)],
-                    m[(2, 2)]
-                );
-            }
-            Measurement::PosePoint { pose, point, measured } => {
-                let _ = writeln!(
-                    out,
-                    "EDGE_SE2_XY {} {} {:?} {:?} {:?} {:?} {:?}",
-                    pose.0,
-                    point.0,
-                    measured.x,
-                    measured.y,
-                    m[(0, 0)],
-                    m[(0, 1)],
-                    m[(1, 1)]
-                );
-            }
+                    m[(2, 2)],
+                ],
+            ),
+            Measurement::PosePoint { pose, point, measured } => write_record(
+                &mut out,
+                "EDGE_SE2_XY",
+                &[pose.0, point.0],
+                &[measured.x, measured.y, m[(0, 0)], m[(0, 1)], m[(1, 1)]],
+            ),
             other => {
                 return Err(GraphError::Unrepresentable {
                     what: format!("{other:?}"),

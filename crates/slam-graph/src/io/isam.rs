@@ -6,87 +6,67 @@
 //! frame of pose `i`. Pose and landmark ids are separate keys. The format has no initial
 //! values: poses are composed from the odometry, landmarks placed from their first sighting.
 
+use std::io::BufRead;
 use std::path::Path;
 
 use nalgebra::Matrix3;
-use slam_core::Point2;
 
-use super::{GraphFile, exact_pose, lines, read_text, write_text};
+use super::builder::{GraphBuilder, information, point_edge, pose_edge, upper2, upper3};
+use super::lines::for_each_line;
+use super::{GraphFile, read_file, write_record, write_text};
 use crate::error::{GraphError, Result};
 use crate::factor::{Factor, Measurement};
 use crate::graph::Graph;
-use crate::init::fill_missing_values;
-use crate::key::{PointKey, PoseKey};
 use crate::noise::Information;
-use crate::values::Values;
 
-/// Read an iSAM file.
+/// Read an iSAM file (streamed; see [`from_reader`]).
 pub fn read(path: impl AsRef<Path>) -> Result<GraphFile> {
-    let path = path.as_ref();
-    parse(&read_text(path)?, &path.display().to_string())
+    read_file(path.as_ref(), from_reader)
 }
 
-/// Parse iSAM text; `file` names it in errors. Unknown tags become warnings.
+/// Parse iSAM text; `file` names it in errors (see [`from_reader`]).
 pub fn parse(text: &str, file: &str) -> Result<GraphFile> {
-    let mut graph = Graph::new();
-    let mut values = Values::new();
-    let mut warnings = Vec::new();
-    for line in lines(file, text) {
-        let n = |i| line.number(i);
-        match line.fields[0] {
-            "ODOMETRY" | "EDGE2" => {
-                line.expect_len(11)?;
-                let r = Matrix3::new(n(6)?, n(7)?, n(8)?, 0.0, n(9)?, n(10)?, 0.0, 0.0, n(11)?);
-                let what = format!("{} {} -> {}", line.fields[0], line.fields[1], line.fields[2]);
-                let info = Information::from_sqrt_upper(3, &r, &what).map_err(|e| line.error(e.to_string()))?;
-                let factor = Factor::between(
-                    PoseKey(line.id(1)?),
-                    PoseKey(line.id(2)?),
-                    exact_pose(n(3)?, n(4)?, n(5)?),
-                    info,
-                )
-                .map_err(|e| line.error(e.to_string()))?;
-                graph.add_factor(factor);
-            }
-            "LANDMARK" => {
-                line.expect_len(7)?;
-                let r = Matrix3::new(n(5)?, n(6)?, 0.0, 0.0, n(7)?, 0.0, 0.0, 0.0, 0.0);
-                let what = format!("LANDMARK {} -> {}", line.fields[1], line.fields[2]);
-                let info = Information::from_sqrt_upper(2, &r, &what).map_err(|e| line.error(e.to_string()))?;
-                let factor = Factor::pose_point(
-                    PoseKey(line.id(1)?),
-                    PointKey(line.id(2)?),
-                    Point2::new(n(3)?, n(4)?),
-                    info,
-                )
-                .map_err(|e| line.error(e.to_string()))?;
-                graph.add_factor(factor);
-            }
-            other => warnings.push(format!("{file}:{}: unknown tag `{other}` ignored", line.number)),
+    from_reader(text.as_bytes(), file)
+}
+
+/// Read iSAM records from `reader` line by line; `file` names it in errors. Unknown tags
+/// become warnings. Every pose is composed from the odometry and every landmark placed
+/// from its first sighting; one that cannot be reached is an error at its first line.
+pub fn from_reader(reader: impl BufRead, file: &str) -> Result<GraphFile> {
+    let mut b = GraphBuilder::new(file);
+    let lines = for_each_line(reader, file, |line| match line.tag() {
+        "ODOMETRY" | "EDGE2" => {
+            let (from, to, measured, r) = pose_edge(line)?;
+            let info = information(line, |what| Information::from_sqrt_upper(3, &upper3(r), what))?;
+            b.factor(line, Factor::between(from, to, measured, info))
         }
-    }
-    fill_missing_values(&graph, &mut values)?;
-    Ok(GraphFile {
-        graph,
-        values,
-        warnings,
-    })
+        "LANDMARK" => {
+            let (pose, point, measured, r) = point_edge(line)?;
+            let mut r3 = Matrix3::zeros();
+            r3.fixed_view_mut::<2, 2>(0, 0).copy_from(&upper2(r));
+            let info = information(line, |what| Information::from_sqrt_upper(2, &r3, what))?;
+            b.factor(line, Factor::pose_point(pose, point, measured, info))
+        }
+        _ => {
+            b.unknown(line);
+            Ok(())
+        }
+    })?;
+    b.finish(lines, None)
 }
 
 /// The factors as iSAM text (`EDGE2` for every between factor, `LANDMARK` for
 /// robot-frame landmark factors, with the square-root information).
 pub fn to_string(graph: &Graph) -> Result<String> {
-    use std::fmt::Write;
     let mut out = String::new();
     for f in graph.factors() {
         let s = f.information().sqrt();
         match *f.measurement() {
-            Measurement::Between { from, to, measured } => {
-                let _ = writeln!(
-                    out,
-                    "EDGE2 {} {} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?}",
-                    from.0,
-                    to.0,
+            Measurement::Between { from, to, measured } => write_record(
+                &mut out,
+                "EDGE2",
+                &[from.0, to.0],
+                &[
                     measured.x,
                     measured.y,
                     measured.theta,
@@ -95,22 +75,15 @@ pub fn to_string(graph: &Graph) -> Result<String> {
                     s[(0, 2)],
                     s[(1, 1)],
                     s[(1, 2)],
-                    s[(2, 2)]
-                );
-            }
-            Measurement::PosePoint { pose, point, measured } => {
-                let _ = writeln!(
-                    out,
-                    "LANDMARK {} {} {:?} {:?} {:?} {:?} {:?}",
-                    pose.0,
-                    point.0,
-                    measured.x,
-                    measured.y,
-                    s[(0, 0)],
-                    s[(0, 1)],
-                    s[(1, 1)]
-                );
-            }
+                    s[(2, 2)],
+                ],
+            ),
+            Measurement::PosePoint { pose, point, measured } => write_record(
+                &mut out,
+                "LANDMARK",
+                &[pose.0, point.0],
+                &[measured.x, measured.y, s[(0, 0)], s[(0, 1)], s[(1, 1)]],
+            ),
             other => {
                 return Err(GraphError::Unrepresentable {
                     what: format!("{other:?}"),
@@ -129,7 +102,10 @@ pub fn write(path: impl AsRef<Path>, graph: &Graph) -> Result<()> {
 
 #[cfg(test)]
 mod tests {
+    use slam_core::Point2;
+
     use super::*;
+    use crate::key::{PointKey, PoseKey};
 
     #[test]
     fn square_root_information_and_round_trip() {

@@ -5,78 +5,53 @@
 //! information entries in that (TORO) order. The measurement convention is g2o's
 //! `EDGE_SE2` (pose j in the frame of pose i).
 
+use std::io::BufRead;
 use std::path::Path;
 
 use nalgebra::Matrix3;
 
-use super::{GraphFile, exact_pose, lines, read_text, write_text};
+use super::builder::{GraphBuilder, information, pose_edge, pose_vertex};
+use super::lines::for_each_line;
+use super::{GraphFile, read_file, write_record, write_text};
 use crate::error::{GraphError, Result};
 use crate::factor::{Factor, Measurement};
 use crate::graph::Graph;
-use crate::init::fill_missing_values;
-use crate::key::PoseKey;
 use crate::noise::Information;
 use crate::values::Values;
 
-/// Read a TORO file.
+/// Read a TORO file (streamed; see [`from_reader`]).
 pub fn read(path: impl AsRef<Path>) -> Result<GraphFile> {
-    let path = path.as_ref();
-    parse(&read_text(path)?, &path.display().to_string())
+    read_file(path.as_ref(), from_reader)
 }
 
-/// Parse TORO text; `file` names it in errors. Unknown tags become warnings; poses
-/// without a vertex are composed from the edges.
+/// Parse TORO text; `file` names it in errors (see [`from_reader`]).
 pub fn parse(text: &str, file: &str) -> Result<GraphFile> {
-    let mut graph = Graph::new();
-    let mut values = Values::new();
-    let mut warnings = Vec::new();
-    for line in lines(file, text) {
-        match line.fields[0] {
-            "VERTEX2" | "VERTEX" => {
-                line.expect_len(4)?;
-                let key = PoseKey(line.id(1)?);
-                if values
-                    .insert(key, exact_pose(line.number(2)?, line.number(3)?, line.number(4)?))
-                    .is_some()
-                {
-                    return Err(line.error(format!("duplicate vertex {}", key.0)));
-                }
-            }
-            "EDGE2" | "EDGE" => {
-                line.expect_len(11)?;
-                let n = |i| line.number(i);
-                // TORO order: xx xy yy tt xt yt.
-                let upper = Matrix3::new(n(6)?, n(7)?, n(10)?, 0.0, n(8)?, n(11)?, 0.0, 0.0, n(9)?);
-                let what = format!("EDGE2 {} -> {}", line.fields[1], line.fields[2]);
-                let info = Information::pose(&upper, &what).map_err(|e| line.error(e.to_string()))?;
-                let factor = Factor::between(
-                    PoseKey(line.id(1)?),
-                    PoseKey(line.id(2)?),
-                    exact_pose(n(3)?, n(4)?, n(5)?),
-                    info,
-                )
-                .map_err(|e| line.error(e.to_string()))?;
-                graph.add_factor(factor);
-            }
-            other => warnings.push(format!("{file}:{}: unknown tag `{other}` ignored", line.number)),
+    from_reader(text.as_bytes(), file)
+}
+
+/// Read TORO records from `reader` line by line; `file` names it in errors. Unknown tags
+/// become warnings; poses without a vertex are composed from the edges (one that cannot
+/// be reached is an error at the first edge naming it).
+pub fn from_reader(reader: impl BufRead, file: &str) -> Result<GraphFile> {
+    let mut b = GraphBuilder::new(file);
+    let lines = for_each_line(reader, file, |line| match line.tag() {
+        "VERTEX2" | "VERTEX" => b.pose(line, pose_vertex(line)?),
+        "EDGE2" | "EDGE" => {
+            let (from, to, measured, [xx, xy, yy, tt, xt, yt]) = pose_edge(line)?;
+            let upper = Matrix3::new(xx, xy, xt, 0.0, yy, yt, 0.0, 0.0, tt);
+            let info = information(line, |what| Information::pose(&upper, what))?;
+            b.factor(line, Factor::between(from, to, measured, info))
         }
-    }
-    let filled = fill_missing_values(&graph, &mut values)?;
-    if filled > 0 {
-        warnings.push(format!(
-            "{file}: {filled} pose(s) had no VERTEX2 line and were composed from the edges"
-        ));
-    }
-    Ok(GraphFile {
-        graph,
-        values,
-        warnings,
-    })
+        _ => {
+            b.unknown(line);
+            Ok(())
+        }
+    })?;
+    b.finish(lines, Some("had no VERTEX2 line and were composed from the edges"))
 }
 
 /// The graph as TORO text; only between factors and poses can be written.
 pub fn to_string(graph: &Graph, values: &Values) -> Result<String> {
-    use std::fmt::Write;
     if let Some((k, _)) = values.points().next() {
         return Err(GraphError::Unrepresentable {
             what: format!("{k}"),
@@ -85,7 +60,7 @@ pub fn to_string(graph: &Graph, values: &Values) -> Result<String> {
     }
     let mut out = String::new();
     for (k, p) in values.poses() {
-        let _ = writeln!(out, "VERTEX2 {} {:?} {:?} {:?}", k.0, p.x, p.y, p.theta);
+        write_record(&mut out, "VERTEX2", &[k.0], &[p.x, p.y, p.theta]);
     }
     for f in graph.factors() {
         let Measurement::Between { from, to, measured } = *f.measurement() else {
@@ -95,20 +70,22 @@ pub fn to_string(graph: &Graph, values: &Values) -> Result<String> {
             });
         };
         let m = f.information().matrix();
-        let _ = writeln!(
-            out,
-            "EDGE2 {} {} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?}",
-            from.0,
-            to.0,
-            measured.x,
-            measured.y,
-            measured.theta,
-            m[(0, 0)],
-            m[(0, 1)],
-            m[(1, 1)],
-            m[(2, 2)],
-            m[(0, 2)],
-            m[(1, 2)]
+        // TORO order: xx xy yy tt xt yt.
+        write_record(
+            &mut out,
+            "EDGE2",
+            &[from.0, to.0],
+            &[
+                measured.x,
+                measured.y,
+                measured.theta,
+                m[(0, 0)],
+                m[(0, 1)],
+                m[(1, 1)],
+                m[(2, 2)],
+                m[(0, 2)],
+                m[(1, 2)],
+            ],
         );
     }
     Ok(out)

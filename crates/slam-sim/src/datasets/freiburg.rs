@@ -3,6 +3,8 @@
 //! after that motion, and `world.dat` with the true landmarks `id x y`. Simulated data with
 //! known association; the robot starts at the origin.
 
+use std::collections::BTreeSet;
+use std::io::BufRead;
 use std::path::Path;
 
 use nalgebra::{Matrix3, Vector2};
@@ -11,8 +13,8 @@ use slam_core::{
     Observation, Point2, Pose2, RangeBearing, RotTransRotOdometry, Step,
 };
 
-use crate::datasets::parse::TextFile;
-use crate::error::Result;
+use crate::datasets::parse::{Lines, empty, open};
+use crate::error::{ParseErrorKind, Result};
 
 /// Odometry noise `alpha1..alpha4` assumed for the course data (not published with it).
 pub const FREIBURG_ALPHA: [f64; 4] = [0.1, 0.1, 0.1, 0.1];
@@ -22,45 +24,66 @@ pub const FREIBURG_SENSOR_SIGMA: (f64, f64) = (0.1, 0.1);
 /// Load the course data from the folder holding `sensor_data.dat` and `world.dat`. One step
 /// per `ODOMETRY` line, at t = 1, 2, ... s (the file has no times); known ids.
 pub fn load_freiburg(dir: &Path) -> Result<Log> {
-    let sensor = TextFile::read(&dir.join("sensor_data.dat"))?;
+    let (sensor, world) = (dir.join("sensor_data.dat"), dir.join("world.dat"));
+    freiburg_from_readers(dir, open(&sensor)?, open(&world)?)
+}
+
+/// The course data from the contents of `dir/sensor_data.dat` and `dir/world.dat` (`dir`
+/// only names the files in errors): see [`load_freiburg`]. A `SENSOR` line before the
+/// first `ODOMETRY`, an unknown record, a duplicate landmark in `world.dat` and an input
+/// without rows are errors at their line.
+pub fn freiburg_from_readers(dir: &Path, sensor: impl BufRead, world: impl BufRead) -> Result<Log> {
+    let sensor_path = dir.join("sensor_data.dat");
     let mut steps: Vec<Step> = Vec::new();
-    for line in sensor.lines() {
+    let mut lines = Lines::new(sensor, &sensor_path);
+    for line in lines.by_ref() {
+        let line = line?;
         match line.tag() {
             "ODOMETRY" => {
-                let v = line.numbers(1, 3)?;
+                let [rot1, trans, rot2] = line.numbers(1)?;
                 steps.push(Step {
                     time: (steps.len() + 1) as f64,
-                    control: Some(Control::RotTransRot {
-                        rot1: v[0],
-                        trans: v[1],
-                        rot2: v[2],
-                    }),
+                    control: Some(Control::RotTransRot { rot1, trans, rot2 }),
                     observations: Vec::new(),
                 });
             }
             "SENSOR" => {
                 let id = line.id(1)?;
-                let v = line.numbers(2, 2)?;
-                let step = steps
-                    .last_mut()
-                    .ok_or_else(|| line.error("SENSOR line before the first ODOMETRY line"))?;
+                let [range, bearing] = line.numbers(2)?;
+                let step = steps.last_mut().ok_or_else(|| {
+                    line.error(ParseErrorKind::Unusable(
+                        "SENSOR line before the first ODOMETRY line".into(),
+                    ))
+                })?;
                 step.observations.push(Observation {
-                    z: Vector2::new(v[0], v[1]),
+                    z: Vector2::new(range, bearing),
                     id: Some(LandmarkId(id)),
                 });
             }
-            other => return Err(line.error(format!("unknown record `{other}` (expected ODOMETRY or SENSOR)"))),
+            other => {
+                return Err(line.error(ParseErrorKind::UnknownRecord {
+                    tag: other.to_string(),
+                    expected: "ODOMETRY or SENSOR",
+                }));
+            }
         }
     }
-    let world = TextFile::read(&dir.join("world.dat"))?;
-    let landmarks = world
-        .lines()
+    if steps.is_empty() {
+        return Err(empty(&sensor_path, lines.count_read()));
+    }
+    let world_path = dir.join("world.dat");
+    let mut seen = BTreeSet::new();
+    let landmarks = Lines::new(world, &world_path)
         .map(|line| {
+            let line = line?;
             let id = line.id(0)?;
-            let v = line.numbers(1, 2)?;
+            let [x, y] = line.numbers(1)?;
+            if !seen.insert(id) {
+                return Err(line.error(ParseErrorKind::DuplicateId { id }));
+            }
             Ok(LandmarkPosition {
                 id: LandmarkId(id),
-                position: Point2::new(v[0], v[1]),
+                position: Point2::new(x, y),
             })
         })
         .collect::<Result<Vec<_>>>()?;

@@ -11,6 +11,7 @@
 //! ids). One noise model per log: every line of a kind must carry the same `R`.
 
 use std::collections::HashMap;
+use std::io::BufRead;
 use std::path::Path;
 
 use nalgebra::{Matrix2, Matrix3, Vector2};
@@ -19,8 +20,8 @@ use slam_core::{
     Observation, OdometryIncrement, Point2, Pose2, ReferencePose, RobotFrameOffset, Step,
 };
 
-use crate::datasets::parse::{Line, TextFile};
-use crate::error::{Result, SimError};
+use crate::datasets::parse::{Line, Lines, empty, open};
+use crate::error::{ParseErrorKind, Result, SimError};
 
 /// The parsed content of an iSAM file.
 #[derive(Debug, Clone, PartialEq)]
@@ -37,94 +38,102 @@ pub struct IsamGraph {
     pub landmark_covariance: Matrix2<f64>,
 }
 
-fn same_noise(first: &mut Option<Vec<f64>>, values: &[f64], line: &Line<'_>) -> Result<()> {
+/// Check that a line's square-root information `values` equals the first one seen.
+fn same_noise<const N: usize>(first: &mut Option<[f64; N]>, values: [f64; N], line: &Line<'_>) -> Result<()> {
     match first {
         None => {
-            *first = Some(values.to_vec());
+            *first = Some(values);
             Ok(())
         }
         Some(f)
             if f.iter()
-                .zip(values)
+                .zip(&values)
                 .all(|(a, b)| (a - b).abs() <= 1e-9 * a.abs().max(1.0)) =>
         {
             Ok(())
         }
-        Some(f) => Err(line.error(format!(
+        Some(f) => Err(line.error(ParseErrorKind::Unusable(format!(
             "square-root information {values:?} differs from the first one {f:?}; a log has one noise model"
-        ))),
+        )))),
     }
 }
 
-fn sqrt_information_covariance3(s: &[f64], line: &Line<'_>) -> Result<Matrix3<f64>> {
-    let r = Matrix3::new(s[0], s[1], s[2], 0.0, s[3], s[4], 0.0, 0.0, s[5]);
+/// `(R^T R)^-1` for an upper-triangular `R`, finite, or a line error.
+fn covariance<const D: usize>(
+    r: nalgebra::SMatrix<f64, D, D>,
+    line: &Line<'_>,
+) -> Result<nalgebra::SMatrix<f64, D, D>> {
     (r.transpose() * r)
         .try_inverse()
-        .ok_or_else(|| line.error("square-root information is singular"))
+        .filter(|c| c.iter().all(|v| v.is_finite()))
+        .ok_or_else(|| line.error(ParseErrorKind::SingularInformation))
 }
 
-fn sqrt_information_covariance2(s: &[f64], line: &Line<'_>) -> Result<Matrix2<f64>> {
-    let r = Matrix2::new(s[0], s[1], 0.0, s[2]);
-    (r.transpose() * r)
-        .try_inverse()
-        .ok_or_else(|| line.error("square-root information is singular"))
-}
-
-/// Parse an iSAM file. Loop-closure pose edges (an edge that does not continue the chain)
-/// and unknown records are errors naming the line.
+/// Parse an iSAM file (streamed; see [`isam_from_reader`]).
 pub fn parse_isam(path: &Path) -> Result<IsamGraph> {
-    let file = TextFile::read(path)?;
+    isam_from_reader(open(path)?, path)
+}
+
+/// Parse iSAM records from `reader`; `path` names it in errors. Loop-closure pose edges
+/// (an edge that does not continue the chain), a landmark seen from a pose no edge
+/// reached, a singular or changing noise, unknown records and an input without odometry
+/// are errors naming the line.
+pub fn isam_from_reader(reader: impl BufRead, path: &Path) -> Result<IsamGraph> {
     let mut poses: Vec<usize> = Vec::new();
     let mut index: HashMap<usize, usize> = HashMap::new();
     let mut odometry = Vec::new();
     let mut sightings = Vec::new();
     let (mut odo_noise, mut lm_noise) = (None, None);
     let (mut odometry_covariance, mut landmark_covariance) = (Matrix3::zeros(), Matrix2::zeros());
-    for line in file.lines() {
+    let mut lines = Lines::new(reader, path);
+    for line in lines.by_ref() {
+        let line = line?;
         match line.tag() {
             "ODOMETRY" | "EDGE2" => {
                 let (i, j) = (line.id(1)?, line.id(2)?);
-                let v = line.numbers(3, 9)?;
+                let [dx, dy, dtheta, s11, s12, s13, s22, s23, s33] = line.numbers(3)?;
                 if poses.is_empty() {
                     index.insert(i, 0);
                     poses.push(i);
                 }
                 if poses.last() != Some(&i) || index.contains_key(&j) {
-                    return Err(line.error(format!(
+                    return Err(line.error(ParseErrorKind::Unusable(format!(
                         "pose edge {i} -> {j} does not continue the odometry chain (last pose {:?}); \
                          loop closures cannot be replayed as a log",
                         poses.last()
-                    )));
+                    ))));
                 }
+                let s = [s11, s12, s13, s22, s23, s33];
                 if odo_noise.is_none() {
-                    odometry_covariance = sqrt_information_covariance3(&v[3..], &line)?;
+                    odometry_covariance = covariance(Matrix3::new(s11, s12, s13, 0.0, s22, s23, 0.0, 0.0, s33), &line)?;
                 }
-                same_noise(&mut odo_noise, &v[3..], &line)?;
+                same_noise(&mut odo_noise, s, &line)?;
                 index.insert(j, poses.len());
                 poses.push(j);
-                odometry.push(Pose2::new(v[0], v[1], v[2]));
+                odometry.push(Pose2::new(dx, dy, dtheta));
             }
             "LANDMARK" => {
                 let (i, j) = (line.id(1)?, line.id(2)?);
-                let v = line.numbers(3, 5)?;
+                let [x, y, s11, s12, s22] = line.numbers(3)?;
                 let k = *index
                     .get(&i)
-                    .ok_or_else(|| line.error(format!("landmark seen from pose {i}, which no earlier edge reached")))?;
+                    .ok_or_else(|| line.error(ParseErrorKind::UnreachedPose { pose: i }))?;
                 if lm_noise.is_none() {
-                    landmark_covariance = sqrt_information_covariance2(&v[2..], &line)?;
+                    landmark_covariance = covariance(Matrix2::new(s11, s12, 0.0, s22), &line)?;
                 }
-                same_noise(&mut lm_noise, &v[2..], &line)?;
-                sightings.push((k, j, Vector2::new(v[0], v[1])));
+                same_noise(&mut lm_noise, [s11, s12, s22], &line)?;
+                sightings.push((k, j, Vector2::new(x, y)));
             }
             other => {
-                return Err(line.error(format!(
-                    "unknown record `{other}` (expected ODOMETRY, EDGE2 or LANDMARK)"
-                )));
+                return Err(line.error(ParseErrorKind::UnknownRecord {
+                    tag: other.to_string(),
+                    expected: "ODOMETRY, EDGE2 or LANDMARK",
+                }));
             }
         }
     }
     if poses.is_empty() {
-        return Err(SimError::invalid(path.display().to_string(), "has no odometry edge"));
+        return Err(empty(path, lines.count_read()));
     }
     Ok(IsamGraph {
         poses,
@@ -154,8 +163,9 @@ impl IsamGraph {
         let chain = self.chain();
         let mut seen = std::collections::BTreeMap::new();
         for (k, j, z) in &self.sightings {
-            seen.entry(*j)
-                .or_insert_with(|| chain[*k].transform_from(&Point2::from(*z)));
+            if let Some(pose) = chain.get(*k) {
+                seen.entry(*j).or_insert_with(|| pose.transform_from(&Point2::from(*z)));
+            }
         }
         GroundTruth {
             poses: chain
@@ -186,19 +196,30 @@ impl IsamGraph {
                 format!("correlated covariance {c} is not supported by RobotFrameOffset"),
             ));
         }
-        let mut steps: Vec<Step> = (0..self.poses.len())
-            .map(|k| Step {
+        if self.odometry.len() + 1 != self.poses.len() {
+            return Err(SimError::invalid(
+                "iSAM graph",
+                format!("{} odometry edges for {} poses", self.odometry.len(), self.poses.len()),
+            ));
+        }
+        let mut steps: Vec<Step> = std::iter::once(None)
+            .chain(self.odometry.iter().map(Some))
+            .enumerate()
+            .map(|(k, edge)| Step {
                 time: k as f64,
-                control: k.checked_sub(1).map(|e| Control::Odometry {
-                    dx: self.odometry[e].x,
-                    dy: self.odometry[e].y,
-                    dtheta: self.odometry[e].theta,
+                control: edge.map(|e| Control::Odometry {
+                    dx: e.x,
+                    dy: e.y,
+                    dtheta: e.theta,
                 }),
                 observations: Vec::new(),
             })
             .collect();
         for (k, j, z) in &self.sightings {
-            steps[*k].observations.push(Observation {
+            let step = steps.get_mut(*k).ok_or_else(|| {
+                SimError::invalid("iSAM graph", format!("sighting from pose index {k} past the chain"))
+            })?;
+            step.observations.push(Observation {
                 z: *z,
                 id: Some(LandmarkId(*j)),
             });

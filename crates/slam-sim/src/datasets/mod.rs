@@ -1,9 +1,13 @@
-//! Public datasets loaded into [`Log`]s. Each loader takes the dataset's folder; [`Dataset`]
-//! parses the CLI's `KIND[:PATH]` and finds the default folder under `$SLAM_DATA_DIR`.
+//! Public datasets loaded into [`Log`]s. Each loader takes the dataset's folder (and has a
+//! `*_from_readers` form taking the files' contents); [`Dataset`] parses the CLI's
+//! `KIND[:PATH]` and finds the default folder under `$SLAM_DATA_DIR`. Files are streamed
+//! line by line, at most [`MAX_LINE_BYTES`] per line; a line that cannot be used is a
+//! [`crate::SimError::Parse`] `FILE:LINE: reason` with a [`crate::error::ParseErrorKind`].
 
 pub mod freiburg;
 pub mod isam;
-mod parse;
+pub mod log_json;
+pub(crate) mod parse;
 pub mod utias;
 pub mod victoria_park;
 
@@ -14,10 +18,12 @@ use slam_core::Log;
 
 use crate::error::{Result, SimError};
 
-pub use freiburg::load_freiburg;
-pub use isam::{IsamGraph, load_isam, parse_isam};
-pub use utias::load_utias;
-pub use victoria_park::load_victoria_park;
+pub use freiburg::{freiburg_from_readers, load_freiburg};
+pub use isam::{IsamGraph, isam_from_reader, load_isam, parse_isam};
+pub use log_json::{log_from_json_reader, read_log_json};
+pub use parse::MAX_LINE_BYTES;
+pub use utias::{UtiasReaders, load_utias, utias_from_readers};
+pub use victoria_park::{load_victoria_park, victoria_park_from_readers};
 
 /// The kinds of dataset the loaders read.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -12,6 +12,7 @@
 //! robots) are dropped.
 
 use std::collections::{BTreeMap, HashMap};
+use std::io::BufRead;
 use std::path::{Path, PathBuf};
 
 use nalgebra::{Matrix3, Vector2};
@@ -20,8 +21,8 @@ use slam_core::{
     Observation, Point2, Pose2, RangeBearing, ReferencePose, Step, VelocityMotion,
 };
 
-use crate::datasets::parse::TextFile;
-use crate::error::{Result, SimError};
+use crate::datasets::parse::{Line, Lines, empty, open, rows};
+use crate::error::{ParseErrorKind, Result, SimError};
 
 /// Sampling period of the resampled files, seconds.
 pub const UTIAS_DT: f64 = 0.02;
@@ -53,79 +54,133 @@ fn robot_prefix(dir: &Path) -> Result<String> {
     }
 }
 
-fn file(dir: &Path, name: &str) -> PathBuf {
-    dir.join(name)
+/// The five MRCLAM files of one robot, as readers (see the module documentation).
+#[derive(Debug)]
+pub struct UtiasReaders<R> {
+    /// `Barcodes.dat`: `subject barcode`.
+    pub barcodes: R,
+    /// `Landmark_Groundtruth.dat`: `subject x y sx sy`.
+    pub landmarks: R,
+    /// `RobotN_Odometry.dat`: `t v omega`.
+    pub odometry: R,
+    /// `RobotN_Groundtruth.dat`: `t x y theta`.
+    pub groundtruth: R,
+    /// `RobotN_Measurement.dat`: `t barcode range bearing`.
+    pub measurements: R,
+}
+
+/// The file names of robot `robot` in `dir`, in [`UtiasReaders`] order.
+fn file_names(dir: &Path, robot: &str) -> UtiasReaders<PathBuf> {
+    UtiasReaders {
+        barcodes: dir.join("Barcodes.dat"),
+        landmarks: dir.join("Landmark_Groundtruth.dat"),
+        odometry: dir.join(format!("{robot}_Odometry.dat")),
+        groundtruth: dir.join(format!("{robot}_Groundtruth.dat")),
+        measurements: dir.join(format!("{robot}_Measurement.dat")),
+    }
 }
 
 /// Load one robot of an MRCLAM dataset from its folder.
 pub fn load_utias(dir: &Path) -> Result<Log> {
     let robot = robot_prefix(dir)?;
-    let barcodes: HashMap<usize, usize> = TextFile::read(&file(dir, "Barcodes.dat"))?
-        .lines()
-        .map(|l| Ok((l.id(1)?, l.id(0)?)))
-        .collect::<Result<_>>()?;
-    let landmarks = TextFile::read(&file(dir, "Landmark_Groundtruth.dat"))?
-        .lines()
-        .map(|l| {
-            let id = l.id(0)?;
-            let v = l.numbers(1, 4)?;
-            Ok(LandmarkPosition {
-                id: LandmarkId(id),
-                position: Point2::new(v[0], v[1]),
-            })
+    let names = file_names(dir, &robot);
+    let readers = UtiasReaders {
+        barcodes: open(&names.barcodes)?,
+        landmarks: open(&names.landmarks)?,
+        odometry: open(&names.odometry)?,
+        groundtruth: open(&names.groundtruth)?,
+        measurements: open(&names.measurements)?,
+    };
+    utias_from_readers(dir, &robot, readers)
+}
+
+/// Rows of a file keyed by a unique id in field `key`; a repeated id is an error at its line.
+fn unique<T>(
+    reader: impl BufRead,
+    path: &Path,
+    key: usize,
+    row: impl Fn(&Line<'_>) -> Result<T>,
+) -> Result<Vec<(usize, T)>> {
+    let mut seen = BTreeMap::new();
+    rows(reader, path, |line| {
+        let id = line.id(key)?;
+        if seen.insert(id, ()).is_some() {
+            return Err(line.error(ParseErrorKind::DuplicateId { id }));
+        }
+        Ok((id, row(line)?))
+    })
+}
+
+/// Rows of `N` numbers; an input without rows is an error.
+fn numeric_rows<const N: usize>(reader: impl BufRead, path: &Path) -> Result<Vec<[f64; N]>> {
+    let mut lines = Lines::new(reader, path);
+    let out = lines.by_ref().map(|l| l?.numbers::<N>(0)).collect::<Result<Vec<_>>>()?;
+    if out.is_empty() {
+        return Err(empty(path, lines.count_read()));
+    }
+    Ok(out)
+}
+
+/// One robot of an MRCLAM dataset from the contents of its files (`dir` and `robot`, the
+/// `RobotN` prefix, only name them in errors): see [`load_utias`]. A duplicate barcode or
+/// landmark, a measurement of an unknown barcode and a file without rows are errors at
+/// their line.
+pub fn utias_from_readers<R: BufRead>(dir: &Path, robot: &str, files: UtiasReaders<R>) -> Result<Log> {
+    let names = file_names(dir, robot);
+    let barcodes: HashMap<usize, usize> = unique(files.barcodes, &names.barcodes, 1, |l| l.id(0))?
+        .into_iter()
+        .collect();
+    let landmarks = unique(files.landmarks, &names.landmarks, 0, |l| l.numbers::<4>(1))?
+        .into_iter()
+        .map(|(id, [x, y, _, _])| LandmarkPosition {
+            id: LandmarkId(id),
+            position: Point2::new(x, y),
         })
-        .collect::<Result<Vec<_>>>()?;
-    let odometry = TextFile::read(&file(dir, &format!("{robot}_Odometry.dat")))?
-        .lines()
-        .map(|l| l.numbers(0, 3))
-        .collect::<Result<Vec<_>>>()?;
-    let truth_poses = TextFile::read(&file(dir, &format!("{robot}_Groundtruth.dat")))?
-        .lines()
+        .collect::<Vec<_>>();
+    let odometry = numeric_rows::<3>(files.odometry, &names.odometry)?;
+    let truth_poses: Vec<ReferencePose> = numeric_rows::<4>(files.groundtruth, &names.groundtruth)?
+        .into_iter()
         .enumerate()
-        .map(|(k, l)| {
-            let v = l.numbers(0, 4)?;
-            Ok(ReferencePose {
-                time: UTIAS_DT * k as f64,
-                position: Point2::new(v[1], v[2]),
-                heading: Some(v[3]),
-            })
+        .map(|(k, [_, x, y, theta])| ReferencePose {
+            time: UTIAS_DT * k as f64,
+            position: Point2::new(x, y),
+            heading: Some(theta),
         })
-        .collect::<Result<Vec<_>>>()?;
+        .collect();
     let first = truth_poses
         .first()
-        .ok_or_else(|| SimError::invalid(format!("{robot}_Groundtruth.dat"), "has no rows"))?;
-    if odometry.is_empty() {
-        return Err(SimError::invalid(format!("{robot}_Odometry.dat"), "has no rows"));
-    }
-    let mut steps: Vec<Step> = (0..odometry.len())
-        .map(|k| Step {
+        .copied()
+        .ok_or_else(|| empty(&names.groundtruth, 0))?;
+    let mut steps: Vec<Step> = std::iter::once(None)
+        .chain(odometry.iter().map(Some))
+        .take(odometry.len())
+        .enumerate()
+        .map(|(k, previous)| Step {
             time: UTIAS_DT * k as f64,
-            control: k.checked_sub(1).map(|p| Control::Velocity {
-                v: odometry[p][1],
-                omega: odometry[p][2],
-                dt: UTIAS_DT,
-            }),
+            control: previous.map(|&[_, v, omega]| Control::Velocity { v, omega, dt: UTIAS_DT }),
             observations: Vec::new(),
         })
         .collect();
     let is_landmark: BTreeMap<usize, ()> = landmarks.iter().map(|l| (l.id.0, ())).collect();
-    let measurements = TextFile::read(&file(dir, &format!("{robot}_Measurement.dat")))?;
     let mut dropped = 0usize;
-    for l in measurements.lines() {
-        let v = l.numbers(0, 4)?;
+    for l in Lines::new(files.measurements, &names.measurements) {
+        let l = l?;
+        let [t, _, range, bearing] = l.numbers(0)?;
         let barcode = l.id(1)?;
         let subject = *barcodes
             .get(&barcode)
-            .ok_or_else(|| l.error(format!("barcode {barcode} is not in Barcodes.dat")))?;
+            .ok_or_else(|| l.error(ParseErrorKind::UnknownBarcode { barcode }))?;
         if !is_landmark.contains_key(&subject) {
             dropped += 1;
             continue;
         }
-        let k = ((v[0] / UTIAS_DT).round().max(0.0) as usize).min(steps.len() - 1);
-        steps[k].observations.push(Observation {
-            z: Vector2::new(v[2], v[3]),
-            id: Some(LandmarkId(subject)),
-        });
+        let k = ((t / UTIAS_DT).round().max(0.0) as usize).min(steps.len().saturating_sub(1));
+        if let Some(step) = steps.get_mut(k) {
+            step.observations.push(Observation {
+                z: Vector2::new(range, bearing),
+                id: Some(LandmarkId(subject)),
+            });
+        }
     }
     let mut extra = BTreeMap::new();
     extra.insert("dropped_robot_observations".into(), dropped.to_string());

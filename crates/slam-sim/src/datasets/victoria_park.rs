@@ -12,6 +12,7 @@
 //! positions, without heading.
 
 use std::f64::consts::FRAC_PI_2;
+use std::io::BufRead;
 use std::path::Path;
 
 use nalgebra::{Matrix3, Vector2};
@@ -20,9 +21,11 @@ use slam_core::{
     Pose2, RangeBearing, ReferencePose, Step,
 };
 
-use crate::datasets::parse::TextFile;
-use crate::error::Result;
+use crate::datasets::parse::{Lines, empty, open};
+use crate::error::{ParseErrorKind, Result};
 
+/// The log's start: t = 0 at the first GPS fix; encoder and laser rows may not be earlier.
+const START_TIME: f64 = 0.0;
 /// Wheelbase L, metres.
 pub const WHEELBASE: f64 = 2.83;
 /// Encoder offset H from the rear axle centre, metres.
@@ -44,25 +47,57 @@ pub fn load_victoria_park(dir: &Path) -> Result<Log> {
     } else {
         dir.to_path_buf()
     };
-    let inputs = TextFile::read(&dir.join("inputs.dat"))?
-        .lines()
-        .map(|l| l.numbers(0, 3))
-        .collect::<Result<Vec<_>>>()?;
-    let detections = TextFile::read(&dir.join("measurements.dat"))?
-        .lines()
-        .map(|l| l.numbers(0, 4))
-        .collect::<Result<Vec<_>>>()?;
-    let gps = TextFile::read(&dir.join("gps.dat"))?
-        .lines()
-        .map(|l| {
-            let v = l.numbers(0, 3)?;
-            Ok(ReferencePose {
-                time: v[0],
-                position: Point2::new(v[1], v[2]),
-                heading: None,
-            })
+    victoria_park_from_readers(
+        &dir,
+        open(&dir.join("inputs.dat"))?,
+        open(&dir.join("measurements.dat"))?,
+        open(&dir.join("gps.dat"))?,
+    )
+}
+
+/// Rows of `N` numbers whose first (the time) never decreases, starting from `start`
+/// when given; an input without rows or a row earlier than the one before is an error at
+/// its line.
+fn timed_rows<const N: usize>(reader: impl BufRead, path: &Path, start: Option<f64>) -> Result<Vec<[f64; N]>> {
+    let mut lines = Lines::new(reader, path);
+    let mut out: Vec<[f64; N]> = Vec::new();
+    let mut previous = start;
+    for line in lines.by_ref() {
+        let line = line?;
+        let row: [f64; N] = line.numbers(0)?;
+        let time = row.first().copied().unwrap_or(0.0);
+        if let Some(previous) = previous
+            && time < previous
+        {
+            return Err(line.error(ParseErrorKind::TimeOrder { time, previous }));
+        }
+        previous = Some(time);
+        out.push(row);
+    }
+    if out.is_empty() {
+        return Err(empty(path, lines.count_read()));
+    }
+    Ok(out)
+}
+
+/// The raw files from the contents of `dir/inputs.dat`, `dir/measurements.dat` and
+/// `dir/gps.dat` (`dir` only names them in errors): see [`load_victoria_park`].
+pub fn victoria_park_from_readers(
+    dir: &Path,
+    inputs: impl BufRead,
+    measurements: impl BufRead,
+    gps: impl BufRead,
+) -> Result<Log> {
+    let inputs = timed_rows::<3>(inputs, &dir.join("inputs.dat"), Some(START_TIME))?;
+    let detections = timed_rows::<4>(measurements, &dir.join("measurements.dat"), Some(START_TIME))?;
+    let gps = timed_rows::<3>(gps, &dir.join("gps.dat"), None)?
+        .into_iter()
+        .map(|[time, x, y]| ReferencePose {
+            time,
+            position: Point2::new(x, y),
+            heading: None,
         })
-        .collect::<Result<Vec<_>>>()?;
+        .collect();
     let log = Log {
         metadata: Metadata {
             name: "victoria-park".into(),
@@ -80,7 +115,7 @@ pub fn load_victoria_park(dir: &Path) -> Result<Log> {
             SENSOR_SIGMA.1,
             Pose2::new(LASER_OFFSET.0, LASER_OFFSET.1, 0.0),
         )?),
-        start_time: 0.0,
+        start_time: START_TIME,
         initial_pose: Pose2::identity(),
         initial_covariance: Matrix3::zeros(),
         steps: merge(&inputs, &detections),
@@ -95,12 +130,12 @@ pub fn load_victoria_park(dir: &Path) -> Result<Log> {
 
 /// Interleave encoder rows `[t, speed, steering]` and detections `[t, range, bearing, _]`
 /// (each sorted by time) into move-then-sense steps.
-fn merge(inputs: &[Vec<f64>], detections: &[Vec<f64>]) -> Vec<Step> {
+fn merge(inputs: &[[f64; 3]], detections: &[[f64; 4]]) -> Vec<Step> {
     let mut steps = Vec::with_capacity(inputs.len() + detections.len() / 4);
     let (mut i, mut d) = (0, 0);
     let mut time = 0.0;
     let mut control: Option<(f64, f64)> = None;
-    while i < inputs.len() || d < detections.len() {
+    loop {
         let next = match (inputs.get(i), detections.get(d)) {
             (Some(a), Some(b)) => a[0].min(b[0]),
             (Some(a), None) => a[0],
@@ -108,9 +143,9 @@ fn merge(inputs: &[Vec<f64>], detections: &[Vec<f64>]) -> Vec<Step> {
             (None, None) => break,
         };
         let mut observations = Vec::new();
-        while let Some(row) = detections.get(d).filter(|r| r[0] == next) {
+        while let Some(&[_, range, bearing, _]) = detections.get(d).filter(|r| r[0] == next) {
             observations.push(Observation {
-                z: Vector2::new(row[1], row[2] - FRAC_PI_2),
+                z: Vector2::new(range, bearing - FRAC_PI_2),
                 id: None,
             });
             d += 1;
@@ -125,8 +160,8 @@ fn merge(inputs: &[Vec<f64>], detections: &[Vec<f64>]) -> Vec<Step> {
             observations,
         });
         time = next;
-        while let Some(row) = inputs.get(i).filter(|r| r[0] == next) {
-            control = Some((row[1], row[2]));
+        while let Some(&[_, speed, steering]) = inputs.get(i).filter(|r| r[0] == next) {
+            control = Some((speed, steering));
             i += 1;
         }
     }

@@ -8,7 +8,8 @@ use std::path::Path;
 
 use slam_core::{Estimate, GroundTruth, Pose2};
 
-use crate::error::{Result, SimError};
+use crate::datasets::parse::rows;
+use crate::error::Result;
 use crate::export::{read_text, write_text};
 
 /// A timestamped planar pose.
@@ -49,36 +50,11 @@ pub fn write_tum(path: &Path, poses: &[TimedPose]) -> Result<()> {
 /// and `#` comments are skipped; the heading is the yaw of the quaternion,
 /// `atan2(2 (qw qz + qx qy), 1 - 2 (qy^2 + qz^2))`.
 pub fn parse_tum(text: &str, path: &Path) -> Result<Vec<TimedPose>> {
-    let mut poses = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        let line = line.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
-        let parse_error = |reason: String| SimError::Parse {
-            path: path.to_path_buf(),
-            line: i + 1,
-            reason,
-        };
-        let v = line
-            .split_whitespace()
-            .map(|f| {
-                f.parse::<f64>()
-                    .ok()
-                    .filter(|v| v.is_finite())
-                    .ok_or_else(|| parse_error(format!("`{f}` is not a finite number")))
-            })
-            .collect::<Result<Vec<f64>>>()?;
-        let [t, x, y, _z, qx, qy, qz, qw] = v[..] else {
-            return Err(parse_error(format!(
-                "expected 8 numbers `t x y z qx qy qz qw`, found {}",
-                v.len()
-            )));
-        };
+    rows(text.as_bytes(), path, |line| {
+        let [t, x, y, _z, qx, qy, qz, qw]: [f64; 8] = line.numbers(0)?;
         let yaw = (2.0 * (qw * qz + qx * qy)).atan2(1.0 - 2.0 * (qy * qy + qz * qz));
-        poses.push((t, Pose2::new(x, y, yaw)));
-    }
-    Ok(poses)
+        Ok((t, Pose2::new(x, y, yaw)))
+    })
 }
 
 /// Read a TUM file.

@@ -1,0 +1,222 @@
+//! What the three readers share after tokenizing: the record layouts (a pose vertex, a
+//! pose-pose edge, a pose-landmark edge), building factors with line-numbered errors, and
+//! finishing the file (initial values for vertices without a line, every variable
+//! accounted for, warnings for unknown tags).
+
+use std::collections::BTreeMap;
+
+use nalgebra::{Matrix2, Matrix3};
+use slam_core::{Point2, Pose2};
+
+use super::GraphFile;
+use super::lines::Line;
+use crate::error::{GraphError, ParseErrorKind, Result};
+use crate::factor::Factor;
+use crate::graph::Graph;
+use crate::init::fill_missing_values;
+use crate::key::{Key, PointKey, PoseKey};
+use crate::noise::Information;
+use crate::values::Values;
+
+/// A pose from file numbers, kept bit-exact when the angle is already in (-pi, pi]
+/// (so writing and reading again reproduces it), wrapped otherwise.
+pub(crate) fn exact_pose([x, y, theta]: [f64; 3]) -> Pose2 {
+    if theta > -std::f64::consts::PI && theta <= std::f64::consts::PI {
+        Pose2 { x, y, theta }
+    } else {
+        Pose2::new(x, y, theta)
+    }
+}
+
+/// `TAG id x y theta`.
+pub(crate) fn pose_vertex(line: &Line<'_>) -> Result<(u64, Pose2)> {
+    line.expect_len(4)?;
+    Ok((line.id(1)?, exact_pose(line.numbers(2)?)))
+}
+
+/// `TAG id x y`.
+pub(crate) fn point_vertex(line: &Line<'_>) -> Result<(u64, Point2)> {
+    line.expect_len(3)?;
+    let [x, y] = line.numbers(2)?;
+    Ok((line.id(1)?, Point2::new(x, y)))
+}
+
+/// `TAG i j dx dy dtheta e1 .. e6`: the two pose ids, the measured relative pose and
+/// the six matrix entries in file order.
+pub(crate) fn pose_edge(line: &Line<'_>) -> Result<(PoseKey, PoseKey, Pose2, [f64; 6])> {
+    line.expect_len(11)?;
+    Ok((
+        PoseKey(line.id(1)?),
+        PoseKey(line.id(2)?),
+        exact_pose(line.numbers(3)?),
+        line.numbers(6)?,
+    ))
+}
+
+/// `TAG i j x y e1 e2 e3`: pose id, landmark id, robot-frame position and the three
+/// matrix entries in file order.
+pub(crate) fn point_edge(line: &Line<'_>) -> Result<(PoseKey, PointKey, Point2, [f64; 3])> {
+    line.expect_len(7)?;
+    let [x, y] = line.numbers(3)?;
+    Ok((
+        PoseKey(line.id(1)?),
+        PointKey(line.id(2)?),
+        Point2::new(x, y),
+        line.numbers(5)?,
+    ))
+}
+
+/// The upper triangle, row-major, `[a11 a12 a13 a22 a23 a33]` as a matrix.
+pub(crate) fn upper3([a11, a12, a13, a22, a23, a33]: [f64; 6]) -> Matrix3<f64> {
+    Matrix3::new(a11, a12, a13, 0.0, a22, a23, 0.0, 0.0, a33)
+}
+
+/// The upper triangle, row-major, `[a11 a12 a22]` as a matrix.
+pub(crate) fn upper2([a11, a12, a22]: [f64; 3]) -> Matrix2<f64> {
+    Matrix2::new(a11, a12, 0.0, a22)
+}
+
+/// An information matrix built by `make`, with its errors (and a non-finite square root
+/// from entries near the float range) reported at `line`.
+pub(crate) fn information(line: &Line<'_>, make: impl FnOnce(&str) -> Result<Information>) -> Result<Information> {
+    let what = line.fields.iter().take(3).copied().collect::<Vec<_>>().join(" ");
+    let info = make(&what).map_err(|e| match e {
+        GraphError::NotPositiveDefinite { detail, .. } => line.error(ParseErrorKind::NotPositiveDefinite { detail }),
+        other => line.error(ParseErrorKind::Factor(other.to_string())),
+    })?;
+    if info.matrix().iter().chain(info.sqrt().iter()).all(|v| v.is_finite()) {
+        Ok(info)
+    } else {
+        Err(line.error(ParseErrorKind::NotPositiveDefinite {
+            detail: "entries overflow the float range".into(),
+        }))
+    }
+}
+
+/// The graph being read: values from vertex lines, factors from edge lines, the first
+/// line naming each variable (for errors about it) and the unknown tags.
+pub(crate) struct GraphBuilder<'a> {
+    file: &'a str,
+    pub(crate) graph: Graph,
+    pub(crate) values: Values,
+    /// Ids that have a vertex line (g2o poses and landmarks share this space).
+    vertex_ids: BTreeMap<u64, usize>,
+    first_use: BTreeMap<Key, usize>,
+    unknown: BTreeMap<String, (usize, usize)>,
+    records: usize,
+}
+
+impl<'a> GraphBuilder<'a> {
+    /// Nothing read yet from `file`.
+    pub(crate) fn new(file: &'a str) -> Self {
+        Self {
+            file,
+            graph: Graph::new(),
+            values: Values::new(),
+            vertex_ids: BTreeMap::new(),
+            first_use: BTreeMap::new(),
+            unknown: BTreeMap::new(),
+            records: 0,
+        }
+    }
+
+    fn claim_vertex(&mut self, line: &Line<'_>, id: u64) -> Result<()> {
+        self.records += 1;
+        if self.vertex_ids.insert(id, line.number).is_some() {
+            return Err(line.error(ParseErrorKind::DuplicateVertex { id }));
+        }
+        Ok(())
+    }
+
+    /// A pose vertex line.
+    pub(crate) fn pose(&mut self, line: &Line<'_>, (id, pose): (u64, Pose2)) -> Result<()> {
+        self.claim_vertex(line, id)?;
+        self.values.insert(PoseKey(id), pose);
+        Ok(())
+    }
+
+    /// A landmark vertex line.
+    pub(crate) fn point(&mut self, line: &Line<'_>, (id, point): (u64, Point2)) -> Result<()> {
+        self.claim_vertex(line, id)?;
+        self.values.insert(PointKey(id), point);
+        Ok(())
+    }
+
+    /// An edge line's factor (its construction error reported at the line).
+    pub(crate) fn factor(&mut self, line: &Line<'_>, factor: Result<Factor>) -> Result<()> {
+        self.records += 1;
+        let factor = factor.map_err(|e| line.error(ParseErrorKind::Factor(e.to_string())))?;
+        let (keys, n) = factor.keys();
+        for key in keys.iter().take(n) {
+            self.first_use.entry(*key).or_insert(line.number);
+        }
+        self.graph.add_factor(factor);
+        Ok(())
+    }
+
+    /// A line whose tag the format does not define: counted, reported as one warning per
+    /// tag.
+    pub(crate) fn unknown(&mut self, line: &Line<'_>) {
+        let entry = self.unknown.entry(line.tag().to_string()).or_insert((0, line.number));
+        entry.0 += 1;
+    }
+
+    /// The line that defines or first uses `key`, if any.
+    pub(crate) fn line_of(&self, key: Key) -> Option<usize> {
+        let id = match key {
+            Key::Pose(k) => k.0,
+            Key::Point(k) => k.0,
+        };
+        self.first_use.get(&key).or_else(|| self.vertex_ids.get(&id)).copied()
+    }
+
+    fn error_at(&self, line: usize, kind: ParseErrorKind) -> GraphError {
+        GraphError::Parse {
+            file: self.file.to_string(),
+            line,
+            kind,
+        }
+    }
+
+    /// The file read to its end after `lines` lines: an empty file is an error; variables
+    /// without a vertex line are composed from the edges ([`fill_missing_values`]); a
+    /// variable that still has no value, or whose composed value overflowed, is an error
+    /// at the first line that names it.
+    /// `filled_note` completes the warning `FILE: N variable(s) ...` about composed values
+    /// (`None` for formats that never have vertex lines).
+    pub(crate) fn finish(mut self, lines: usize, filled_note: Option<&str>) -> Result<GraphFile> {
+        if self.records == 0 {
+            return Err(self.error_at(lines + 1, ParseErrorKind::Empty));
+        }
+        let filled = fill_missing_values(&self.graph, &mut self.values)?;
+        for key in self.graph.keys() {
+            let (id, finite) = match key {
+                Key::Pose(k) => (
+                    k.0,
+                    self.values.get(k).map(|p| p.to_vector().iter().all(|v| v.is_finite())),
+                ),
+                Key::Point(k) => (k.0, self.values.get(k).map(|p| p.iter().all(|v| v.is_finite()))),
+            };
+            let line = self.line_of(key).unwrap_or(lines + 1);
+            match finite {
+                None => return Err(self.error_at(line, ParseErrorKind::MissingVertex { id })),
+                Some(false) => return Err(self.error_at(line, ParseErrorKind::ComposedNotFinite { id })),
+                Some(true) => {}
+            }
+        }
+        let file = self.file;
+        let mut warnings: Vec<String> = self
+            .unknown
+            .into_iter()
+            .map(|(tag, (count, first))| format!("{file}:{first}: unknown tag `{tag}` ignored ({count} line(s))"))
+            .collect();
+        if let Some(note) = filled_note.filter(|_| filled > 0) {
+            warnings.push(format!("{file}: {filled} variable(s) {note}"));
+        }
+        Ok(GraphFile {
+            graph: self.graph,
+            values: self.values,
+            warnings,
+        })
+    }
+}
