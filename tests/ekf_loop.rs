@@ -1,8 +1,8 @@
 //! EKF SLAM on the simulator's scenarios, through the facade as a user would run it:
 //! `loop` with unknown association (Mahalanobis gating and JCBB) keeps exactly the eight
 //! landmarks and a median aligned ATE over 10 seeds of at most 0.2 m; with known ids the
-//! average pose NEES of 50 Monte Carlo runs is above the 95% chi-square band's lower limit
-//! and at most 25% above its upper limit (the EKF is mildly optimistic); on the linear
+//! average pose NEES of 50 Monte Carlo runs is inside the 95% chi-square band (the default
+//! first-estimates Jacobians keep the filter consistent); on the linear
 //! `classroom` world no landmark's covariance determinant ever grows after initialization.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic
@@ -75,10 +75,8 @@ fn loop_average_pose_nees_is_bounded_by_the_95_percent_band() {
         band.upper,
         100.0 * inside
     );
-    // The standard EKF is mildly optimistic here (seed sets give 3.4 to 4.4, see
-    // crates/slam-ekf/tests/consistency.rs): bounded by 1.25 x the band's upper limit.
     assert!(
-        mean > band.lower && mean < 1.25 * band.upper,
+        band.contains(mean),
         "average NEES {mean} vs [{}, {}]",
         band.lower,
         band.upper

@@ -49,6 +49,16 @@ pub trait MotionModel: std::fmt::Debug + Send + Sync {
         Ok(self.linearize(pose, control)?.pose)
     }
 
+    /// The pose Jacobian `dg/dx` of `lin` (linearized at the current estimate) evaluated
+    /// instead with first estimates: the pose `prior` predicted for the start of this motion,
+    /// before the update that corrected it (Huang, Mourikis & Roumeliotis, *A First-Estimates
+    /// Jacobian EKF for improving SLAM consistency*, ISER 2008). Linearizing every step at
+    /// the same estimate keeps the filter's unobservable directions (global translation and
+    /// rotation) unobservable, which the standard EKF loses and turns into overconfidence.
+    /// A model whose Jacobian does not depend on the pose (a world-frame translation)
+    /// returns `lin.jac_pose`.
+    fn first_estimates_pose_jacobian(&self, lin: &MotionLinearization, prior: &Pose2) -> Matrix3<f64>;
+
     /// State-space process noise `R = V M V^T` (3x3) at `(pose, control)`.
     fn state_noise(&self, pose: &Pose2, control: &Control) -> Result<Matrix3<f64>> {
         let lin = self.linearize(pose, control)?;
@@ -56,6 +66,17 @@ pub trait MotionModel: std::fmt::Debug + Send + Sync {
         let r = &lin.jac_control * m * lin.jac_control.transpose();
         Ok(Matrix3::from_fn(|i, j| 0.5 * (r[(i, j)] + r[(j, i)])))
     }
+}
+
+/// [`MotionModel::first_estimates_pose_jacobian`] of a motion `x' = x * delta(u)` that
+/// composes a robot-frame increment: `dg/dx = [I, J (p' - p); 0, 1]` with `J` the 90-degree
+/// rotation, evaluated with `p` the prior pose instead of the corrected one (Huang et al.
+/// 2008, the propagation Jacobian of the FEJ-EKF).
+fn composed_first_estimates(lin: &MotionLinearization, prior: &Pose2) -> Matrix3<f64> {
+    let mut g = lin.jac_pose;
+    g[(0, 2)] = -(lin.pose.y - prior.y);
+    g[(1, 2)] = lin.pose.x - prior.x;
+    g
 }
 
 fn mismatch(model: &'static str, control: &Control) -> CoreError {
@@ -110,6 +131,9 @@ impl OdometryIncrement {
 }
 
 impl MotionModel for OdometryIncrement {
+    fn first_estimates_pose_jacobian(&self, lin: &MotionLinearization, prior: &Pose2) -> Matrix3<f64> {
+        composed_first_estimates(lin, prior)
+    }
     fn name(&self) -> &'static str {
         "odometry_increment"
     }
@@ -159,6 +183,9 @@ impl RotTransRotOdometry {
 }
 
 impl MotionModel for RotTransRotOdometry {
+    fn first_estimates_pose_jacobian(&self, lin: &MotionLinearization, prior: &Pose2) -> Matrix3<f64> {
+        composed_first_estimates(lin, prior)
+    }
     fn name(&self) -> &'static str {
         "rot_trans_rot_odometry"
     }
@@ -219,6 +246,9 @@ impl VelocityMotion {
 }
 
 impl MotionModel for VelocityMotion {
+    fn first_estimates_pose_jacobian(&self, lin: &MotionLinearization, prior: &Pose2) -> Matrix3<f64> {
+        composed_first_estimates(lin, prior)
+    }
     fn name(&self) -> &'static str {
         "velocity"
     }
@@ -287,6 +317,9 @@ impl AckermannMotion {
 }
 
 impl MotionModel for AckermannMotion {
+    fn first_estimates_pose_jacobian(&self, lin: &MotionLinearization, prior: &Pose2) -> Matrix3<f64> {
+        composed_first_estimates(lin, prior)
+    }
     fn name(&self) -> &'static str {
         "ackermann"
     }
@@ -357,6 +390,10 @@ impl WorldTranslation {
 }
 
 impl MotionModel for WorldTranslation {
+    /// The Jacobian is the identity wherever it is evaluated.
+    fn first_estimates_pose_jacobian(&self, lin: &MotionLinearization, _prior: &Pose2) -> Matrix3<f64> {
+        lin.jac_pose
+    }
     fn name(&self) -> &'static str {
         "world_translation"
     }
@@ -430,5 +467,8 @@ impl MotionModel for MotionModelKind {
     }
     fn control_covariance(&self, control: &Control) -> Result<DMatrix<f64>> {
         self.as_model().control_covariance(control)
+    }
+    fn first_estimates_pose_jacobian(&self, lin: &MotionLinearization, prior: &Pose2) -> Matrix3<f64> {
+        self.as_model().first_estimates_pose_jacobian(lin, prior)
     }
 }

@@ -420,3 +420,33 @@ fn models_reject_bad_input_with_named_errors() {
         "{msg}"
     );
 }
+
+/// The first-estimates pose Jacobian equals the standard one when the prior is the
+/// linearization pose, and, for the robot-frame models, maps the unobservable global
+/// rotation direction `N(p) = (-y, x, 1)` at the prior to the one at the prediction
+/// (`G N(prior) = N(g(x, u))`), the property the FEJ-EKF is built on (Huang et al. 2008).
+#[test]
+fn first_estimates_jacobian_keeps_the_rotation_direction_unobservable() {
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let poses = random_poses(10, 9);
+    let n = |p: &Pose2| Vector3::new(-p.y, p.x, 1.0);
+    for model in all_motion_models() {
+        for control in controls_for(&model, &mut rng) {
+            for pose in &poses {
+                let lin = model.linearize(pose, &control).unwrap();
+                let same = model.first_estimates_pose_jacobian(&lin, pose);
+                assert!((same - lin.jac_pose).abs().max() < 1e-12, "{}", model.name());
+                if model.name() == "world_translation" {
+                    continue;
+                }
+                let prior = Pose2::new(
+                    pose.x + rng.random_range(-1.0..1.0),
+                    pose.y + rng.random_range(-1.0..1.0),
+                    pose.theta,
+                );
+                let g = model.first_estimates_pose_jacobian(&lin, &prior);
+                assert!((g * n(&prior) - n(&lin.pose)).abs().max() < 1e-12, "{}", model.name());
+            }
+        }
+    }
+}

@@ -8,7 +8,7 @@
 
 use serde::{Deserialize, Serialize};
 use slam_assoc::{Associator, AssociatorState, CandidateTracker};
-use slam_core::{Checkpoint, CoreError, EstimatedPose, MeasurementModelKind, MotionModel, MotionModelKind};
+use slam_core::{Checkpoint, CoreError, EstimatedPose, MeasurementModelKind, MotionModel, MotionModelKind, Pose2};
 
 use crate::config::{EkfConfig, Mode};
 use crate::covariance::Covariance;
@@ -55,6 +55,8 @@ pub struct EkfCheckpoint {
     pub time: f64,
     /// Steps applied.
     pub steps: usize,
+    /// The last step's predicted pose, the first estimate of the next motion Jacobian.
+    pub prior_pose: Pose2,
     /// The pose after every step.
     pub path: Vec<EstimatedPose>,
     /// What the last step did.
@@ -155,6 +157,7 @@ impl Checkpoint for EkfSlam {
             next_key: st.next_key,
             time: st.time,
             steps: st.steps,
+            prior_pose: st.prior_pose,
             path: st.path.clone(),
             report: st.report.clone(),
             tracker: st.tracker.clone(),
@@ -187,6 +190,7 @@ impl Checkpoint for EkfSlam {
                 next_key: saved.next_key,
                 time: saved.time,
                 steps: saved.steps,
+                prior_pose: saved.prior_pose,
                 path: saved.path,
                 report: saved.report,
                 tracker: saved.tracker,

@@ -45,6 +45,23 @@ pub enum UpdateMode {
     Sequential,
 }
 
+/// Where the filter evaluates its Jacobians.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Linearization {
+    /// At the current estimate: the motion Jacobian at the corrected pose, measurement
+    /// Jacobians at the predicted pose and the current landmark means (the standard EKF).
+    Current,
+    /// First estimates (FEJ-EKF; Huang, Mourikis & Roumeliotis, ISER 2008): the motion
+    /// Jacobian between the previous and the new prediction
+    /// ([`slam_core::MotionModel::first_estimates_pose_jacobian`]) and every measurement
+    /// Jacobian at the landmark's first estimate, its position when it was initialized.
+    /// The residuals still use the current estimate. This keeps the global pose
+    /// unobservable, as it is, so the covariance does not shrink along it and the filter
+    /// stays consistent over long runs, where the standard EKF grows overconfident.
+    #[default]
+    FirstEstimates,
+}
+
 /// Settings of [`crate::EkfSlam`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EkfConfig {
@@ -56,6 +73,8 @@ pub struct EkfConfig {
     pub view: Option<ViewRegion>,
     /// Batched or sequential update.
     pub update: UpdateMode,
+    /// Where the Jacobians are evaluated.
+    pub linearization: Linearization,
 }
 
 impl Default for EkfConfig {
@@ -65,6 +84,7 @@ impl Default for EkfConfig {
             candidates: None,
             view: None,
             update: UpdateMode::Batched,
+            linearization: Linearization::default(),
         }
     }
 }

@@ -6,10 +6,11 @@ use serde::{Deserialize, Serialize};
 use slam_assoc::{Association, AssociationProblem, Associator, Candidate, CandidateTracker, Pairing, TrackStatus};
 use slam_core::{
     Control, Estimate, EstimatedLandmark, EstimatedPose, InverseMeasurement, LandmarkId, LandmarkPosition, Log,
-    MeasurementModel, MeasurementModelKind, MotionModel, MotionModelKind, OnlineSlam, Point2, Pose2, Step, wrap_angle,
+    MeasurementLinearization, MeasurementModel, MeasurementModelKind, MotionModel, MotionModelKind, OnlineSlam, Point2,
+    Pose2, Step, wrap_angle,
 };
 
-use crate::config::{EkfConfig, Mode, UpdateMode};
+use crate::config::{EkfConfig, Linearization, Mode, UpdateMode};
 use crate::covariance::Covariance;
 use crate::error::{EkfError, Result, at};
 use crate::innovation::{LinearizedLandmark, PredictedBlocks};
@@ -24,6 +25,9 @@ pub struct LandmarkSlot {
     pub key: usize,
     /// The id of the observation that created it, or of the known map.
     pub id: Option<LandmarkId>,
+    /// The landmark's position when it was initialized: the linearization point of its
+    /// measurement Jacobians under [`Linearization::FirstEstimates`].
+    pub first_estimate: Point2,
 }
 
 /// The result of one observation in the last update.
@@ -59,6 +63,9 @@ pub struct EkfState {
     pub(crate) next_key: usize,
     pub(crate) time: f64,
     pub(crate) steps: usize,
+    /// The pose predicted for the last step before its update (`x_k|k-1`), the first
+    /// estimate of the next motion Jacobian.
+    pub(crate) prior_pose: Pose2,
     pub(crate) path: Vec<EstimatedPose>,
     pub(crate) report: UpdateReport,
     pub(crate) tracker: Option<CandidateTracker>,
@@ -164,6 +171,7 @@ impl EkfSlam {
             next_key: 0,
             time: start_time,
             steps: 0,
+            prior_pose: initial_pose,
             path: vec![EstimatedPose {
                 time: start_time,
                 pose: initial_pose,
@@ -227,6 +235,7 @@ impl EkfSlam {
             self.state.landmarks.push(LandmarkSlot {
                 key: self.state.next_key,
                 id: Some(l.id),
+                first_estimate: l.position,
             });
             self.state.next_key += 1;
         }
@@ -290,6 +299,18 @@ impl EkfSlam {
         self.associator.name()
     }
 
+    /// The measurement of landmark `slot` predicted from `pose`, with its Jacobians at the
+    /// configured linearization point; `None` where the model cannot be linearized.
+    fn linearize_landmark(&self, pose: &Pose2, slot: usize) -> Option<MeasurementLinearization> {
+        linearize_at(
+            self.measurement.as_ref(),
+            self.config.linearization,
+            pose,
+            &self.state,
+            slot,
+        )
+    }
+
     fn landmark_point(&self, slot: usize) -> Point2 {
         Point2::new(self.state.mean[3 + 2 * slot], self.state.mean[4 + 2 * slot])
     }
@@ -316,7 +337,11 @@ impl EkfSlam {
                 })?;
                 Ok(known(*p, &self.state.cov))
             }
-            (_, Some(u)) => predict(self.motion.as_ref(), &pose, &self.state.cov, u, k),
+            (_, Some(u)) => {
+                let first =
+                    (self.config.linearization == Linearization::FirstEstimates).then_some(&self.state.prior_pose);
+                predict(self.motion.as_ref(), &pose, &self.state.cov, u, first, k)
+            }
             (_, None) => Ok(unchanged(pose, &self.state.cov)),
         }
     }
@@ -329,7 +354,7 @@ impl EkfSlam {
         let mut landmarks = Vec::with_capacity(self.state.landmarks.len());
         for slot in 0..self.state.landmarks.len() {
             // A landmark at the sensor origin cannot be linearized: not a candidate this step.
-            if let Ok(lin) = self.measurement.linearize(&predicted.pose, &self.landmark_point(slot)) {
+            if let Some(lin) = self.linearize_landmark(&predicted.pose, slot) {
                 landmarks.push(LinearizedLandmark { slot, lin });
             }
         }
@@ -437,6 +462,7 @@ impl EkfSlam {
         let k = self.state.steps;
         let st = &mut self.state;
         commit(&mut st.mean, &mut st.cov, &plan.predicted);
+        st.prior_pose = plan.predicted.pose;
         let mut outcomes = plan.outcomes;
         for (i, inv) in &plan.new_landmarks {
             augment(&mut st.mean, &mut st.cov, inv, &noise);
@@ -445,6 +471,7 @@ impl EkfSlam {
             st.landmarks.push(LandmarkSlot {
                 key,
                 id: step.observations[*i].id,
+                first_estimate: inv.landmark,
             });
             if let Some(t) = st.tracker.as_mut() {
                 t.start(key, k as u64);
@@ -468,8 +495,14 @@ impl EkfSlam {
             UpdateMode::Sequential => {
                 joint_nis = 0.0;
                 for (row, &i) in plan.rows.iter().zip(&plan.paired) {
-                    let nis =
-                        sequential_update(st, self.measurement.as_ref(), row.slot, &step.observations[i].z, &noise);
+                    let nis = sequential_update(
+                        st,
+                        self.measurement.as_ref(),
+                        self.config.linearization,
+                        row.slot,
+                        &step.observations[i].z,
+                        &noise,
+                    );
                     outcomes[i].nis = nis;
                     joint_nis += nis.unwrap_or(0.0);
                 }
@@ -535,6 +568,25 @@ impl EkfSlam {
     }
 }
 
+/// The measurement of landmark `slot` predicted from `pose` and the current landmark mean,
+/// with Jacobians there (`Current`) or at the landmark's first estimate (`FirstEstimates`).
+fn linearize_at(
+    model: &dyn MeasurementModel,
+    linearization: Linearization,
+    pose: &Pose2,
+    st: &EkfState,
+    slot: usize,
+) -> Option<MeasurementLinearization> {
+    let l = 3 + 2 * slot;
+    let mut lin = model.linearize(pose, &Point2::new(st.mean[l], st.mean[l + 1])).ok()?;
+    if linearization == Linearization::FirstEstimates {
+        let first = model.linearize(pose, &st.landmarks[slot].first_estimate).ok()?;
+        lin.jac_pose = first.jac_pose;
+        lin.jac_landmark = first.jac_landmark;
+    }
+    Some(lin)
+}
+
 /// One observation's update relinearized at the current state (the iterated alternative to
 /// the batched update: each observation sees the estimate its predecessors corrected).
 /// Returns its NIS, or `None` when the landmark cannot be linearized now (it is skipped,
@@ -542,13 +594,14 @@ impl EkfSlam {
 fn sequential_update(
     st: &mut EkfState,
     model: &dyn MeasurementModel,
+    linearization: Linearization,
     slot: usize,
     z: &nalgebra::Vector2<f64>,
     noise: &Matrix2<f64>,
 ) -> Option<f64> {
     let pose = Pose2::new(st.mean[0], st.mean[1], st.mean[2]);
     let l = 3 + 2 * slot;
-    let lin = model.linearize(&pose, &Point2::new(st.mean[l], st.mean[l + 1])).ok()?;
+    let lin = linearize_at(model, linearization, &pose, st, slot)?;
     let (hx, hl) = (lin.jac_pose, lin.jac_landmark);
     let pxl = st.cov.block::<3, 2>(0, l);
     let s = hx * st.cov.block::<3, 3>(0, 0) * hx.transpose()

@@ -47,11 +47,14 @@ pub(crate) fn known(pose: Pose2, cov: &Covariance) -> PredictedPose {
 }
 
 /// Predict with `control`: `x' = g(x, u)`, `Pxx' = G Pxx G^T + V M V^T`, `P_x,l' = G P_x,l`.
+/// With `first_estimate` (the pose predicted for the start of this motion, before its
+/// update), `G` is the first-estimates Jacobian of the FEJ-EKF.
 pub(crate) fn predict(
     motion: &dyn MotionModel,
     pose: &Pose2,
     cov: &Covariance,
     control: &Control,
+    first_estimate: Option<&Pose2>,
     step: usize,
 ) -> Result<PredictedPose> {
     let lin = motion
@@ -62,7 +65,10 @@ pub(crate) fn predict(
         .map_err(at(format!("step {step} control noise")))?;
     check_semidefinite(|| format!("control noise covariance at step {step}"), &m_noise)?;
     let q = &lin.jac_control * m_noise * lin.jac_control.transpose();
-    let g = lin.jac_pose;
+    let g = match first_estimate {
+        Some(prior) => motion.first_estimates_pose_jacobian(&lin, prior),
+        None => lin.jac_pose,
+    };
     let p = g * cov.block::<3, 3>(0, 0) * g.transpose() + Matrix3::from_fn(|i, j| q[(i, j)]);
     let pxx = (p + p.transpose()) * 0.5;
     let m = cov.dim() - 3;
@@ -133,7 +139,7 @@ mod tests {
         q.view_mut((0, 0), (3, 3))
             .copy_from(&motion.state_noise(&pose, &u).unwrap());
         let expected = &f * &p * f.transpose() + q;
-        let predicted = predict(&motion, &pose, &cov, &u, 0).unwrap();
+        let predicted = predict(&motion, &pose, &cov, &u, None, 0).unwrap();
         let mut mean = vec![0.0; n];
         commit(&mut mean, &mut cov, &predicted);
         let got = DMatrix::from_row_slice(n, n, &cov.to_dense());

@@ -8,7 +8,7 @@ mod common;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use nalgebra::{DMatrix, Matrix2, Vector2};
+use nalgebra::{DMatrix, Matrix2, Matrix3, Vector2};
 use slam_assoc::KnownIds;
 use slam_core::{
     Control, MeasurementLinearization, MeasurementModel, MotionLinearization, MotionModel, Observation, OnlineSlam,
@@ -35,6 +35,9 @@ impl MotionModel for SwitchableMotion {
     }
     fn linearize(&self, pose: &Pose2, control: &Control) -> slam_core::Result<MotionLinearization> {
         self.inner.linearize(pose, control)
+    }
+    fn first_estimates_pose_jacobian(&self, lin: &MotionLinearization, prior: &Pose2) -> Matrix3<f64> {
+        self.inner.first_estimates_pose_jacobian(lin, prior)
     }
     fn control_covariance(&self, control: &Control) -> slam_core::Result<DMatrix<f64>> {
         let m = self.inner.control_covariance(control)?;

@@ -3,30 +3,33 @@
 //! averaged over 50 runs (`N * ANEES ~ chi2(3 N)` for a consistent filter, Bar-Shalom, Li &
 //! Kirubarajan 2001, section 5.4.2), then over the 500 steps.
 //!
-//! Measured over disjoint sets of 50 seeds of this simulator (seeds 1000.., 100.., 0..), the
-//! time-averaged ANEES is 3.08, 4.02 and 3.70 (slam-sim's `loop`: 3.38, 3.85, 4.41) against
-//! the 95% band [2.36, 3.72]: the standard EKF is mildly
-//! optimistic on this world (heading noise 10 deg/s), the known EKF-SLAM inconsistency
-//! (Bailey et al., *Consistency of the EKF-SLAM algorithm*, IROS 2006; Huang, Mourikis &
-//! Roumeliotis, ICRA 2008). The test asserts what holds for every set: the ANEES is above
-//! the lower bound and at most 25% above the upper bound. Removing the optimism (e.g. with
-//! first-estimates Jacobians) is future work.
+//! With Jacobians at the current estimate, the standard EKF is optimistic on this world
+//! (heading noise 10 deg/s): over disjoint sets of 50 seeds its time-averaged ANEES is 3.08,
+//! 4.02 and 3.70 against the 95% band [2.36, 3.72], and it grows along the run, the known
+//! EKF-SLAM inconsistency (Bailey et al., *Consistency of the EKF-SLAM algorithm*, IROS 2006;
+//! Huang, Mourikis & Roumeliotis, ICRA 2008). The default first-estimates Jacobians
+//! (FEJ-EKF) remove it: the test asserts their ANEES is inside the band for every set, and
+//! below the standard EKF's.
 
 mod common;
 
 use slam_assoc::KnownIds;
 use slam_core::OnlineSlam;
-use slam_ekf::{EkfConfig, EkfSlam};
+use slam_ekf::{EkfConfig, EkfSlam, Linearization};
 use statrs::distribution::{ChiSquared, ContinuousCDF};
 
 /// Time-averaged ANEES of 50 runs with seeds `first..first + 50` and the fraction of steps
 /// whose ANEES is inside the band.
-fn anees(first: u64, runs: usize, band: (f64, f64)) -> (f64, f64) {
+fn anees(first: u64, runs: usize, band: (f64, f64), linearization: Linearization) -> (f64, f64) {
     let steps = 500;
     let mut nees_sum = vec![0.0; steps];
     for seed in 0..runs as u64 {
         let sim = common::loop_world(first + seed, steps);
-        let mut ekf = EkfSlam::from_log(&sim.log, Box::new(KnownIds), EkfConfig::default()).unwrap();
+        let config = EkfConfig {
+            linearization,
+            ..EkfConfig::default()
+        };
+        let mut ekf = EkfSlam::from_log(&sim.log, Box::new(KnownIds), config).unwrap();
         for step in &sim.log.steps {
             ekf.step(step).unwrap();
         }
@@ -45,7 +48,7 @@ fn anees(first: u64, runs: usize, band: (f64, f64)) -> (f64, f64) {
 }
 
 #[test]
-fn average_pose_nees_is_bounded_by_the_95_percent_band() {
+fn average_pose_nees_is_inside_the_95_percent_band() {
     let runs = 50;
     let chi = ChiSquared::new(3.0 * runs as f64).unwrap();
     let band = (
@@ -53,14 +56,19 @@ fn average_pose_nees_is_bounded_by_the_95_percent_band() {
         chi.inverse_cdf(0.975) / runs as f64,
     );
     for first in [1000, 100, 0] {
-        let (mean, inside) = anees(first, runs, band);
+        let (mean, inside) = anees(first, runs, band, Linearization::FirstEstimates);
+        let (standard, _) = anees(first, runs, band, Linearization::Current);
         println!(
-            "seeds {first}..{}: time-averaged ANEES {mean:.3}, 95% band [{:.3}, {:.3}], {:.1}% of steps inside",
+            "seeds {first}..{}: time-averaged ANEES {mean:.3} (standard EKF {standard:.3}), 95% band [{:.3}, {:.3}], {:.1}% of steps inside",
             first + runs as u64,
             band.0,
             band.1,
             100.0 * inside
         );
-        assert!(mean > band.0 && mean < 1.25 * band.1, "ANEES {mean} vs band {band:?}");
+        assert!(band.0 < mean && mean < band.1, "ANEES {mean} vs band {band:?}");
+        assert!(
+            mean < standard,
+            "FEJ ANEES {mean} not below the standard EKF's {standard}"
+        );
     }
 }
