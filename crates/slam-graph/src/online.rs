@@ -19,6 +19,7 @@
 use std::sync::Mutex;
 
 use nalgebra::{Matrix2, Matrix3};
+use serde::{Deserialize, Serialize};
 use slam_assoc::{Association, AssociationProblem, Associator, Candidate};
 use slam_core::{
     Estimate, EstimatedLandmark, EstimatedPose, LandmarkId, Log, MeasurementModel, MeasurementModelKind, MotionModel,
@@ -34,8 +35,11 @@ use crate::optimizer::{GaussNewton, LevenbergMarquardt, OptimizerParams};
 use crate::robust::RobustKernel;
 use crate::values::Values;
 
+mod checkpoint;
+pub use checkpoint::GraphSlamCheckpoint;
+
 /// Which nonlinear least-squares method solves the graph.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Solver {
     /// Gauss-Newton: full steps. From an odometry initialization this converges in a few
     /// iterations on SLAM graphs whose motion factors are stiff (nearly rank-deficient
@@ -46,7 +50,7 @@ pub enum Solver {
 }
 
 /// Settings of the graph front end.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct GraphSlamConfig {
     /// The method.
     pub solver: Solver,
@@ -74,7 +78,7 @@ impl Default for GraphSlamConfig {
     }
 }
 
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 struct LandmarkState {
     key: PointKey,
     id: Option<LandmarkId>,
@@ -94,6 +98,8 @@ pub struct GraphSlam {
     odometry_covariance: Matrix3<f64>,
     steps_since_solve: usize,
     last_time: f64,
+    /// Steps applied.
+    steps: u64,
     /// The last batch solution, keyed by the number of factors it was computed for.
     solved: Mutex<Option<(usize, Values)>>,
 }
@@ -149,6 +155,7 @@ impl GraphSlam {
             odometry_covariance: Matrix3::zeros(),
             steps_since_solve: 0,
             last_time: log.start_time,
+            steps: 0,
             solved: Mutex::new(None),
         })
     }
@@ -360,6 +367,7 @@ impl GraphSlam {
         }
         self.odometry_covariance = plan.odometry_covariance;
         self.last_time = step.time;
+        self.steps += 1;
         self.steps_since_solve += 1;
         if let Some(k) = self.config.solve_every
             && self.steps_since_solve >= k.max(1)

@@ -1,0 +1,150 @@
+//! Saving and resuming the graph front end ([`slam_core::Checkpoint`]): the factor graph,
+//! the values, the front end's bookkeeping (pose times, landmark information, accumulated
+//! odometry covariance, steps since the last solve), the cached batch solution and the
+//! association strategy's own state. The strategy object is passed back in on resume and
+//! checked by name; every factor is re-validated on the way in.
+
+use std::sync::Mutex;
+
+use nalgebra::Matrix3;
+use serde::{Deserialize, Serialize};
+use slam_assoc::{Associator, AssociatorState};
+use slam_core::{Checkpoint, CoreError, MeasurementModel, MeasurementModelKind, MotionModel, MotionModelKind};
+
+use super::{GraphSlam, GraphSlamConfig, LandmarkState};
+use crate::error::{GraphError, Result};
+use crate::factor::Factor;
+use crate::graph::Graph;
+use crate::key::PoseKey;
+use crate::values::Values;
+
+/// The payload of a graph-SLAM state file (fields are the front end's internals).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GraphSlamCheckpoint {
+    config: GraphSlamConfig,
+    motion: MotionModelKind,
+    measurement: MeasurementModelKind,
+    associator: String,
+    associator_state: AssociatorState,
+    graph: Graph,
+    values: Values,
+    times: Vec<f64>,
+    landmarks: Vec<LandmarkState>,
+    odometry_covariance: Matrix3<f64>,
+    steps_since_solve: usize,
+    last_time: f64,
+    steps: u64,
+    solved: Option<(usize, Values)>,
+}
+
+fn state_error(reason: impl Into<String>) -> GraphError {
+    GraphError::InvalidParameter {
+        name: "state file".into(),
+        reason: reason.into(),
+    }
+}
+
+impl GraphSlamCheckpoint {
+    /// Check the models, that every pose, landmark and factor variable has a value, and
+    /// that every factor passes the checks of its constructor.
+    fn check(&self) -> Result<()> {
+        self.motion.validate().map_err(|e| state_error(e.to_string()))?;
+        self.measurement.validate().map_err(|e| state_error(e.to_string()))?;
+        if self.times.is_empty() {
+            return Err(state_error("no pose times (the start pose always has one)"));
+        }
+        if let Some(k) = (0..self.times.len() as u64).find(|&k| self.values.get(PoseKey(k)).is_none()) {
+            return Err(GraphError::MissingValue { key: PoseKey(k).into() });
+        }
+        if let Some(lm) = self.landmarks.iter().find(|lm| self.values.get(lm.key).is_none()) {
+            return Err(GraphError::MissingValue { key: lm.key.into() });
+        }
+        if let Some(key) = self.graph.keys().into_iter().find(|k| !self.values.contains(*k)) {
+            return Err(GraphError::MissingValue { key });
+        }
+        for (i, f) in self.graph.factors().iter().enumerate() {
+            let rebuilt = Factor::new(*f.measurement(), *f.information())
+                .map_err(|e| state_error(format!("factor {i}: {e}")))?
+                .with_robust(f.robust());
+            if rebuilt != *f {
+                return Err(state_error(format!(
+                    "factor {i}: stored information does not match its matrix"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Checkpoint for GraphSlam {
+    type State = GraphSlamCheckpoint;
+    /// The association strategy, rebuilt (e.g. by [`slam_assoc::by_name`]) with the name it
+    /// had when saved.
+    type Resources = Box<dyn Associator>;
+    const STATE_VERSION: u32 = 1;
+    const BACKENDS: &'static [&'static str] = &["graph"];
+
+    fn steps_done(&self) -> u64 {
+        self.steps
+    }
+
+    fn checkpoint(&self) -> Result<GraphSlamCheckpoint> {
+        let solved = self
+            .solved
+            .lock()
+            .map_err(|_| state_error("the cached solution's lock is poisoned"))?
+            .clone();
+        Ok(GraphSlamCheckpoint {
+            config: self.config,
+            motion: self.motion,
+            measurement: self.measurement,
+            associator: self.associator.name().to_string(),
+            associator_state: self.associator.state(),
+            graph: self.graph.clone(),
+            values: self.values.clone(),
+            times: self.times.clone(),
+            landmarks: self.landmarks.clone(),
+            odometry_covariance: self.odometry_covariance,
+            steps_since_solve: self.steps_since_solve,
+            last_time: self.last_time,
+            steps: self.steps,
+            solved,
+        })
+    }
+
+    fn restore(saved: GraphSlamCheckpoint, mut associator: Box<dyn Associator>) -> Result<Self> {
+        saved.check()?;
+        if associator.name() != saved.associator {
+            return Err(state_error(format!(
+                "saved with association `{}`, resumed with `{}`",
+                saved.associator,
+                associator.name()
+            )));
+        }
+        associator
+            .restore_state(&saved.associator_state)
+            .map_err(|e| state_error(e.to_string()))?;
+        Ok(GraphSlam {
+            config: saved.config,
+            motion: saved.motion,
+            measurement: saved.measurement,
+            associator,
+            graph: saved.graph,
+            values: saved.values,
+            times: saved.times,
+            landmarks: saved.landmarks,
+            odometry_covariance: saved.odometry_covariance,
+            steps_since_solve: saved.steps_since_solve,
+            last_time: saved.last_time,
+            steps: saved.steps,
+            solved: Mutex::new(saved.solved),
+        })
+    }
+
+    fn state_error(error: CoreError) -> GraphError {
+        match error {
+            CoreError::StateFile { path, reason } => GraphError::Io { path, reason },
+            other => state_error(other.to_string()),
+        }
+    }
+}
