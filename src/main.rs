@@ -9,6 +9,7 @@ mod cli {
     pub mod eval;
     pub mod input;
     pub mod optimize;
+    pub mod outliers;
     pub mod run;
     pub mod simulate;
 }
@@ -33,6 +34,8 @@ enum Command {
     Run(cli::run::Args),
     /// Optimize a g2o pose graph or landmark graph (batch graph SLAM).
     Optimize(cli::optimize::Args),
+    /// Add random outlier loop closures to a g2o graph (robustness experiments).
+    Outliers(cli::outliers::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -47,6 +50,7 @@ fn main() -> std::process::ExitCode {
         Some(Command::Eval(args)) => cli::eval::execute(&args),
         Some(Command::Run(args)) => cli::run::execute(&args),
         Some(Command::Optimize(args)) => cli::optimize::execute(&args),
+        Some(Command::Outliers(args)) => cli::outliers::execute(&args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

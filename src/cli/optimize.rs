@@ -1,11 +1,36 @@
-//! `slam optimize FILE [--solver gn|lm] [--init file|odometry|chordal] [--robust KERNEL:W]
+//! `slam optimize FILE [--solver gn|lm] [--init file|odometry|chordal]
+//! [--robust gnc|gnc-tls|huber:K|cauchy:C|gm:C|dcs:PHI] [--robust-factors loop-closures|all]
 //! [--out OUT.g2o] [--json]`: batch graph SLAM on a g2o file.
 
 use std::path::PathBuf;
 use std::time::Instant;
 
 use slam::graph::io::g2o;
-use slam::graph::{GaussNewton, LevenbergMarquardt, OptimizerParams, RobustKernel, init};
+use slam::graph::{
+    GaussNewton, GncParams, Graph, GraduatedNonConvexity, LevenbergMarquardt, OptimizationResult, OptimizerParams,
+    Robustify, RobustKernel, Surrogate, Values, init,
+};
+
+/// What `--robust` asks for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Robust {
+    /// Graduated non-convexity with this surrogate.
+    Gnc(Surrogate),
+    /// An IRLS kernel.
+    Kernel(RobustKernel),
+}
+
+impl Robust {
+    fn parse(spec: &str) -> Result<Self, String> {
+        match spec.to_ascii_lowercase().as_str() {
+            "gnc" | "gnc-gm" => Ok(Self::Gnc(Surrogate::GemanMcClure)),
+            "gnc-tls" => Ok(Self::Gnc(Surrogate::TruncatedLeastSquares)),
+            _ => RobustKernel::parse(spec)
+                .map(Self::Kernel)
+                .map_err(|e| format!("{e} (or gnc, gnc-tls)")),
+        }
+    }
+}
 
 /// Arguments of `slam optimize`.
 #[derive(Debug, clap::Args)]
@@ -18,9 +43,15 @@ pub struct Args {
     /// Initial guess: the file's vertices, composed odometry, or chordal (LAGO-style).
     #[arg(long, default_value = "file", value_parser = ["file", "odometry", "chordal"])]
     pub init: String,
-    /// Robust kernel on every factor: huber:K, cauchy:C, gm:C or dcs:PHI.
-    #[arg(long, value_name = "KERNEL:WIDTH")]
+    /// Outlier robustness: `gnc` (graduated non-convexity, Geman-McClure surrogate),
+    /// `gnc-tls` (truncated least squares surrogate), or an IRLS kernel `huber:K`,
+    /// `cauchy:C`, `gm:C`, `dcs:PHI`.
+    #[arg(long, value_name = "gnc|gnc-tls|KERNEL:WIDTH")]
     pub robust: Option<String>,
+    /// Which factors `--robust` applies to: only loop closures (between factors of
+    /// non-consecutive poses; odometry is kept as is) or every factor.
+    #[arg(long, default_value = "loop-closures", value_parser = ["loop-closures", "all"])]
+    pub robust_factors: String,
     /// Iteration cap.
     #[arg(long, default_value_t = 100)]
     pub max_iterations: usize,
@@ -34,21 +65,30 @@ pub struct Args {
 
 /// Run the command.
 pub fn execute(args: &Args) -> Result<(), String> {
-    let kernel = args
-        .robust
-        .as_deref()
-        .map(RobustKernel::parse)
-        .transpose()
-        .map_err(|e| e.to_string())?;
+    let robust = args.robust.as_deref().map(Robust::parse).transpose()?;
+    let scope = if args.robust_factors == "all" {
+        Robustify::All
+    } else {
+        Robustify::LoopClosures
+    };
     let t0 = Instant::now();
     let mut file = g2o::read(&args.file).map_err(|e| e.to_string())?;
     let load_seconds = t0.elapsed().as_secs_f64();
     for w in &file.warnings {
         eprintln!("warning: {w}");
     }
-    if kernel.is_some() {
+    if let Some(Robust::Kernel(kernel)) = robust {
         for f in file.graph.factors_mut() {
-            *f = f.with_robust(kernel);
+            if scope.applies_to(f) {
+                *f = f.with_robust(Some(kernel));
+            }
+        }
+    }
+    if robust.is_some() {
+        let n = file.graph.factors().iter().filter(|f| scope.applies_to(f)).count();
+        println!("robust: {} on {n} factor(s) ({})", args.robust.as_deref().unwrap_or(""), args.robust_factors);
+        if n == 0 {
+            eprintln!("warning: --robust applies to no factor; --robust-factors all robustifies every factor");
         }
     }
     let t1 = Instant::now();
@@ -64,12 +104,7 @@ pub fn execute(args: &Args) -> Result<(), String> {
         max_iterations: args.max_iterations,
         ..OptimizerParams::default()
     };
-    let result = if args.solver == "gn" {
-        GaussNewton::new(params).optimize(&file.graph, initial)
-    } else {
-        LevenbergMarquardt::new(params).optimize(&file.graph, initial)
-    }
-    .map_err(|e| e.to_string())?;
+    let (result, outliers) = solve(args, robust, scope, params, &file.graph, initial)?;
     let final_chi2 = file.graph.chi2(&result.values).map_err(|e| e.to_string())?;
 
     println!("gauge: {}", result.gauge);
@@ -97,6 +132,9 @@ pub fn execute(args: &Args) -> Result<(), String> {
         },
         result.termination
     );
+    if let Some((_, summary)) = &outliers {
+        println!("gnc: {summary}");
+    }
     if let Some(out) = &args.out {
         g2o::write(out, &file.graph, &result.values).map_err(|e| e.to_string())?;
         println!("wrote {}", out.display());
@@ -110,6 +148,8 @@ pub fn execute(args: &Args) -> Result<(), String> {
             "solver": args.solver,
             "init": args.init,
             "robust": args.robust,
+            "robust_factors": args.robust_factors,
+            "gnc_outliers": outliers.as_ref().map(|(n, _)| *n),
             "initial_chi2": initial_chi2,
             "final_chi2": final_chi2,
             "initial_cost": result.initial_cost,
@@ -130,4 +170,48 @@ pub fn execute(args: &Args) -> Result<(), String> {
         println!("{json}");
     }
     Ok(())
+}
+
+/// Solve with the chosen optimizer; for GNC also a line saying how many factors were
+/// classified outliers. GNC always uses Levenberg-Marquardt inside.
+fn solve(
+    args: &Args,
+    robust: Option<Robust>,
+    robustify: Robustify,
+    params: OptimizerParams,
+    graph: &Graph,
+    initial: Values,
+) -> Result<(OptimizationResult, Option<(usize, String)>), String> {
+    match robust {
+        Some(Robust::Gnc(surrogate)) => {
+            let defaults = GncParams::default();
+            let gnc = GraduatedNonConvexity::new(GncParams {
+                surrogate,
+                robustify,
+                outer: params,
+                ..defaults
+            });
+            let result = gnc.optimize(graph, initial).map_err(|e| e.to_string())?;
+            let candidates = result.robustified.iter().filter(|r| **r).count();
+            let rejected = result.outliers().len();
+            let summary = format!(
+                "{} of {candidates} robustified factors classified outliers (weight < 0.5); {} outer steps, final mu {:.4e}, {:.4} s ({})",
+                rejected,
+                result.outer_iterations,
+                result.mu,
+                result.solve_seconds,
+                result.termination
+            );
+            let rejected = result.outliers().len();
+            Ok((result.optimization, Some((rejected, summary))))
+        }
+        _ if args.solver == "gn" => GaussNewton::new(params)
+            .optimize(graph, initial)
+            .map(|r| (r, None))
+            .map_err(|e| e.to_string()),
+        _ => LevenbergMarquardt::new(params)
+            .optimize(graph, initial)
+            .map(|r| (r, None))
+            .map_err(|e| e.to_string()),
+    }
 }

@@ -9,6 +9,8 @@
 //! - [`noise`]: [`Information`] matrices and their square roots (whitening);
 //! - [`factor`]: [`Factor`]s (pose prior, SE(2) between, pose-landmark, range-bearing);
 //! - [`robust`]: [`RobustKernel`]s applied by IRLS;
+//! - [`gnc`]: [`GraduatedNonConvexity`] (GNC with Geman-McClure and TLS surrogates);
+//! - [`outliers`]: random outlier loop closures and rejection statistics;
 //! - [`graph`]: [`Graph`], factors plus fixed variables;
 //! - [`optimizer`]: [`GaussNewton`] and [`LevenbergMarquardt`] on sparse normal equations;
 //! - [`init`]: odometry and chordal (LAGO-style) initial values;
@@ -31,6 +33,7 @@
 
 pub mod error;
 pub mod factor;
+pub mod gnc;
 pub mod graph;
 pub mod init;
 pub mod io;
@@ -40,6 +43,7 @@ pub mod marginals;
 pub mod noise;
 pub mod online;
 pub mod optimizer;
+pub mod outliers;
 mod problem;
 pub mod robust;
 mod sparse;
@@ -47,11 +51,13 @@ pub mod values;
 
 pub use error::{GraphError, Result};
 pub use factor::{ErrorJacobians, Factor, Measurement, Var};
+pub use gnc::{GncParams, GncResult, GraduatedNonConvexity, InlierThreshold, Robustify, Surrogate};
 pub use graph::Graph;
 pub use key::{Key, PointKey, PoseKey, VariableKey};
 pub use marginals::{Marginals, marginals};
 pub use noise::Information;
 pub use optimizer::{GaussNewton, IterationRecord, LevenbergMarquardt, OptimizationResult, OptimizerParams};
+pub use outliers::{Classification, InjectedOutliers, OutlierCount, OutlierParams, inject_outliers};
 pub use problem::Gauge;
 pub use robust::RobustKernel;
 pub use values::Values;

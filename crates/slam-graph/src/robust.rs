@@ -10,6 +10,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{GraphError, Result};
+use crate::gnc::Surrogate;
 
 /// A robust kernel with its width parameter.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -24,6 +25,19 @@ pub enum RobustKernel {
     /// `rho = m^2 s` (Agarwal, Tipaldi, Spinello, Stachniss & Burgard, ICRA 2013, eq. 15);
     /// IRLS weight `m^2` as in g2o's `RobustKernelDCS`.
     Dcs(f64),
+    /// A graduated non-convexity surrogate at control parameter `mu` with inlier threshold
+    /// `threshold` (`c^2` on the chi2 scale): what [`crate::gnc::GraduatedNonConvexity`]
+    /// attaches to each robustified factor during one outer step. Its IRLS weight is the
+    /// closed-form GNC weight update (Yang, Antonante, Tzoumas & Carlone, RA-L 2020), see
+    /// [`Surrogate::evaluate`].
+    Gnc {
+        /// Which robust cost is graduated.
+        surrogate: Surrogate,
+        /// `c^2`, the squared whitened error beyond which a factor is an outlier.
+        threshold: f64,
+        /// The control parameter.
+        mu: f64,
+    },
 }
 
 impl RobustKernel {
@@ -79,6 +93,11 @@ impl RobustKernel {
                     (m * m * s, m * m)
                 }
             }
+            Self::Gnc {
+                surrogate,
+                threshold,
+                mu,
+            } => surrogate.evaluate(s, threshold, mu),
         }
     }
 }

@@ -1,0 +1,575 @@
+//! Graduated non-convexity (GNC) for outlier-robust pose graphs.
+//!
+//! Yang, Antonante, Tzoumas & Carlone, *Graduated Non-Convexity for Robust Spatial
+//! Perception: From Non-Minimal Solvers to Global Outlier Rejection*, IEEE RA-L 5(2), 2020.
+//! A non-convex robust cost `rho` (Geman-McClure or truncated least squares) is replaced by a
+//! surrogate `rho_mu` that is convex (quadratic) for one extreme of the control parameter
+//! `mu` and equals `rho` at the other. GNC solves the least-squares problem first, then
+//! minimizes `sum_k rho_mu(s_k)` for a sequence of `mu` that moves towards the original
+//! cost, each time warm-started from the previous solution, where `s_k = e_k^T Omega_k e_k`
+//! is the squared whitened error of factor `k`.
+//!
+//! By the Black-Rangarajan duality the minimization at fixed `mu` alternates a weighted
+//! least-squares step and the closed-form weight update `w_k = rho_mu'(s_k)`. Here each outer
+//! step runs [`LevenbergMarquardt`] with the surrogate attached as a [`RobustKernel::Gnc`]
+//! kernel, so that alternation happens at every linearization (IRLS, see [`crate::robust`])
+//! and every accepted step lowers the surrogate cost.
+//!
+//! With `c^2` the inlier threshold (chi2 scale):
+//! - Geman-McClure: `rho_mu(s) = mu c^2 s / (mu c^2 + s)`, `w = (mu c^2 / (s + mu c^2))^2`,
+//!   `mu_0 = 2 s_max / c^2`, `mu <- max(1, mu / k)`, done at `mu = 1` (the GM cost itself);
+//! - truncated least squares: `rho_mu(s) = s` for `s <= mu/(mu+1) c^2`,
+//!   `2 c sqrt(s mu (mu+1)) - mu (c^2 + s)` up to `s <= (mu+1)/mu c^2`, else `c^2`;
+//!   `w = 1`, `c sqrt(mu (mu+1) / s) - mu`, `0` on those pieces;
+//!   `mu_0 = c^2 / (2 s_max - c^2)`, `mu <- k mu`, done when the weights are binary.
+//!
+//! The default step `k = 1.4`, the relative cost tolerance and the binary-weight tolerance
+//! follow the paper's experiments and GTSAM's `GncParams` (read, not copied).
+//! In pose graphs typically only the loop closures are robustified: the odometry chain is
+//! trusted and keeps the graph connected however many loop closures are rejected
+//! ([`Robustify::LoopClosures`], the default).
+
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+use statrs::distribution::{ChiSquared, ContinuousCDF};
+
+use crate::error::{GraphError, Result};
+use crate::factor::{Factor, Measurement};
+use crate::graph::{Graph, var_of};
+use crate::optimizer::{LevenbergMarquardt, OptimizationResult, OptimizerParams};
+use crate::robust::RobustKernel;
+use crate::values::Values;
+
+/// The robust cost that GNC graduates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Surrogate {
+    /// Geman-McClure, `rho(s) = c^2 s / (c^2 + s)`; `mu` decreases from `mu_0` to 1.
+    GemanMcClure,
+    /// Truncated least squares, `rho(s) = min(s, c^2)`; `mu` increases from `mu_0` to infinity.
+    TruncatedLeastSquares,
+}
+
+impl Surrogate {
+    /// `(rho_mu(s), w)`: the surrogate cost at squared whitened error `s` with threshold
+    /// `c2 = c^2` and control parameter `mu`, and its derivative `w = d rho_mu / ds`, which is
+    /// the GNC weight update of Yang et al. (2020) for this surrogate (module docs).
+    pub fn evaluate(&self, s: f64, c2: f64, mu: f64) -> (f64, f64) {
+        match self {
+            Self::GemanMcClure => {
+                let m = mu * c2;
+                let d = m + s;
+                (m * s / d, (m / d) * (m / d))
+            }
+            Self::TruncatedLeastSquares => {
+                if s <= mu / (mu + 1.0) * c2 {
+                    (s, 1.0)
+                } else if s <= (mu + 1.0) / mu * c2 {
+                    let root = (c2 * mu * (mu + 1.0)).sqrt();
+                    (2.0 * root * s.sqrt() - mu * (c2 + s), root / s.sqrt() - mu)
+                } else {
+                    (c2, 0.0)
+                }
+            }
+        }
+    }
+
+    /// The starting control parameter for the largest ratio `s_k / c_k^2` of the
+    /// least-squares solution; `None` when every factor already is an inlier of the
+    /// original cost's convex range (nothing to graduate).
+    fn initial_mu(&self, max_ratio: f64) -> Option<f64> {
+        match self {
+            Self::GemanMcClure => (2.0 * max_ratio > 1.0).then_some(2.0 * max_ratio),
+            Self::TruncatedLeastSquares => (2.0 * max_ratio > 1.0).then(|| 1.0 / (2.0 * max_ratio - 1.0)),
+        }
+    }
+
+    /// The next control parameter, step factor `k > 1`.
+    fn next_mu(&self, mu: f64, k: f64) -> f64 {
+        match self {
+            Self::GemanMcClure => (mu / k).max(1.0),
+            Self::TruncatedLeastSquares => mu * k,
+        }
+    }
+
+    /// True when `mu` has reached the original cost (GM at `mu = 1`; TLS never does).
+    fn mu_converged(&self, mu: f64) -> bool {
+        match self {
+            Self::GemanMcClure => mu <= 1.0,
+            Self::TruncatedLeastSquares => false,
+        }
+    }
+}
+
+/// The inlier threshold `c^2` on the chi2 scale of `s = e^T Omega e`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum InlierThreshold {
+    /// The quantile of the chi-square distribution with the factor's error dimension as
+    /// degrees of freedom (e.g. 0.99: 11.34 for a 3-dof SE(2) error).
+    Chi2Quantile(f64),
+    /// The same `c^2` for every factor.
+    Chi2(f64),
+}
+
+impl InlierThreshold {
+    /// `c^2` for an error of dimension `dof`.
+    pub fn value(&self, dof: usize) -> Result<f64> {
+        let bad = |reason: String| GraphError::InvalidParameter {
+            name: "inlier threshold".into(),
+            reason,
+        };
+        match *self {
+            Self::Chi2(c2) if c2.is_finite() && c2 > 0.0 => Ok(c2),
+            Self::Chi2(c2) => Err(bad(format!("chi2 value {c2} must be finite and > 0"))),
+            Self::Chi2Quantile(p) if p > 0.0 && p < 1.0 => ChiSquared::new(dof as f64)
+                .map(|d| d.inverse_cdf(p))
+                .map_err(|e| bad(format!("chi-square with {dof} dof: {e}"))),
+            Self::Chi2Quantile(p) => Err(bad(format!("quantile {p} must be in (0, 1)"))),
+        }
+    }
+}
+
+/// Which factors GNC robustifies; the others keep their plain (or own robust) cost.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Robustify {
+    /// Only loop closures ([`is_loop_closure`]): odometry and priors are trusted.
+    LoopClosures,
+    /// Every factor.
+    All,
+}
+
+impl Robustify {
+    /// True when this policy robustifies `factor`.
+    pub fn applies_to(&self, factor: &Factor) -> bool {
+        match self {
+            Self::LoopClosures => is_loop_closure(factor),
+            Self::All => true,
+        }
+    }
+}
+
+/// A loop closure: an SE(2) between factor whose poses are not consecutive (`|j - i| != 1`);
+/// consecutive between factors are odometry, as in the g2o and TORO pose-graph files.
+pub fn is_loop_closure(factor: &Factor) -> bool {
+    match factor.measurement() {
+        Measurement::Between { from, to, .. } => from.0.abs_diff(to.0) != 1,
+        _ => false,
+    }
+}
+
+/// Settings of [`GraduatedNonConvexity`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GncParams {
+    /// The graduated cost.
+    pub surrogate: Surrogate,
+    /// The inlier threshold `c^2`.
+    pub threshold: InlierThreshold,
+    /// The factor `k > 1` by which `mu` changes each outer step (1.4 in the paper).
+    pub mu_step: f64,
+    /// Cap on outer steps (one `mu` each).
+    pub max_outer_iterations: usize,
+    /// Stop when the surrogate cost changes by less than this fraction between outer steps.
+    pub relative_cost_tolerance: f64,
+    /// TLS: stop when every weight is within this of 0 or 1.
+    pub weight_tolerance: f64,
+    /// Which factors are robustified.
+    pub robustify: Robustify,
+    /// The Levenberg-Marquardt settings of each outer step (a few iterations suffice, the
+    /// next step starts where this one stopped).
+    pub inner: OptimizerParams,
+    /// The Levenberg-Marquardt settings of the initial least-squares solve and of the last
+    /// step (run to convergence).
+    pub outer: OptimizerParams,
+}
+
+impl Default for GncParams {
+    fn default() -> Self {
+        Self {
+            surrogate: Surrogate::GemanMcClure,
+            threshold: InlierThreshold::Chi2Quantile(0.99),
+            mu_step: 1.4,
+            max_outer_iterations: 100,
+            relative_cost_tolerance: 1e-5,
+            weight_tolerance: 1e-4,
+            robustify: Robustify::LoopClosures,
+            inner: OptimizerParams {
+                max_iterations: 10,
+                relative_tolerance: 1e-6,
+                ..OptimizerParams::default()
+            },
+            outer: OptimizerParams::default(),
+        }
+    }
+}
+
+/// What [`GraduatedNonConvexity::optimize`] returns.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GncResult {
+    /// The last Levenberg-Marquardt run (its values are the GNC solution; its costs are
+    /// those of the final surrogate).
+    pub optimization: OptimizationResult,
+    /// Per factor (graph order): the GNC weight `w_k` in `[0, 1]` at the solution; 1 for
+    /// factors that are not robustified.
+    pub weights: Vec<f64>,
+    /// Per factor: whether it was robustified.
+    pub robustified: Vec<bool>,
+    /// The final control parameter.
+    pub mu: f64,
+    /// Outer steps done (after the initial least-squares solve).
+    pub outer_iterations: usize,
+    /// Why the outer loop stopped.
+    pub termination: String,
+    /// Wall-clock seconds of the whole run.
+    pub solve_seconds: f64,
+}
+
+impl GncResult {
+    /// The solution.
+    pub fn values(&self) -> &Values {
+        &self.optimization.values
+    }
+
+    /// Indices of the robustified factors with weight below 1/2: the factors GNC rejected.
+    pub fn outliers(&self) -> Vec<usize> {
+        self.weights
+            .iter()
+            .zip(&self.robustified)
+            .enumerate()
+            .filter(|(_, (w, r))| **r && **w < 0.5)
+            .map(|(i, _)| i)
+            .collect()
+    }
+}
+
+/// Graduated non-convexity on top of [`LevenbergMarquardt`] (Yang et al., RA-L 2020,
+/// algorithm 1 with the GM and TLS surrogates; see the module docs).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct GraduatedNonConvexity {
+    params: GncParams,
+}
+
+/// The chi2 term `s_k = e_k^T Omega_k e_k` of every factor at `values` (graph order; robust
+/// kernels not applied): the terms of [`Graph::chi2`].
+pub fn squared_errors(graph: &Graph, values: &Values) -> Result<Vec<f64>> {
+    graph
+        .factors()
+        .iter()
+        .map(|f| {
+            let (keys, n) = f.keys();
+            let vars = keys[..n]
+                .iter()
+                .map(|&k| var_of(values, k))
+                .collect::<Result<Vec<_>>>()?;
+            Ok(f.information().chi2(&f.error_jacobians(&vars)?.error))
+        })
+        .collect()
+}
+
+impl GraduatedNonConvexity {
+    /// With the given settings.
+    pub fn new(params: GncParams) -> Self {
+        Self { params }
+    }
+
+    /// The settings.
+    pub fn params(&self) -> &GncParams {
+        &self.params
+    }
+
+    fn validate(&self) -> Result<()> {
+        let p = &self.params;
+        let bad = |name: &str, reason: String| {
+            Err(GraphError::InvalidParameter {
+                name: name.into(),
+                reason,
+            })
+        };
+        if !(p.mu_step.is_finite() && p.mu_step > 1.0) {
+            return bad("mu step", format!("{} must be finite and > 1", p.mu_step));
+        }
+        if !(p.relative_cost_tolerance >= 0.0 && p.weight_tolerance >= 0.0) {
+            return bad(
+                "GNC tolerance",
+                format!(
+                    "cost {} and weight {} tolerances must be >= 0",
+                    p.relative_cost_tolerance, p.weight_tolerance
+                ),
+            );
+        }
+        Ok(())
+    }
+
+    /// Run GNC from `initial`. Factors of `graph` that are robustified lose any kernel they
+    /// had (the surrogate replaces it); the others are optimized as they are.
+    pub fn optimize(&self, graph: &Graph, initial: Values) -> Result<GncResult> {
+        self.validate()?;
+        let start = Instant::now();
+        let p = &self.params;
+        let robustified: Vec<bool> = graph.factors().iter().map(|f| p.robustify.applies_to(f)).collect();
+        let thresholds = graph
+            .factors()
+            .iter()
+            .map(|f| p.threshold.value(f.dim()))
+            .collect::<Result<Vec<_>>>()?;
+        let mut working = graph.clone();
+        let attach = |working: &mut Graph, mu: Option<f64>| {
+            for ((f, &r), &c2) in working.factors_mut().iter_mut().zip(&robustified).zip(&thresholds) {
+                if r {
+                    *f = f.with_robust(mu.map(|mu| RobustKernel::Gnc {
+                        surrogate: p.surrogate,
+                        threshold: c2,
+                        mu,
+                    }));
+                }
+            }
+        };
+        attach(&mut working, None);
+        let mut result = LevenbergMarquardt::new(p.outer).optimize(&working, initial)?;
+        let mut s = squared_errors(graph, &result.values)?;
+        let max_ratio = s
+            .iter()
+            .zip(&thresholds)
+            .zip(&robustified)
+            .filter(|(_, r)| **r)
+            .map(|((s, c2), _)| s / c2)
+            .fold(0.0, f64::max);
+        let weights_at = |s: &[f64], mu: f64| -> Vec<f64> {
+            s.iter()
+                .zip(&thresholds)
+                .zip(&robustified)
+                .map(|((&s, &c2), &r)| if r { p.surrogate.evaluate(s, c2, mu).1 } else { 1.0 })
+                .collect()
+        };
+        let Some(mut mu) = p.surrogate.initial_mu(max_ratio) else {
+            return Ok(GncResult {
+                optimization: result,
+                weights: vec![1.0; graph.len()],
+                robustified,
+                mu: 0.0,
+                outer_iterations: 0,
+                termination: "every robustified factor is an inlier of the least-squares solution".into(),
+                solve_seconds: start.elapsed().as_secs_f64(),
+            });
+        };
+        let mut outer_iterations = 0;
+        let mut previous_cost: Option<f64> = None;
+        let termination = loop {
+            outer_iterations += 1;
+            attach(&mut working, Some(mu));
+            result = LevenbergMarquardt::new(p.inner).optimize(&working, result.values)?;
+            s = squared_errors(graph, &result.values)?;
+            let weights = weights_at(&s, mu);
+            let cost = result.final_cost;
+            let cost_converged =
+                previous_cost.is_some_and(|c| (c - cost).abs() <= p.relative_cost_tolerance * c.abs().max(f64::MIN_POSITIVE));
+            let binary = p.surrogate == Surrogate::TruncatedLeastSquares
+                && weights.iter().all(|w| w.min(1.0 - w) <= p.weight_tolerance);
+            previous_cost = Some(cost);
+            if p.surrogate.mu_converged(mu) {
+                break format!("mu reached {mu}");
+            }
+            if binary {
+                break format!("weights binary within {:e} at mu {mu:e}", p.weight_tolerance);
+            }
+            if cost_converged {
+                break format!("surrogate cost changed by less than {:e} at mu {mu:e}", p.relative_cost_tolerance);
+            }
+            if outer_iterations >= p.max_outer_iterations {
+                break format!("outer iteration cap {} reached at mu {mu:e}", p.max_outer_iterations);
+            }
+            mu = p.surrogate.next_mu(mu, p.mu_step);
+        };
+        result = LevenbergMarquardt::new(p.outer).optimize(&working, result.values)?;
+        s = squared_errors(graph, &result.values)?;
+        Ok(GncResult {
+            weights: weights_at(&s, mu),
+            optimization: result,
+            robustified,
+            mu,
+            outer_iterations,
+            termination,
+            solve_seconds: start.elapsed().as_secs_f64(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::Matrix3;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+    use slam_core::Pose2;
+
+    use super::*;
+    use crate::key::PoseKey;
+    use crate::noise::Information;
+    use crate::outliers::{Classification, OutlierCount, OutlierParams, inject_outliers, position_ate};
+
+    #[test]
+    fn weight_updates_match_hand_computations() {
+        let gm = Surrogate::GemanMcClure;
+        // c^2 = 4, mu = 2: w = (8 / (8 + s))^2; s = 8 gives 1/4, s = 0 gives 1.
+        assert!((gm.evaluate(8.0, 4.0, 2.0).1 - 0.25).abs() < 1e-15);
+        assert!((gm.evaluate(0.0, 4.0, 2.0).1 - 1.0).abs() < 1e-15);
+        // rho = 8 * 8 / 16 = 4.
+        assert!((gm.evaluate(8.0, 4.0, 2.0).0 - 4.0).abs() < 1e-15);
+        // c^2 = 1, mu = 1, s = 3: w = (1 / 4)^2.
+        assert!((gm.evaluate(3.0, 1.0, 1.0).1 - 0.0625).abs() < 1e-15);
+
+        let tls = Surrogate::TruncatedLeastSquares;
+        // c^2 = 4, mu = 1: the band is [2, 8].
+        assert_eq!(tls.evaluate(1.0, 4.0, 1.0), (1.0, 1.0));
+        assert_eq!(tls.evaluate(9.0, 4.0, 1.0), (4.0, 0.0));
+        // s = 4: w = c sqrt(mu (mu + 1)) / |r| - mu = 2 sqrt(2) / 2 - 1.
+        let (rho, w) = tls.evaluate(4.0, 4.0, 1.0);
+        assert!((w - (2f64.sqrt() - 1.0)).abs() < 1e-15, "{w}");
+        // rho = 2 c |r| sqrt(2) - (c^2 + s) = 8 sqrt(2) - 8.
+        assert!((rho - (8.0 * 2f64.sqrt() - 8.0)).abs() < 1e-12, "{rho}");
+        // mu = 3, c^2 = 1: band [0.75, 4/3]; s = 1: w = sqrt(12) - 3.
+        assert!((tls.evaluate(1.0, 1.0, 3.0).1 - (12f64.sqrt() - 3.0)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn weights_are_the_surrogate_derivatives_and_the_limits_are_the_robust_costs() {
+        for surrogate in [Surrogate::GemanMcClure, Surrogate::TruncatedLeastSquares] {
+            for mu in [0.05, 0.7, 1.0, 4.0, 100.0] {
+                for s in [0.01, 0.3, 1.0, 1.9, 2.2, 3.5, 10.0, 400.0] {
+                    let h = 1e-7 * s;
+                    let d = (surrogate.evaluate(s + h, 2.0, mu).0 - surrogate.evaluate(s - h, 2.0, mu).0) / (2.0 * h);
+                    let w = surrogate.evaluate(s, 2.0, mu).1;
+                    assert!((d - w).abs() < 1e-6, "{surrogate:?} mu {mu} s {s}: {d} vs {w}");
+                    assert!((0.0..=1.0).contains(&w), "{surrogate:?} mu {mu} s {s}: {w}");
+                }
+            }
+        }
+        // GM at mu = 1 is the Geman-McClure kernel with c^2 = 2.
+        for s in [0.1, 2.0, 50.0] {
+            let a = Surrogate::GemanMcClure.evaluate(s, 2.0, 1.0);
+            let b = RobustKernel::GemanMcClure(2f64.sqrt()).evaluate(s);
+            assert!((a.0 - b.0).abs() < 1e-12 && (a.1 - b.1).abs() < 1e-12, "{a:?} {b:?}");
+        }
+        // TLS for large mu is min(s, c^2); for tiny mu no factor is cut off below
+        // s = (mu + 1) / mu c^2.
+        let tls = Surrogate::TruncatedLeastSquares;
+        assert!((tls.evaluate(1.5, 2.0, 1e9).0 - 1.5).abs() < 1e-6);
+        assert_eq!(tls.evaluate(2.5, 2.0, 1e9).0, 2.0);
+        assert!(tls.evaluate(150.0, 2.0, 1e-2).1 > 0.0);
+        assert_eq!(tls.evaluate(203.0, 2.0, 1e-2).1, 0.0);
+    }
+
+    #[test]
+    fn thresholds_are_chi_square_quantiles() {
+        // chi2 inverse CDF at 0.99: 9.2103 (2 dof), 11.3449 (3 dof).
+        let t = InlierThreshold::Chi2Quantile(0.99);
+        assert!((t.value(2).unwrap() - 9.2103).abs() < 1e-3);
+        assert!((t.value(3).unwrap() - 11.3449).abs() < 1e-3);
+        assert_eq!(InlierThreshold::Chi2(5.0).value(3).unwrap(), 5.0);
+        assert!(InlierThreshold::Chi2Quantile(1.0).value(3).is_err());
+        assert!(InlierThreshold::Chi2(-1.0).value(3).is_err());
+    }
+
+    /// Four laps of a 4 m square in 1 m steps (16 poses a lap), each pose after the first
+    /// lap closing a loop to the pose one lap earlier; measurements with uniform noise
+    /// (about 0.04 chi2 per factor, as small against the inlier threshold as in M3500).
+    fn square_laps(seed: u64) -> (Graph, Values) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let truth: Vec<Pose2> = (0..64)
+            .map(|k| {
+                let (side, step) = ((k % 16) / 4, (k % 4) as f64);
+                let theta = std::f64::consts::FRAC_PI_2 * side as f64;
+                let corner = [(0.0, 0.0), (4.0, 0.0), (4.0, 4.0), (0.0, 4.0)][side];
+                Pose2::new(corner.0 + step * theta.cos(), corner.1 + step * theta.sin(), theta)
+            })
+            .collect();
+        let info = Information::pose(&Matrix3::from_diagonal(&nalgebra::Vector3::new(400.0, 400.0, 2500.0)), "t").unwrap();
+        let mut noisy = |a: &Pose2, b: &Pose2| {
+            let d = a.between(b);
+            Pose2::new(
+                d.x + rng.random_range(-0.01..0.01),
+                d.y + rng.random_range(-0.01..0.01),
+                d.theta + rng.random_range(-0.004..0.004),
+            )
+        };
+        let mut graph = Graph::new();
+        let mut values = Values::new();
+        values.insert(PoseKey(0), truth[0]);
+        for k in 1..truth.len() {
+            let z = noisy(&truth[k - 1], &truth[k]);
+            let prev = values.get(PoseKey(k as u64 - 1)).unwrap();
+            values.insert(PoseKey(k as u64), prev.compose(&z));
+            graph.add_factor(Factor::between(PoseKey(k as u64 - 1), PoseKey(k as u64), z, info).unwrap());
+        }
+        for k in 16..truth.len() {
+            let z = noisy(&truth[k - 16], &truth[k]);
+            graph.add_factor(Factor::between(PoseKey(k as u64 - 16), PoseKey(k as u64), z, info).unwrap());
+        }
+        (graph, values)
+    }
+
+    #[test]
+    fn gnc_recovers_the_outlier_free_optimum_and_zeroes_the_outliers() {
+        let (graph, initial) = square_laps(3);
+        let reference = LevenbergMarquardt::default().optimize(&graph, initial.clone()).unwrap();
+        let injected = inject_outliers(
+            &graph,
+            &OutlierParams {
+                count: OutlierCount::FractionOfLoopClosures(0.5),
+                max_translation: 5.0,
+                seed: 11,
+            },
+        )
+        .unwrap();
+        assert_eq!(injected.outliers.len(), 24);
+        // Plain least squares is pulled far off by the outliers.
+        let plain = LevenbergMarquardt::default().optimize(&injected.graph, initial.clone()).unwrap();
+        assert!(position_ate(&plain.values, &reference.values).unwrap() > 0.3);
+        // TLS ends with binary weights, i.e. least squares on the inliers; GM keeps weights
+        // (c^2 / (c^2 + s))^2 slightly below 1 on the inliers, a small bias.
+        for (surrogate, tolerance) in [
+            (Surrogate::GemanMcClure, 1e-3),
+            (Surrogate::TruncatedLeastSquares, 1e-6),
+        ] {
+            let gnc = GraduatedNonConvexity::new(GncParams {
+                surrogate,
+                ..GncParams::default()
+            });
+            let result = gnc.optimize(&injected.graph, initial.clone()).unwrap();
+            let ate = position_ate(result.values(), &reference.values).unwrap();
+            assert!(ate < tolerance, "{surrogate:?}: ATE {ate} ({})", result.termination);
+            for &i in &injected.outliers {
+                assert!(result.weights[i] < 1e-3, "{surrogate:?}: outlier {i} weight {}", result.weights[i]);
+            }
+            let candidates: Vec<usize> = (0..injected.graph.len())
+                .filter(|&i| is_loop_closure(&injected.graph.factors()[i]))
+                .collect();
+            assert_eq!(candidates.len(), 48 + 24);
+            let c = Classification::new(&candidates, &result.outliers(), &injected.outliers);
+            assert_eq!((c.rejected, c.kept), (24, 48), "{surrogate:?}");
+            // Odometry is not robustified and keeps weight 1.
+            assert!(result.weights[..63].iter().all(|&w| w == 1.0));
+        }
+    }
+
+    #[test]
+    fn without_outliers_gnc_is_least_squares() {
+        let (graph, initial) = square_laps(5);
+        let reference = LevenbergMarquardt::default().optimize(&graph, initial.clone()).unwrap();
+        let result = GraduatedNonConvexity::default().optimize(&graph, initial).unwrap();
+        assert!(position_ate(result.values(), &reference.values).unwrap() < 1e-6);
+        assert!(result.outliers().is_empty());
+        assert!(result.weights.iter().all(|&w| w > 0.9));
+    }
+
+    #[test]
+    fn rejects_bad_parameters() {
+        let (graph, initial) = square_laps(1);
+        let gnc = GraduatedNonConvexity::new(GncParams {
+            mu_step: 1.0,
+            ..GncParams::default()
+        });
+        assert!(matches!(
+            gnc.optimize(&graph, initial),
+            Err(GraphError::InvalidParameter { .. })
+        ));
+    }
+}
