@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use slam::core::{Estimate, Log};
+use slam::sim::datasets::read_log_json;
 use slam::sim::evaluate;
 use slam::sim::export::json::read_json;
 
@@ -23,7 +24,7 @@ pub struct Args {
 /// Run the command.
 pub fn execute(args: &Args) -> Result<(), String> {
     let estimate: Estimate = read_json(&args.estimate).map_err(|e| e.to_string())?;
-    let log: Log = read_json(&args.truth).map_err(|e| e.to_string())?;
+    let log: Log = read_log_json(&args.truth).map_err(|e| e.to_string())?;
     if log.truth.is_none() {
         return Err(format!(
             "{}: the log has no reference to evaluate against",
