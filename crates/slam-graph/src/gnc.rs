@@ -360,8 +360,8 @@ impl GraduatedNonConvexity {
             s = squared_errors(graph, &result.values)?;
             let weights = weights_at(&s, mu);
             let cost = result.final_cost;
-            let cost_converged =
-                previous_cost.is_some_and(|c| (c - cost).abs() <= p.relative_cost_tolerance * c.abs().max(f64::MIN_POSITIVE));
+            let cost_converged = previous_cost
+                .is_some_and(|c| (c - cost).abs() <= p.relative_cost_tolerance * c.abs().max(f64::MIN_POSITIVE));
             let binary = p.surrogate == Surrogate::TruncatedLeastSquares
                 && weights.iter().all(|w| w.min(1.0 - w) <= p.weight_tolerance);
             previous_cost = Some(cost);
@@ -372,7 +372,10 @@ impl GraduatedNonConvexity {
                 break format!("weights binary within {:e} at mu {mu:e}", p.weight_tolerance);
             }
             if cost_converged {
-                break format!("surrogate cost changed by less than {:e} at mu {mu:e}", p.relative_cost_tolerance);
+                break format!(
+                    "surrogate cost changed by less than {:e} at mu {mu:e}",
+                    p.relative_cost_tolerance
+                );
             }
             if outer_iterations >= p.max_outer_iterations {
                 break format!("outer iteration cap {} reached at mu {mu:e}", p.max_outer_iterations);
@@ -481,7 +484,11 @@ mod tests {
                 Pose2::new(corner.0 + step * theta.cos(), corner.1 + step * theta.sin(), theta)
             })
             .collect();
-        let info = Information::pose(&Matrix3::from_diagonal(&nalgebra::Vector3::new(400.0, 400.0, 2500.0)), "t").unwrap();
+        let info = Information::pose(
+            &Matrix3::from_diagonal(&nalgebra::Vector3::new(400.0, 400.0, 2500.0)),
+            "t",
+        )
+        .unwrap();
         let mut noisy = |a: &Pose2, b: &Pose2| {
             let d = a.between(b);
             Pose2::new(
@@ -521,7 +528,9 @@ mod tests {
         .unwrap();
         assert_eq!(injected.outliers.len(), 24);
         // Plain least squares is pulled far off by the outliers.
-        let plain = LevenbergMarquardt::default().optimize(&injected.graph, initial.clone()).unwrap();
+        let plain = LevenbergMarquardt::default()
+            .optimize(&injected.graph, initial.clone())
+            .unwrap();
         assert!(position_ate(&plain.values, &reference.values).unwrap() > 0.3);
         // TLS ends with binary weights, i.e. least squares on the inliers; GM keeps weights
         // (c^2 / (c^2 + s))^2 slightly below 1 on the inliers, a small bias.
@@ -537,7 +546,11 @@ mod tests {
             let ate = position_ate(result.values(), &reference.values).unwrap();
             assert!(ate < tolerance, "{surrogate:?}: ATE {ate} ({})", result.termination);
             for &i in &injected.outliers {
-                assert!(result.weights[i] < 1e-3, "{surrogate:?}: outlier {i} weight {}", result.weights[i]);
+                assert!(
+                    result.weights[i] < 1e-3,
+                    "{surrogate:?}: outlier {i} weight {}",
+                    result.weights[i]
+                );
             }
             let candidates: Vec<usize> = (0..injected.graph.len())
                 .filter(|&i| is_loop_closure(&injected.graph.factors()[i]))
