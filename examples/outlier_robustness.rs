@@ -20,7 +20,7 @@ use slam::graph::gnc::squared_errors;
 use slam::graph::io::g2o;
 use slam::graph::outliers::position_ate;
 use slam::graph::{
-    Classification, GncParams, Graph, GraduatedNonConvexity, LevenbergMarquardt, OutlierCount, OutlierParams,
+    Classification, GncParams, GraduatedNonConvexity, Graph, LevenbergMarquardt, OutlierCount, OutlierParams,
     RobustKernel, Surrogate, Values, gnc::is_loop_closure, inject_outliers,
 };
 
@@ -49,7 +49,9 @@ struct Run {
 }
 
 fn run(method: Method, graph: &Graph, initial: &Values, outliers: &[usize], reference: &Values) -> Result<Run, String> {
-    let candidates: Vec<usize> = (0..graph.len()).filter(|&i| is_loop_closure(&graph.factors()[i])).collect();
+    let candidates: Vec<usize> = (0..graph.len())
+        .filter(|&i| is_loop_closure(&graph.factors()[i]))
+        .collect();
     let t0 = Instant::now();
     let (values, flagged) = match method {
         Method::Plain => {

@@ -7,8 +7,8 @@ use std::time::Instant;
 
 use slam::graph::io::g2o;
 use slam::graph::{
-    GaussNewton, GncParams, Graph, GraduatedNonConvexity, LevenbergMarquardt, OptimizationResult, OptimizerParams,
-    Robustify, RobustKernel, Surrogate, Values, init,
+    GaussNewton, GncParams, GraduatedNonConvexity, Graph, LevenbergMarquardt, OptimizationResult, OptimizerParams,
+    RobustKernel, Robustify, Surrogate, Values, init,
 };
 
 /// What `--robust` asks for.
@@ -86,7 +86,11 @@ pub fn execute(args: &Args) -> Result<(), String> {
     }
     if robust.is_some() {
         let n = file.graph.factors().iter().filter(|f| scope.applies_to(f)).count();
-        println!("robust: {} on {n} factor(s) ({})", args.robust.as_deref().unwrap_or(""), args.robust_factors);
+        println!(
+            "robust: {} on {n} factor(s) ({})",
+            args.robust.as_deref().unwrap_or(""),
+            args.robust_factors
+        );
         if n == 0 {
             eprintln!("warning: --robust applies to no factor; --robust-factors all robustifies every factor");
         }
@@ -196,11 +200,7 @@ fn solve(
             let rejected = result.outliers().len();
             let summary = format!(
                 "{} of {candidates} robustified factors classified outliers (weight < 0.5); {} outer steps, final mu {:.4e}, {:.4} s ({})",
-                rejected,
-                result.outer_iterations,
-                result.mu,
-                result.solve_seconds,
-                result.termination
+                rejected, result.outer_iterations, result.mu, result.solve_seconds, result.termination
             );
             let rejected = result.outliers().len();
             Ok((result.optimization, Some((rejected, summary))))
