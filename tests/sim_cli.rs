@@ -127,7 +127,7 @@ fn bad_arguments_are_clear_errors() {
         "--truth",
         broken.to_str().unwrap(),
     ]);
-    assert!(!ok && err.contains("broken.json") && err.contains("line 1"), "{err}");
+    assert!(!ok && err.contains("broken.json:1: invalid JSON"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -84,7 +84,12 @@ fn victoria_park_raw_counts_match_the_readme() {
     };
     let log = load_victoria_park(&dir).unwrap();
     let truth = log.truth.as_ref().unwrap();
-    assert_eq!(truth.poses.len(), 4466);
+    // 4466 fixes read; one isolated jump (t = 1223.284 s, 141 m off its neighbours, which are
+    // 18 m apart over 6.6 s) is dropped.
+    assert_eq!(log.metadata.extra["gps_fixes_read"], "4466");
+    assert_eq!(log.metadata.extra["gps_jumps_dropped"], "1");
+    assert_eq!(truth.poses.len(), 4465);
+    assert!(!truth.poses.iter().any(|p| (p.time - 1223.284).abs() < 1e-6));
     assert!(truth.poses.iter().all(|p| p.heading.is_none()));
     assert_eq!(observations(&log), 52974);
     assert!(log.steps.iter().flat_map(|s| &s.observations).all(|o| o.id.is_none()));

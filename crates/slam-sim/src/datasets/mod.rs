@@ -23,7 +23,7 @@ pub use isam::{IsamGraph, isam_from_reader, load_isam, parse_isam};
 pub use log_json::{log_from_json_reader, read_log_json};
 pub use parse::MAX_LINE_BYTES;
 pub use utias::{UtiasReaders, load_utias, utias_from_readers};
-pub use victoria_park::{load_victoria_park, victoria_park_from_readers};
+pub use victoria_park::{gps_jumps, load_victoria_park, victoria_park_from_readers};
 
 /// The kinds of dataset the loaders read.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -9,7 +9,10 @@
 //! the laser sits a = 3.78 m forward and b = 0.50 m left of the rear axle centre
 //! ([`RangeBearing::with_offset`]), and bearings are shifted by -pi/2 so 0 is forward.
 //! Association is unknown (observations carry no id). GPS fixes are the reference
-//! positions, without heading.
+//! positions, without heading. The dataset's readme warns that the GPS unit failed at
+//! times (jumps and gaps); isolated jumps, fixes that leave a mutually consistent pair of
+//! neighbours by more than the vehicle can drive ([`gps_jumps`]), are not a reference and
+//! are dropped, their count kept in the metadata (`gps_jumps_dropped`).
 
 use std::f64::consts::FRAC_PI_2;
 use std::io::BufRead;
@@ -36,6 +39,12 @@ pub const LASER_OFFSET: (f64, f64) = (3.78, 0.50);
 pub const MOTION_SIGMA: (f64, f64) = (0.5, 0.05);
 /// Range (m) and bearing (rad) noise assumed for the tree detections.
 pub const SENSOR_SIGMA: (f64, f64) = (1.0, 0.02);
+/// The vehicle's top speed for the GPS jump test, m/s (the run's encoder speeds stay below
+/// 4 m/s).
+pub const GPS_MAX_SPEED: f64 = 10.0;
+/// Distance a fix may stray beyond `GPS_MAX_SPEED * dt` from its neighbours (GPS noise),
+/// metres.
+pub const GPS_SLACK: f64 = 3.0;
 
 /// Load the raw Victoria Park files from `dir` (the `raw/` folder, or the dataset folder
 /// holding `raw/`). Steps end at every encoder sample and every laser scan, in time order;
@@ -90,7 +99,7 @@ pub fn victoria_park_from_readers(
 ) -> Result<Log> {
     let inputs = timed_rows::<3>(inputs, &dir.join("inputs.dat"), Some(START_TIME))?;
     let detections = timed_rows::<4>(measurements, &dir.join("measurements.dat"), Some(START_TIME))?;
-    let gps = timed_rows::<3>(gps, &dir.join("gps.dat"), None)?
+    let mut gps: Vec<ReferencePose> = timed_rows::<3>(gps, &dir.join("gps.dat"), None)?
         .into_iter()
         .map(|[time, x, y]| ReferencePose {
             time,
@@ -98,11 +107,20 @@ pub fn victoria_park_from_readers(
             heading: None,
         })
         .collect();
+    let jumps = gps_jumps(&gps, GPS_MAX_SPEED, GPS_SLACK);
+    let mut index = 0;
+    gps.retain(|_| {
+        index += 1;
+        jumps.binary_search(&(index - 1)).is_err()
+    });
+    let mut extra = std::collections::BTreeMap::new();
+    extra.insert("gps_fixes_read".into(), (gps.len() + jumps.len()).to_string());
+    extra.insert("gps_jumps_dropped".into(), jumps.len().to_string());
     let log = Log {
         metadata: Metadata {
             name: "victoria-park".into(),
             source: format!("{} (Victoria Park, Guivant & Nebot, ACFR)", dir.display()),
-            extra: Default::default(),
+            extra,
         },
         motion: MotionModelKind::Ackermann(AckermannMotion::new(
             WHEELBASE,
@@ -126,6 +144,24 @@ pub fn victoria_park_from_readers(
     };
     log.validate()?;
     Ok(log)
+}
+
+/// Indices (ascending) of isolated GPS jumps: fix `i` whose distance to each neighbour
+/// exceeds `max_speed * dt + slack`, while the neighbours `i - 1` and `i + 1` are within
+/// `max_speed * dt + slack` of each other, so the jump is the one fix and not a real motion
+/// or a lasting offset. The first and last fixes are never flagged.
+pub fn gps_jumps(fixes: &[ReferencePose], max_speed: f64, slack: f64) -> Vec<usize> {
+    let reachable = |a: &ReferencePose, b: &ReferencePose| {
+        (a.position - b.position).norm() <= max_speed * (b.time - a.time).abs() + slack
+    };
+    fixes
+        .windows(3)
+        .enumerate()
+        .filter_map(|(i, w)| match w {
+            [a, b, c] if !reachable(a, b) && !reachable(b, c) && reachable(a, c) => Some(i + 1),
+            _ => None,
+        })
+        .collect()
 }
 
 /// Interleave encoder rows `[t, speed, steering]` and detections `[t, range, bearing, _]`
@@ -166,4 +202,41 @@ fn merge(inputs: &[[f64; 3]], detections: &[[f64; 4]]) -> Vec<Step> {
         }
     }
     steps
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn track(points: &[(f64, f64)]) -> Vec<ReferencePose> {
+        points
+            .iter()
+            .enumerate()
+            .map(|(i, &(x, y))| ReferencePose {
+                time: i as f64,
+                position: Point2::new(x, y),
+                heading: None,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn only_isolated_jumps_are_flagged() {
+        // 5 m/s along x with GPS noise; a 40 m spike at index 3; a lasting 40 m offset from
+        // index 6 on (a real re-acquisition: kept); the first and last fixes are never flagged.
+        let fixes = track(&[
+            (60.0, 0.0),
+            (5.0, 0.5),
+            (10.0, -0.5),
+            (15.0, 40.0),
+            (20.0, 0.0),
+            (25.0, 0.0),
+            (30.0, 40.0),
+            (35.0, 40.0),
+            (0.0, 40.0),
+        ]);
+        assert_eq!(gps_jumps(&fixes, GPS_MAX_SPEED, GPS_SLACK), vec![3]);
+        // Within max_speed * dt + slack nothing is a jump.
+        assert!(gps_jumps(&fixes, 50.0, GPS_SLACK).is_empty());
+    }
 }
