@@ -11,6 +11,8 @@
 //! `from_reader(reader, file)`. Writers print every number with Rust's
 //! shortest round-trip formatting, so write-then-read reproduces the graph exactly.
 
+#![deny(clippy::indexing_slicing)]
+
 mod builder;
 pub mod g2o;
 pub mod isam;

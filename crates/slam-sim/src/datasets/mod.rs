@@ -4,6 +4,8 @@
 //! line by line, at most [`MAX_LINE_BYTES`] per line; a line that cannot be used is a
 //! [`crate::SimError::Parse`] `FILE:LINE: reason` with a [`crate::error::ParseErrorKind`].
 
+#![deny(clippy::indexing_slicing)]
+
 pub mod freiburg;
 pub mod isam;
 pub mod log_json;

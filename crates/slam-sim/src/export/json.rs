@@ -1,5 +1,7 @@
 //! Logs and estimates as JSON files (their serde form).
 
+#![deny(clippy::indexing_slicing)]
+
 use std::path::Path;
 
 use serde::Serialize;

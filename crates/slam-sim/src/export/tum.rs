@@ -3,6 +3,8 @@
 //! `q = (0, 0, sin(theta / 2), cos(theta / 2))`. The `evo` tools read them
 //! (`evo_ape tum reference.tum estimate.tum --align --plot`).
 
+#![deny(clippy::indexing_slicing)]
+
 use std::fmt::Write as _;
 use std::path::Path;
 
