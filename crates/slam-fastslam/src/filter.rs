@@ -10,8 +10,13 @@
 //!   prediction `x^ = g(x, u)` with process noise `R`, each associated observation updates
 //!   the pose Gaussian as a Kalman step with the landmark-inflated noise
 //!   `Q_j = Q + H_l Sigma_j H_l^T`; the pose is sampled from the result and the importance
-//!   weight is `prod_j N(z_j; h(x^, l_j), H_x R H_x^T + Q_j)` (Montemerlo, Thrun, Koller &
-//!   Wegbreit, *FastSLAM 2.0*, IJCAI 2003, eqs. 12-17 and 23-25).
+//!   weight is `prod_j N(z_j; h(mu_{j-1}, l_j), H_x Sigma_{j-1} H_x^T + Q_j)`, with
+//!   `mu_{j-1}, Sigma_{j-1}` the pose Gaussian after the first `j - 1` observations
+//!   (`mu_0 = x^`, `Sigma_0 = R`): the chain rule `p(z_1..z_k) = prod_j p(z_j | z_1..z_{j-1})`,
+//!   exact in the linear-Gaussian case, which for one observation is the weight
+//!   `N(z; h(x^, l), H_x R H_x^T + Q)` of Montemerlo, Thrun, Koller & Wegbreit, *FastSLAM
+//!   2.0*, IJCAI 2003, eqs. 12-17 and 23-25. (The product of those one-observation weights
+//!   counts the shared motion noise `R` once per observation and biases the estimate.)
 //!
 //! Association goes through the [`slam_assoc::Associator`] trait, once per particle, with
 //! candidates from the particle's own map: by id, or from a spatial grid index that is a
@@ -476,7 +481,9 @@ impl FastSlam {
     }
 
     /// FastSLAM 2.0 proposal: Kalman updates of the pose Gaussian by each associated
-    /// observation, then one sample.
+    /// observation, then one sample; also the log importance weight of those observations,
+    /// `sum_j ln N(nu_j; 0, S_j)` with each innovation and its covariance taken before the
+    /// observation's own update (module docs), each term floored like the 1.0 weights.
     fn sample_proposal(
         &self,
         particle: &Particle,
@@ -485,7 +492,8 @@ impl FastSlam {
         observations: &[Observation],
         decisions: &[Decision],
         rng: &mut ChaCha8Rng,
-    ) -> Result<Pose2> {
+    ) -> Result<(Pose2, f64)> {
+        let mut log_w = 0.0;
         let q = self.measurement.noise();
         let mut mu = *predicted;
         let mut sigma = *process_noise;
@@ -503,13 +511,21 @@ impl FastSlam {
             let Some(s_inv) = s.try_inverse() else { continue };
             let k = sigma * h.transpose() * s_inv;
             let nu = self.measurement.innovation(&o.z, &lin.z);
+            log_w += self.floored(log_normal2(&nu, &s)?);
             let dx: Vector3<f64> = k * nu;
             mu = Pose2::new(mu.x + dx[0], mu.y + dx[1], mu.theta + dx[2]);
             let i_kh = Matrix3::identity() - k * h;
             sigma = i_kh * sigma * i_kh.transpose() + k * q_j * k.transpose();
             sigma = 0.5 * (sigma + sigma.transpose());
         }
-        Ok(sample_pose(&mu, &sigma, rng))
+        Ok((sample_pose(&mu, &sigma, rng), log_w))
+    }
+
+    /// A log-likelihood term with the configured floor (`min_log_likelihood`).
+    fn floored(&self, log_likelihood: f64) -> f64 {
+        self.config
+            .min_log_likelihood
+            .map_or(log_likelihood, |floor| log_likelihood.max(floor))
     }
 
     /// Propagate, associate, update and weight one particle; returns the new particle.
@@ -519,15 +535,15 @@ impl FastSlam {
         let old = &self.particles[index];
         let mut particle = old.clone();
         let observations = &step.observations;
-        let mut log_w = 0.0;
-
-        let decisions = match (self.config.variant, step.control) {
+        // The 2.0 proposal weighs the associated observations itself (`proposal_log_w`).
+        let (decisions, proposal_log_w) = match (self.config.variant, step.control) {
             (Variant::V2, Some(control)) => {
                 let predicted = self.motion.predict(&old.pose, &control)?;
                 let r = self.motion.state_noise(&old.pose, &control)?;
                 let decisions = self.decide(old, &predicted, observations, Some(&r), splitmix64(seed))?;
-                particle.pose = self.sample_proposal(old, &predicted, &r, observations, &decisions, &mut rng)?;
-                decisions
+                let (pose, log_w) = self.sample_proposal(old, &predicted, &r, observations, &decisions, &mut rng)?;
+                particle.pose = pose;
+                (decisions, Some(log_w))
             }
             (_, control) => {
                 if let Some(control) = control {
@@ -536,17 +552,20 @@ impl FastSlam {
                     let noisy = control.with_values(noisy.as_slice()).unwrap_or(control);
                     particle.pose = self.motion.predict(&old.pose, &noisy)?;
                 }
-                self.decide(old, &particle.pose, observations, None, splitmix64(seed))?
+                (
+                    self.decide(old, &particle.pose, observations, None, splitmix64(seed))?,
+                    None,
+                )
             }
         };
+        let mut log_w = proposal_log_w.unwrap_or(0.0);
 
         let mut seen = Vec::with_capacity(observations.len());
         for (o, d) in observations.iter().zip(&decisions) {
             match d.association {
                 Association::Landmark(key) => {
-                    if let Some((nu, s)) = d.weight_terms {
-                        let l = log_normal2(&nu, &s)?;
-                        log_w += self.config.min_log_likelihood.map_or(l, |floor| l.max(floor));
+                    if let (None, Some((nu, s))) = (proposal_log_w, d.weight_terms) {
+                        log_w += self.floored(log_normal2(&nu, &s)?);
                     }
                     self.update_landmark(&mut particle, key as u64, &o.z)?;
                     seen.push(key as u64);
