@@ -23,6 +23,7 @@ use slam::graph::{
     Classification, GncParams, GraduatedNonConvexity, Graph, LevenbergMarquardt, OutlierCount, OutlierParams,
     RobustKernel, Surrogate, Values, gnc::is_loop_closure, inject_outliers,
 };
+use slam::sim::metrics::median;
 
 /// The compared estimators.
 #[derive(Debug, Clone, Copy)]
@@ -173,21 +174,14 @@ fn main() -> Result<(), String> {
                 }
             }
             for (m, rs) in methods.iter().zip(&runs) {
-                let mut ates: Vec<f64> = rs.iter().map(|r| r.ate).collect();
-                ates.sort_by(f64::total_cmp);
+                let ates: Vec<f64> = rs.iter().map(|r| r.ate).collect();
                 let n = rs.len().max(1) as f64;
-                let median = if ates.is_empty() {
-                    f64::NAN
-                } else if ates.len() % 2 == 1 {
-                    ates[ates.len() / 2]
-                } else {
-                    0.5 * (ates[ates.len() / 2 - 1] + ates[ates.len() / 2])
-                };
+                let median = median(&ates).unwrap_or(f64::NAN);
                 println!(
                     "| {name} | {:.0}% ({injected_count}) | {} | {median:.3e} | {:.3e} | {:.3} | {:.3} | {:.2} |",
                     100.0 * fraction,
                     m.name(),
-                    ates.last().copied().unwrap_or(f64::NAN),
+                    ates.iter().copied().fold(f64::NAN, f64::max),
                     rs.iter().map(|r| r.classification.rejected_fraction()).sum::<f64>() / n,
                     rs.iter().map(|r| r.classification.kept_fraction()).sum::<f64>() / n,
                     rs.iter().map(|r| r.seconds).sum::<f64>() / n,

@@ -10,7 +10,9 @@ use slam::fastslam::{AssociatorFactory, FastSlam, FastSlamConfig, Variant};
 use slam::graph::linear::OmegaXi2d;
 use slam::graph::online::{GraphSlam, GraphSlamConfig};
 use slam::graph::{LevenbergMarquardt, OptimizerParams};
+use slam::sim::metrics::{consistency, pose_nees};
 use slam::sim::{Scenario, evaluate};
+use statrs::distribution::{ContinuousCDF, StudentsT};
 
 /// One row of the verification table.
 pub struct CheckResult {
@@ -94,6 +96,128 @@ pub fn linear_gaussian_equivalence(seeds: u64) -> CheckResult {
         format!("{worst:.2e} over {seeds} seeds"),
         worst <= 1e-9,
     )
+}
+
+/// The particle-weighted mean of the final pose position and of every landmark, in id order
+/// (`sum_i w_i x_i`, Montemerlo et al., IJCAI 2003: the particle set represents the full
+/// posterior, so its weighted mean estimates the posterior mean).
+fn fastslam_mean(f: &FastSlam) -> Result<Vec<f64>, BoxError> {
+    let mut sums: std::collections::BTreeMap<usize, (f64, f64, f64)> = Default::default();
+    let (mut x, mut y) = (0.0, 0.0);
+    for p in f.particles() {
+        let w = p.log_weight.exp();
+        x += w * p.pose.x;
+        y += w * p.pose.y;
+        for (_, lm) in p.landmarks.iter() {
+            let id = lm.id.ok_or("a FastSLAM landmark without an id on a known-ids run")?;
+            let e = sums.entry(id.0).or_insert((0.0, 0.0, 0.0));
+            *e = (e.0 + w * lm.mean.x, e.1 + w * lm.mean.y, e.2 + w);
+        }
+    }
+    let mut out = vec![x, y];
+    for (_, (lx, ly, w)) in sums {
+        out.extend([lx / w, ly / w]);
+    }
+    Ok(out)
+}
+
+/// The EKF's final pose position and landmark means, in id order.
+fn ekf_means(e: &Estimate) -> Option<Vec<f64>> {
+    let pose = e.poses.last()?;
+    let mut landmarks: Vec<_> = e.landmarks.iter().collect();
+    landmarks.sort_by_key(|l| l.id.0);
+    let mut out = vec![pose.pose.x, pose.pose.y];
+    out.extend(landmarks.iter().flat_map(|l| [l.position.x, l.position.y]));
+    Some(out)
+}
+
+/// Check 2: on the linear-Gaussian `classroom` world the EKF mean is the exact posterior mean,
+/// so FastSLAM 2.0 with many particles must agree with it within the Monte Carlo error. Runs
+/// `runs` independent seeds of `particles` particles on one log; for every coordinate (final
+/// pose position, each landmark) the mean difference to the EKF over the runs is tested with
+/// Student's t on `runs - 1` degrees of freedom at family-wise level 1% (Bonferroni over the
+/// coordinates): `|mean d| <= t_q s / sqrt(runs)`, `s` the spread of the runs.
+pub fn fastslam_linear_mean(particles: usize, runs: u64) -> CheckResult {
+    let name = format!("FastSLAM 2.0 mean = EKF mean (classroom, {particles} particles, {runs} runs)");
+    let result = (|| -> Result<(f64, f64, f64), BoxError> {
+        let log = Scenario::Classroom.generate(0)?;
+        let mut ekf = EkfSlam::from_log(&log, Box::new(KnownIds), EkfConfig::default())?;
+        let reference = ekf_means(&run_log(&mut ekf, &log)?).ok_or("the EKF gave no pose")?;
+        let known: AssociatorFactory = Arc::new(|_| Box::new(KnownIds));
+        let mut differences: Vec<Vec<f64>> = Vec::new();
+        for seed in 0..runs {
+            let mut f = FastSlam::for_log(&log, FastSlamConfig::new(Variant::V2, particles, seed), known.clone())?;
+            run_log(&mut f, &log)?;
+            let mean = fastslam_mean(&f)?;
+            if mean.len() != reference.len() {
+                return Err(format!("FastSLAM has {} numbers, the EKF {}", mean.len(), reference.len()).into());
+            }
+            differences.push(mean.iter().zip(&reference).map(|(a, b)| a - b).collect());
+        }
+        let n = runs as f64;
+        let coordinates = reference.len();
+        let t = StudentsT::new(0.0, 1.0, n - 1.0)?.inverse_cdf(1.0 - 0.005 / coordinates as f64);
+        let (mut worst_ratio, mut worst_difference, mut bound_at_worst) = (0.0f64, 0.0, 0.0);
+        for c in 0..coordinates {
+            let d: Vec<f64> = differences.iter().map(|run| run[c]).collect();
+            let mean = d.iter().sum::<f64>() / n;
+            let spread = (d.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+            let bound = t * spread / n.sqrt();
+            let ratio = mean.abs() / bound.max(f64::MIN_POSITIVE);
+            if ratio > worst_ratio {
+                (worst_ratio, worst_difference, bound_at_worst) = (ratio, mean.abs(), bound);
+            }
+        }
+        Ok((worst_ratio, worst_difference, bound_at_worst))
+    })();
+    match result {
+        Ok((ratio, difference, bound)) => row(
+            name,
+            "|mean diff| <= t * s / sqrt(runs)",
+            format!("worst {difference:.2e} m vs bound {bound:.2e} m"),
+            ratio <= 1.0,
+        ),
+        Err(e) => failed(name, e),
+    }
+}
+
+/// Check 4 (consistency): the EKF's average pose NEES over `runs` Monte Carlo runs of `loop`
+/// (known ids) lies inside the two-sided 95% chi-square band of a 3-dof NEES averaged over
+/// `runs` runs (Bar-Shalom, Li & Kirubarajan 2001, sec. 5.4); the first step is left out (its
+/// covariance is rank 2).
+pub fn ekf_loop_nees(runs: u64) -> CheckResult {
+    let name = format!("EKF on loop: average pose NEES ({runs} runs)");
+    let result = (|| -> Result<slam::sim::metrics::Consistency, BoxError> {
+        let mut values = Vec::new();
+        for seed in 0..runs {
+            let log = Scenario::Loop.generate(5000 + seed)?;
+            let mut ekf = EkfSlam::from_log(&log, Box::new(KnownIds), EkfConfig::default())?;
+            let estimate = run_log(&mut ekf, &log)?;
+            let truth = &log.truth.as_ref().ok_or("loop has no truth")?.poses;
+            let mut run = Vec::new();
+            for (e, t) in estimate.poses.iter().zip(truth).skip(2) {
+                let heading = t.heading.ok_or("loop truth has no heading")?;
+                let covariance = e.covariance.ok_or("EKF pose without covariance")?;
+                let truth = slam::core::Pose2::new(t.position.x, t.position.y, heading);
+                run.push(pose_nees(&e.pose, &covariance, &truth)?);
+            }
+            values.push(run);
+        }
+        Ok(consistency(&values, 3)?)
+    })();
+    match result {
+        Ok(c) => row(
+            name,
+            format!("in [{:.3}, {:.3}]", c.bounds.lower, c.bounds.upper),
+            format!(
+                "{:.3} ({:.0}% of steps inside)",
+                c.overall_mean,
+                100.0 * c.fraction_inside
+            ),
+            c.bounds.contains(c.overall_mean),
+        ),
+        Err(e) => failed(name, e),
+    }
 }
 
 /// Check 4: every back end on `loop` (known ids) below its ATE bound.

@@ -41,8 +41,13 @@ fn verify(full: bool) -> ExitCode {
     )];
     let seeds = if full { 10 } else { 2 };
     results.push(checks::linear_gaussian_equivalence(if full { 20 } else { 3 }));
+    results.push(checks::fastslam_linear_mean(
+        if full { 4000 } else { 2000 },
+        if full { 20 } else { 8 },
+    ));
     results.extend(checks::association_invariance());
     results.extend(checks::loop_accuracy(seeds));
+    results.push(checks::ekf_loop_nees(if full { 50 } else { 20 }));
     results.push(checks::tum_round_trip());
     results.extend(checks::reference_optima());
     if full {
