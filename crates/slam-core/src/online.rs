@@ -130,7 +130,7 @@ pub trait Checkpoint: OnlineSlam + Sized {
 }
 
 /// Object-safe form of [`Checkpoint`]'s saving half, for code that holds a back end as a
-/// trait object (the command line's `--save-state`).
+/// trait object (`Box<dyn DynCheckpoint>`) and saves whichever back end it runs.
 pub trait DynCheckpoint: DynOnlineSlam {
     /// See [`Checkpoint::steps_done`].
     fn dyn_steps_done(&self) -> u64;
