@@ -118,7 +118,7 @@ fn files_of_another_version_or_strategy_are_refused() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("`known`") && err.contains("`jcbb`"), "{err}");
-    let newer = text.replacen("\"version\":1", "\"version\":3", 1);
+    let newer = text.replacen("\"version\":2", "\"version\":3", 1);
     let err = GraphSlam::resume_bytes(newer.as_bytes(), "g.json", by_name("known", 0).unwrap())
         .unwrap_err()
         .to_string();

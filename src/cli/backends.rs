@@ -13,6 +13,9 @@ pub struct BackendOptions {
     pub seed: u64,
     /// Number of particles of the FastSLAM back ends.
     pub particles: usize,
+    /// Re-solve interval of the graph back end, in steps; `None`: [`slam::graph::online::ONLINE_SOLVE_EVERY`]
+    /// when association is unknown, a single solve at the end with known ids.
+    pub solve_every: Option<usize>,
 }
 
 impl Default for BackendOptions {
@@ -21,6 +24,7 @@ impl Default for BackendOptions {
             assoc: None,
             seed: 0,
             particles: DEFAULT_PARTICLES,
+            solve_every: None,
         }
     }
 }
@@ -36,6 +40,26 @@ impl BackendOptions {
     pub fn associator(&self) -> Result<Box<dyn slam::assoc::Associator>, String> {
         slam::assoc::by_name(self.assoc.as_deref().unwrap_or("known"), self.seed).map_err(|e| e.to_string())
     }
+
+    /// The graph back end's settings: [`BackendOptions::solve_every`], or
+    /// [`slam::graph::online::ONLINE_SOLVE_EVERY`] when association is unknown; with an
+    /// unknown association it also re-solves after every loop closure and gates with the
+    /// drift since each landmark was last seen.
+    pub fn graph_config(&self) -> slam::graph::online::GraphSlamConfig {
+        let unknown = self.assoc.as_deref().is_some_and(|a| a != "known");
+        slam::graph::online::GraphSlamConfig {
+            solve_every: self
+                .solve_every
+                .or(unknown.then_some(slam::graph::online::ONLINE_SOLVE_EVERY)),
+            solve_on_loop_closure: unknown,
+            gating: if unknown {
+                slam::graph::online::Gating::SinceLastSighting
+            } else {
+                slam::graph::online::Gating::SinceLastSolve
+            },
+            ..slam::graph::online::GraphSlamConfig::default()
+        }
+    }
 }
 
 /// The names [`build`] accepts.
@@ -50,13 +74,9 @@ pub fn build(name: &str, log: &Log, options: &BackendOptions) -> Result<Box<dyn 
             .map_err(|e| e.to_string()),
         "fastslam1" => fastslam(slam::fastslam::Variant::V1, log, options),
         "fastslam2" => fastslam(slam::fastslam::Variant::V2, log, options),
-        "graph" => slam::graph::online::GraphSlam::for_log(
-            log,
-            options.associator()?,
-            slam::graph::online::GraphSlamConfig::default(),
-        )
-        .map(|g| Box::new(g) as Box<dyn DynOnlineSlam>)
-        .map_err(|e| e.to_string()),
+        "graph" => slam::graph::online::GraphSlam::for_log(log, options.associator()?, options.graph_config())
+            .map(|g| Box::new(g) as Box<dyn DynOnlineSlam>)
+            .map_err(|e| e.to_string()),
         other => Err(format!("unknown back end `{other}` (known: {})", BACKENDS.join(", "))),
     }
 }

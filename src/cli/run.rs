@@ -1,5 +1,5 @@
 //! `slam run --backend NAME (--scenario NAME | --dataset KIND[:PATH]) [--seed N] [--out DIR]
-//! [--json]`: run a back end over a log, print its metrics, optionally write the estimate
+//! [--solve-every K] [--json]`: run a back end over a log, print its metrics, optionally write the estimate
 //! (JSON, CSV), the TUM trajectories and an SVG plot.
 
 use std::path::{Path, PathBuf};
@@ -24,6 +24,10 @@ pub struct Args {
     /// Particles of the FastSLAM back ends.
     #[arg(long, default_value_t = backends::DEFAULT_PARTICLES)]
     pub particles: usize,
+    /// Graph back end: re-solve the whole graph every K steps (default: 1000 with an
+    /// unknown association, once at the end with known ids).
+    #[arg(long, value_name = "K", value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
+    pub solve_every: Option<usize>,
     /// The log to process.
     #[command(flatten)]
     pub input: Input,
@@ -43,6 +47,7 @@ pub fn execute(args: &Args) -> Result<(), String> {
         assoc: args.assoc.clone(),
         seed: args.input.seed,
         particles: args.particles,
+        solve_every: args.solve_every,
     };
     let mut slam = backends::build(&args.backend, &log, &options)?;
     let started = Instant::now();

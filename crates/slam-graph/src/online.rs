@@ -7,10 +7,19 @@
 //! to its second argument). Every observation becomes a landmark factor through the
 //! measurement model; new landmarks are initialized from the inverse model. Association
 //! goes through [`slam_assoc::Associator`], with each landmark's predicted measurement and an
-//! innovation covariance `S = H_l Sigma_l H_l^T + H_x P H_x^T + Q`, where `Sigma_l` is the
-//! landmark's information accumulated from its observations (pose held fixed) and `P` the
-//! odometry covariance accumulated since the last solve. This is the GraphSLAM of Thrun &
-//! Montemerlo (IJRR 2006) with the sparse nonlinear solver of this crate.
+//! innovation covariance `S = H_l Sigma_l H_l^T + H_x P_{j->k} H_x^T + Q`. `Sigma_l` is the
+//! inverse of the landmark's information `sum J_l^T Q^-1 J_l` over its observations (pose
+//! held fixed); between two solves each associated observation also moves the landmark's
+//! value by that 2x2 EKF update (`K = Sigma_l H_l^T S_l^-1`, `S_l = H_l Sigma_l H_l^T + Q`,
+//! the landmark update of FastSLAM, Montemerlo et al., AAAI 2002), so that the value always
+//! reflects the information it is gated with. `P_{j->k}` is the odometry-only covariance of
+//! the current pose `k` given the pose `j` of the landmark's last observation before the
+//! last solve (its first one when it is younger), from a
+//! dead-reckoned chain kept beside the estimate, so that a landmark last seen thousands of
+//! steps ago (a loop closure) is gated with the drift accumulated since. This is the
+//! GraphSLAM of Thrun & Montemerlo (IJRR 25(5/6), 2006), whose correspondence test (section
+//! 3.5, eq. 25) uses the marginal covariance of the pose relative to the landmark, with the
+//! sparse nonlinear solver of this crate.
 //!
 //! The whole graph is solved by Levenberg-Marquardt when the estimate is asked for (batch);
 //! with [`GraphSlamConfig::solve_every`] it is also re-solved every k steps from the
@@ -35,8 +44,12 @@ use crate::optimizer::{GaussNewton, LevenbergMarquardt, OptimizerParams};
 use crate::robust::RobustKernel;
 use crate::values::Values;
 
+mod chain;
 mod checkpoint;
+mod joint;
+use chain::ChainPose;
 pub use checkpoint::GraphSlamCheckpoint;
+use joint::{CandidateTerms, RelativeInnovation};
 
 /// Which nonlinear least-squares method solves the graph.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -47,6 +60,24 @@ pub enum Solver {
     GaussNewton,
     /// Levenberg-Marquardt: damped steps, safer from a poor initialization.
     LevenbergMarquardt,
+}
+
+/// Steps between two solves suggested for an unknown association (the `slam` command's
+/// default then): the front end gates against the map of the last solve, so loops close
+/// against a corrected map. Measured on Victoria Park (`tests/graph_victoria_park.rs`).
+pub const ONLINE_SOLVE_EVERY: usize = 1000;
+
+/// Which pose `j` the drift term `H_x P_{j->k} H_x^T` of the association gate starts from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Gating {
+    /// The pose of the last solve, for every landmark: the odometry since the map was last
+    /// corrected. Tight; a landmark last seen long before the last solve (a loop closure)
+    /// may be gated with too small an `S`.
+    SinceLastSolve,
+    /// Each landmark's own anchor, its last observation before the last solve (see the
+    /// module documentation): the drift since it was last in view. Conservative: loop
+    /// closures solved in between do not shrink it.
+    SinceLastSighting,
 }
 
 /// Settings of the graph front end.
@@ -64,6 +95,13 @@ pub struct GraphSlamConfig {
     /// models with an exactly known component (e.g. world translation never turns) still
     /// give a finite information.
     pub odometry_floor: f64,
+    /// Also re-solve right after a step that closes a loop: one that associates an
+    /// observation with a landmark whose drift term `H_x P_{j->k} H_x^T` has a larger trace
+    /// than the measurement noise `Q` (the odometry since its last sighting is less certain
+    /// than the sensor), so that the next observations are gated from the corrected pose.
+    pub solve_on_loop_closure: bool,
+    /// Where the gate's drift term starts.
+    pub gating: Gating,
 }
 
 impl Default for GraphSlamConfig {
@@ -74,6 +112,8 @@ impl Default for GraphSlamConfig {
             solve_every: None,
             robust: None,
             odometry_floor: 1e-9,
+            solve_on_loop_closure: false,
+            gating: Gating::SinceLastSolve,
         }
     }
 }
@@ -81,6 +121,29 @@ impl Default for GraphSlamConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 struct LandmarkState {
     key: PointKey,
+    id: Option<LandmarkId>,
+    /// `Sigma_l^-1 = sum J_l^T Q^-1 J_l` over every observation so far.
+    information: Matrix2<f64>,
+    /// Chain pose of the last observation before the last solve, or of the first one
+    /// for a landmark made since (gating's `j`): the value moved by later observations
+    /// (pose held fixed) is only as good as the drift since then.
+    anchor: ChainPose,
+    /// Chain pose of the last observation; the anchor from the next solve on.
+    last_seen: ChainPose,
+}
+
+/// A landmark's value and information after one step's observations of it.
+#[derive(Debug)]
+struct LandmarkUpdate {
+    index: usize,
+    position: Point2,
+    information: Matrix2<f64>,
+}
+
+/// A landmark made by one step.
+#[derive(Debug)]
+struct NewLandmark {
+    position: Point2,
     id: Option<LandmarkId>,
     information: Matrix2<f64>,
 }
@@ -95,7 +158,10 @@ pub struct GraphSlam {
     values: Values,
     times: Vec<f64>,
     landmarks: Vec<LandmarkState>,
-    odometry_covariance: Matrix3<f64>,
+    /// The dead-reckoned chain's current pose and covariance `D_k`.
+    chain: ChainPose,
+    /// The chain pose of the last successful online solve (the start before the first).
+    solved_at: ChainPose,
     steps_since_solve: usize,
     last_time: f64,
     /// Steps applied.
@@ -152,7 +218,8 @@ impl GraphSlam {
             values,
             times: vec![log.start_time],
             landmarks: Vec::new(),
-            odometry_covariance: Matrix3::zeros(),
+            chain: ChainPose::start(log.initial_pose),
+            solved_at: ChainPose::start(log.initial_pose),
             steps_since_solve: 0,
             last_time: log.start_time,
             steps: 0,
@@ -180,11 +247,16 @@ impl GraphSlam {
         self.values.get(key).ok_or(GraphError::MissingValue { key: key.into() })
     }
 
-    /// The between factor and the predicted pose of one control.
-    fn odometry_factor(&self, pose: &Pose2, control: &slam_core::Control) -> Result<(Factor, Pose2, Matrix3<f64>)> {
+    /// The predicted pose and world-frame state noise `R` of one control from `pose`.
+    fn motion(&self, pose: &Pose2, control: &slam_core::Control) -> Result<(Pose2, Matrix3<f64>)> {
         let core = |e: slam_core::CoreError| invalid("control", e.to_string());
         let predicted = self.motion.predict(pose, control).map_err(core)?;
-        let r = self.motion.state_noise(pose, control).map_err(core)?;
+        Ok((predicted, self.motion.state_noise(pose, control).map_err(core)?))
+    }
+
+    /// The between factor and the predicted pose of one control.
+    fn odometry_factor(&self, pose: &Pose2, control: &slam_core::Control) -> Result<(Factor, Pose2)> {
+        let (predicted, r) = self.motion(pose, control)?;
         let (_, _, b) = pose.between_with_jacobians(&predicted);
         let sigma = b * r * b.transpose() + Matrix3::identity() * self.config.odometry_floor;
         let info = sigma
@@ -197,7 +269,13 @@ impl GraphSlam {
             pose.between(&predicted),
             Information::pose(&sym3(&info), "odometry")?,
         )?;
-        Ok((factor, predicted, r))
+        Ok((factor, predicted))
+    }
+
+    /// The chain advanced by one control, from its own dead-reckoned pose.
+    fn advance_chain(&self, control: &slam_core::Control) -> Result<ChainPose> {
+        let (predicted, r) = self.motion(&self.chain.pose, control)?;
+        Ok(self.chain.advance(&self.chain.pose.between(&predicted), &r))
     }
 
     /// The landmark factor of one observation from pose `pose` of landmark `point`.
@@ -236,38 +314,60 @@ impl GraphSlam {
         Ok(factor.with_robust(self.config.robust))
     }
 
-    /// Candidates for association: every landmark, linearized at `pose`.
-    fn candidates(&self, pose: &Pose2, odometry_covariance: &Matrix3<f64>) -> Vec<Candidate> {
-        let q = self.measurement.noise();
-        self.landmarks
-            .iter()
-            .enumerate()
-            .filter_map(|(index, lm)| {
-                let position = self.values.get(lm.key)?;
-                let lin = self.measurement.linearize(pose, &position).ok()?;
-                let sigma_l = lm.information.try_inverse()?;
-                let s = lin.jac_landmark * sigma_l * lin.jac_landmark.transpose()
-                    + lin.jac_pose * odometry_covariance * lin.jac_pose.transpose()
-                    + q;
-                Some(Candidate {
-                    landmark: index,
-                    id: lm.id,
-                    predicted: lin.z,
-                    innovation_covariance: 0.5 * (s + s.transpose()),
-                })
-            })
-            .collect()
+    /// Candidates for association: every landmark, linearized at `pose` (the estimate of
+    /// the chain pose `chain`), with their single and joint innovation covariances
+    /// ([`joint`]).
+    fn candidates(&self, pose: &Pose2, chain: &ChainPose) -> (Vec<Candidate>, RelativeInnovation) {
+        let mut joint = RelativeInnovation {
+            chain: *chain,
+            turn: pose.theta - chain.pose.theta,
+            noise: self.measurement.noise(),
+            terms: Vec::with_capacity(self.landmarks.len()),
+        };
+        let mut candidates = Vec::with_capacity(self.landmarks.len());
+        for (index, lm) in self.landmarks.iter().enumerate() {
+            let Some(position) = self.values.get(lm.key) else {
+                continue;
+            };
+            let Ok(lin) = self.measurement.linearize(pose, &position) else {
+                continue;
+            };
+            let Some(sigma_l) = lm.information.try_inverse() else {
+                continue;
+            };
+            joint.terms.push(CandidateTerms {
+                jac_pose: lin.jac_pose,
+                landmark: lin.jac_landmark * sigma_l * lin.jac_landmark.transpose(),
+                anchor: match self.config.gating {
+                    Gating::SinceLastSolve => self.solved_at,
+                    Gating::SinceLastSighting => lm.anchor,
+                },
+            });
+            candidates.push(Candidate {
+                landmark: index,
+                id: lm.id,
+                predicted: lin.z,
+                innovation_covariance: joint.innovation_covariance(candidates.len()),
+            });
+        }
+        (candidates, joint)
     }
 
     /// Solve the whole graph from the current values.
+    /// A solve that ends above its starting cost (Gauss-Newton diverging on a stiff or
+    /// badly initialized graph) gives back the starting values.
     fn solve(&self, values: Values) -> Result<Values> {
         let result = match self.config.solver {
-            Solver::GaussNewton => GaussNewton::new(self.config.optimizer).optimize(&self.graph, values)?,
+            Solver::GaussNewton => GaussNewton::new(self.config.optimizer).optimize(&self.graph, values.clone())?,
             Solver::LevenbergMarquardt => {
-                LevenbergMarquardt::new(self.config.optimizer).optimize(&self.graph, values)?
+                LevenbergMarquardt::new(self.config.optimizer).optimize(&self.graph, values.clone())?
             }
         };
-        Ok(result.values)
+        Ok(if result.final_cost <= result.initial_cost {
+            result.values
+        } else {
+            values
+        })
     }
 
     /// Everything one step adds, computed without touching the graph, so that a step that
@@ -275,66 +375,104 @@ impl GraphSlam {
     fn plan(&mut self, step: &Step) -> Result<Plan> {
         step.validate_with(&self.motion, self.last_time)
             .map_err(|e| invalid("step", e.to_string()))?;
-        let mut plan = Plan::default();
+        let mut plan = Plan {
+            factors: Vec::new(),
+            new_pose: None,
+            new_landmarks: Vec::new(),
+            updates: Vec::new(),
+            chain: self.chain,
+            closes_loop: false,
+        };
         let mut pose = self.current_pose()?;
         let mut pose_key = self.current_key();
-        let mut odometry_covariance = self.odometry_covariance;
         if let Some(control) = &step.control {
-            let (factor, predicted, r) = self.odometry_factor(&pose, control)?;
+            let (factor, predicted) = self.odometry_factor(&pose, control)?;
             plan.factors.push(factor);
-            let (_, j_a, _) = pose.compose_with_jacobians(&pose.between(&predicted));
-            odometry_covariance = j_a * odometry_covariance * j_a.transpose() + r;
+            plan.chain = self.advance_chain(control)?;
             pose = predicted;
             pose_key = PoseKey(pose_key.0 + 1);
             plan.new_pose = Some(predicted);
         }
-        plan.odometry_covariance = odometry_covariance;
         if step.observations.is_empty() {
             return Ok(plan);
         }
-        let candidates = self.candidates(&pose, &odometry_covariance);
+        let (candidates, joint) = self.candidates(&pose, &plan.chain);
         let problem = AssociationProblem {
             observations: &step.observations,
             candidates: &candidates,
             model: &self.measurement,
-            joint: None,
+            joint: Some(&joint),
         };
         let decisions = self
             .associator
             .associate(&problem)
             .map_err(|e| invalid("association", e.to_string()))?;
+        let noise = self.measurement.noise().trace();
+        plan.closes_loop = decisions.iter().any(|d| match d {
+            Association::Landmark(index) => candidates
+                .binary_search_by_key(index, |c| c.landmark)
+                .is_ok_and(|c| joint.drift(c).trace() > noise),
+            _ => false,
+        });
         let q_inv = self
             .measurement
             .noise()
             .try_inverse()
             .ok_or_else(|| invalid("measurement noise", "not invertible"))?;
+        let linearize = |position: &Point2| {
+            self.measurement
+                .linearize(&pose, position)
+                .map_err(|e| invalid("observation", e.to_string()))
+        };
         for (o, decision) in step.observations.iter().zip(decisions) {
-            let (index, position) = match decision {
+            let index = match decision {
                 Association::Rejected => continue,
                 Association::Landmark(index) => {
-                    let key = self.landmarks[index].key;
-                    (
+                    let (position, information) = match plan.updates.iter().find(|u| u.index == index) {
+                        Some(u) => (u.position, u.information),
+                        None => {
+                            let lm = &self.landmarks[index];
+                            let position = self
+                                .values
+                                .get(lm.key)
+                                .ok_or(GraphError::MissingValue { key: lm.key.into() })?;
+                            (position, lm.information)
+                        }
+                    };
+                    let lin = linearize(&position)?;
+                    let sigma = information
+                        .try_inverse()
+                        .ok_or_else(|| invalid("landmark information", "not invertible"))?;
+                    let s = lin.jac_landmark * sigma * lin.jac_landmark.transpose() + self.measurement.noise();
+                    let gain = sigma
+                        * lin.jac_landmark.transpose()
+                        * s.try_inverse()
+                            .ok_or_else(|| invalid("innovation covariance", "not invertible"))?;
+                    let update = LandmarkUpdate {
                         index,
-                        self.values
-                            .get(key)
-                            .ok_or(GraphError::MissingValue { key: key.into() })?,
-                    )
+                        position: position + gain * self.measurement.innovation(&o.z, &lin.z),
+                        information: information + lin.jac_landmark.transpose() * q_inv * lin.jac_landmark,
+                    };
+                    match plan.updates.iter_mut().find(|u| u.index == index) {
+                        Some(u) => *u = update,
+                        None => plan.updates.push(update),
+                    }
+                    index
                 }
                 Association::New => {
                     let inv = self
                         .measurement
                         .inverse(&pose, &o.z)
                         .map_err(|e| invalid("observation", e.to_string()))?;
-                    plan.new_landmarks.push((inv.landmark, o.id));
-                    (self.landmarks.len() + plan.new_landmarks.len() - 1, inv.landmark)
+                    let jac = linearize(&inv.landmark)?.jac_landmark;
+                    plan.new_landmarks.push(NewLandmark {
+                        position: inv.landmark,
+                        id: o.id,
+                        information: jac.transpose() * q_inv * jac,
+                    });
+                    self.landmarks.len() + plan.new_landmarks.len() - 1
                 }
             };
-            let lin = self
-                .measurement
-                .linearize(&pose, &position)
-                .map_err(|e| invalid("observation", e.to_string()))?;
-            plan.information
-                .push((index, lin.jac_landmark.transpose() * q_inv * lin.jac_landmark));
             plan.factors
                 .push(self.landmark_factor(pose_key, PointKey(index as u64), &o.z)?);
         }
@@ -348,34 +486,42 @@ impl GraphSlam {
             self.values.insert(key, pose);
             self.times.push(step.time);
         }
-        for (position, id) in plan.new_landmarks {
+        for new in plan.new_landmarks {
             let key = PointKey(self.landmarks.len() as u64);
-            self.values.insert(key, position);
+            self.values.insert(key, new.position);
             self.landmarks.push(LandmarkState {
                 key,
-                id,
-                information: Matrix2::zeros(),
+                id: new.id,
+                information: new.information,
+                anchor: plan.chain,
+                last_seen: plan.chain,
             });
         }
-        for (index, info) in plan.information {
-            if let Some(lm) = self.landmarks.get_mut(index) {
-                lm.information += info;
+        for update in plan.updates {
+            if let Some(lm) = self.landmarks.get_mut(update.index) {
+                self.values.insert(lm.key, update.position);
+                lm.information = update.information;
+                lm.last_seen = plan.chain;
             }
         }
         for factor in plan.factors {
             self.graph.add_factor(factor);
         }
-        self.odometry_covariance = plan.odometry_covariance;
+        self.chain = plan.chain;
         self.last_time = step.time;
         self.steps += 1;
         self.steps_since_solve += 1;
+        let closure = self.config.solve_on_loop_closure && plan.closes_loop;
         if let Some(k) = self.config.solve_every
-            && self.steps_since_solve >= k.max(1)
+            && (closure || self.steps_since_solve >= k.max(1))
         {
             // A failed intermediate solve keeps the unsolved values; the next one retries.
             if let Ok(values) = self.solve(self.values.clone()) {
                 self.values = values;
-                self.odometry_covariance = Matrix3::zeros();
+                for lm in &mut self.landmarks {
+                    lm.anchor = lm.last_seen;
+                }
+                self.solved_at = self.chain;
             }
             self.steps_since_solve = 0;
         }
@@ -399,13 +545,17 @@ impl GraphSlam {
 }
 
 /// What one step adds to the graph.
-#[derive(Debug, Default)]
+#[derive(Debug)]
 struct Plan {
     factors: Vec<Factor>,
     new_pose: Option<Pose2>,
-    new_landmarks: Vec<(Point2, Option<LandmarkId>)>,
-    information: Vec<(usize, Matrix2<f64>)>,
-    odometry_covariance: Matrix3<f64>,
+    new_landmarks: Vec<NewLandmark>,
+    /// Existing landmarks observed, after the step's observations of them.
+    updates: Vec<LandmarkUpdate>,
+    /// The chain after the step.
+    chain: ChainPose,
+    /// Whether an observation was associated across a loop ([`GraphSlamConfig::solve_on_loop_closure`]).
+    closes_loop: bool,
 }
 
 fn sym3(m: &Matrix3<f64>) -> Matrix3<f64> {

@@ -1,17 +1,16 @@
 //! Saving and resuming the graph front end ([`slam_core::Checkpoint`]): the factor graph,
-//! the values, the front end's bookkeeping (pose times, landmark information, accumulated
-//! odometry covariance, steps since the last solve), the cached batch solution and the
+//! the values, the front end's bookkeeping (pose times, landmark information and gating
+//! anchors, the dead-reckoned chain with its covariance, steps since the last solve), the cached batch solution and the
 //! association strategy's own state. The strategy object is passed back in on resume and
 //! checked by name; every factor is re-validated on the way in.
 
 use std::sync::Mutex;
 
-use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};
 use slam_assoc::{Associator, AssociatorState};
 use slam_core::{Checkpoint, CoreError, MeasurementModel, MeasurementModelKind, MotionModel, MotionModelKind};
 
-use super::{GraphSlam, GraphSlamConfig, LandmarkState};
+use super::{ChainPose, GraphSlam, GraphSlamConfig, LandmarkState};
 use crate::error::{GraphError, Result};
 use crate::factor::Factor;
 use crate::graph::Graph;
@@ -30,7 +29,8 @@ pub struct GraphSlamCheckpoint {
     values: Values,
     times: Vec<f64>,
     landmarks: Vec<LandmarkState>,
-    odometry_covariance: Matrix3<f64>,
+    chain: ChainPose,
+    solved_at: ChainPose,
     steps_since_solve: usize,
     last_time: f64,
     steps: u64,
@@ -81,7 +81,7 @@ impl Checkpoint for GraphSlam {
     /// The association strategy, rebuilt (e.g. by [`slam_assoc::by_name`]) with the name it
     /// had when saved.
     type Resources = Box<dyn Associator>;
-    const STATE_VERSION: u32 = 1;
+    const STATE_VERSION: u32 = 2;
     const BACKENDS: &'static [&'static str] = &["graph"];
 
     fn steps_done(&self) -> u64 {
@@ -104,7 +104,8 @@ impl Checkpoint for GraphSlam {
             values: self.values.clone(),
             times: self.times.clone(),
             landmarks: self.landmarks.clone(),
-            odometry_covariance: self.odometry_covariance,
+            chain: self.chain,
+            solved_at: self.solved_at,
             steps_since_solve: self.steps_since_solve,
             last_time: self.last_time,
             steps: self.steps,
@@ -133,7 +134,8 @@ impl Checkpoint for GraphSlam {
             values: saved.values,
             times: saved.times,
             landmarks: saved.landmarks,
-            odometry_covariance: saved.odometry_covariance,
+            chain: saved.chain,
+            solved_at: saved.solved_at,
             steps_since_solve: saved.steps_since_solve,
             last_time: saved.last_time,
             steps: saved.steps,

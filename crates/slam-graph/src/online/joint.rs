@@ -1,0 +1,153 @@
+//! Innovation covariances of the graph front end's association, single and joint.
+//!
+//! Candidate `c` (a landmark whose value reflects observations up to chain pose `j_c`) is
+//! predicted from the current pose `k` with Jacobians `H_x,c` (pose) and `H_l,c` (landmark).
+//! Its error is that of the landmark relative to pose `j_c` (`Sigma_l,c`, landmarks taken
+//! as independent) plus the odometry error of pose `k` relative to pose `j_c`,
+//! `e_c = sum_{i in (j_c, k]} Phi_{k,i} w_i` (see [`super::chain`]). Two such errors share
+//! the increments after the later anchor, so `Cov(e_a, e_b) = P_{max(j_a, j_b)->k}`, and the
+//! joint innovation covariance of pairings `(i_a, c_a)` has the blocks
+//! `S_ab = H_x,a P_{max(j_a, j_b)->k} H_x,b^T + [c_a = c_b] H_l Sigma_l H_l^T + [a = b] Q`
+//! (the joint compatibility test of Neira & Tardos, IEEE T-RA 17(6), 2001, eq. 9, with the
+//! pose-landmark correlations of GraphSLAM's marginal, Thrun & Montemerlo 2006 eq. 25).
+
+use nalgebra::{DMatrix, Matrix2, Matrix2x3, Matrix3};
+use slam_assoc::{JointInnovation, Pairing};
+
+use super::chain::{ChainPose, rotated};
+
+/// What one candidate landmark contributes to the innovation covariances.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct CandidateTerms {
+    /// `H_x`, the measurement Jacobian with respect to the current pose.
+    pub jac_pose: Matrix2x3<f64>,
+    /// `H_l Sigma_l H_l^T`.
+    pub landmark: Matrix2<f64>,
+    /// The chain pose `j` its value is relative to.
+    pub anchor: ChainPose,
+}
+
+/// The innovation covariances of one step's candidates (see the module documentation).
+#[derive(Debug, Clone)]
+pub(crate) struct RelativeInnovation {
+    /// The chain at the current pose `k`.
+    pub chain: ChainPose,
+    /// The estimate's heading minus the chain's at `k`: `P_{j->k}` is turned by it.
+    pub turn: f64,
+    /// The measurement noise `Q`.
+    pub noise: Matrix2<f64>,
+    /// One entry per candidate, in the candidates' order.
+    pub terms: Vec<CandidateTerms>,
+}
+
+impl RelativeInnovation {
+    /// `P_{j->k}` in the estimate's frame.
+    fn pose_covariance_since(&self, anchor: &ChainPose) -> Matrix3<f64> {
+        rotated(&self.chain.covariance_since(anchor), self.turn)
+    }
+
+    /// The block `S_ab` of candidates `a` and `b`; `same` when both are one pairing.
+    fn block(&self, a: usize, b: usize, same: bool) -> Matrix2<f64> {
+        let (ta, tb) = (&self.terms[a], &self.terms[b]);
+        let later = if ta.anchor.index >= tb.anchor.index {
+            &ta.anchor
+        } else {
+            &tb.anchor
+        };
+        let mut s = ta.jac_pose * self.pose_covariance_since(later) * tb.jac_pose.transpose();
+        if a == b {
+            s += ta.landmark;
+        }
+        if same {
+            s += self.noise;
+        }
+        s
+    }
+
+    /// `H_x P_{j_c->k} H_x^T`, the part of candidate `c`'s innovation covariance due to the
+    /// odometry since its last observation.
+    pub fn drift(&self, c: usize) -> Matrix2<f64> {
+        let t = &self.terms[c];
+        t.jac_pose * self.pose_covariance_since(&t.anchor) * t.jac_pose.transpose()
+    }
+
+    /// `S_c = H_x P_{j_c->k} H_x^T + H_l Sigma_l H_l^T + Q` of candidate `c`, symmetrized.
+    pub fn innovation_covariance(&self, c: usize) -> Matrix2<f64> {
+        let s = self.block(c, c, true);
+        0.5 * (s + s.transpose())
+    }
+}
+
+impl JointInnovation for RelativeInnovation {
+    fn joint_innovation_covariance(&self, pairings: &[Pairing]) -> DMatrix<f64> {
+        let n = pairings.len();
+        let mut s = DMatrix::zeros(2 * n, 2 * n);
+        for (a, pa) in pairings.iter().enumerate() {
+            for (b, pb) in pairings.iter().enumerate().skip(a) {
+                let block = if a == b {
+                    self.innovation_covariance(pa.candidate)
+                } else {
+                    self.block(pa.candidate, pb.candidate, false)
+                };
+                s.fixed_view_mut::<2, 2>(2 * a, 2 * b).copy_from(&block);
+                s.fixed_view_mut::<2, 2>(2 * b, 2 * a).copy_from(&block.transpose());
+            }
+        }
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use slam_core::Pose2;
+
+    fn terms(anchor: ChainPose, k: f64) -> CandidateTerms {
+        CandidateTerms {
+            jac_pose: Matrix2x3::new(-0.8, -0.6, 0.0, 0.03 * k, -0.04, -1.0),
+            landmark: Matrix2::new(0.2, 0.01, 0.01, 0.001) * k,
+            anchor,
+        }
+    }
+
+    #[test]
+    fn the_joint_matrix_has_the_single_covariances_on_its_diagonal_and_shares_the_later_stretch() {
+        let noise = Matrix3::from_diagonal(&nalgebra::Vector3::new(0.01, 0.002, 1e-4));
+        let step = Pose2::new(1.0, 0.1, 0.05);
+        let mut chain = ChainPose::start(Pose2::new(0.0, 0.0, 0.2));
+        let mut anchors = Vec::new();
+        for k in 0..30 {
+            chain = chain.advance(&step, &noise);
+            if k % 10 == 4 {
+                anchors.push(chain);
+            }
+        }
+        let joint = RelativeInnovation {
+            chain,
+            turn: 0.3,
+            noise: Matrix2::from_diagonal(&nalgebra::Vector2::new(1.0, 4e-4)),
+            terms: anchors
+                .iter()
+                .enumerate()
+                .map(|(i, a)| terms(*a, i as f64 + 1.0))
+                .collect(),
+        };
+        let pairings: Vec<Pairing> = (0..3)
+            .map(|c| Pairing {
+                observation: 2 - c,
+                candidate: c,
+            })
+            .collect();
+        let s = joint.joint_innovation_covariance(&pairings);
+        for c in 0..3 {
+            let diag = s.fixed_view::<2, 2>(2 * c, 2 * c).into_owned();
+            assert!((diag - joint.innovation_covariance(c)).abs().max() < 1e-12);
+        }
+        // Candidates 0 (anchor at pose 5) and 2 (pose 25) share the drift after pose 25.
+        let shared = rotated(&chain.covariance_since(&anchors[2]), 0.3);
+        let expected = joint.terms[0].jac_pose * shared * joint.terms[2].jac_pose.transpose();
+        assert!((s.fixed_view::<2, 2>(0, 4).into_owned() - expected).abs().max() < 1e-12);
+        assert!((&s - s.transpose()).abs().max() < 1e-12);
+        assert!(s.clone().cholesky().is_some(), "{s}");
+    }
+}
