@@ -1,82 +1,87 @@
-//! FastSLAM scaling on the `city` scenario: time per step and map memory with M = 100
-//! particles for n = 10^3, 10^4 and 10^5 landmarks (known ids), and the cost of the spatial
-//! candidate index with unknown ids.
+//! FastSLAM scaling on the `city` scenario: time per step and map memory with M particles
+//! for 10^3, 10^4 and 10^5 landmarks (issue: logarithmic growth, memory far below M full
+//! copies thanks to the shared persistent tree of Montemerlo et al., AAAI 2002, sec. 4).
 //!
-//! `cargo run --release --example fastslam_scaling [-- N1 N2 ...]`
+//! `cargo run --release --example fastslam_scaling [-- --sizes 1000,10000,100000]
+//! [--particles 100] [--unknown]`
 //!
-//! For each n the whole route is driven; the reported step time is the mean over the last
-//! 10% of the steps, when the map holds (nearly) every landmark. Memory is that of the
-//! particles' landmark trees, shared nodes counted once, against M full copies.
+//! Known ids find a landmark by key in the particle's tree (O(log n)); `--unknown` strips
+//! the ids and uses maximum-likelihood association with candidates from the spatial grid
+//! index (cells within 5 m of the observation's inverse-model position), which is what
+//! keeps the unknown-association step independent of the map size. The step time is
+//! reported over the whole run and over its last tenth, when the map is (nearly) complete.
 
 use std::sync::Arc;
 use std::time::Instant;
 
-use slam::assoc::{KnownIds, MaximumLikelihood};
 use slam::core::OnlineSlam;
 use slam::fastslam::{AssociatorFactory, CandidateSearch, FastSlam, FastSlamConfig, Variant};
 use slam::sim::Scenario;
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let sizes: Vec<usize> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
-    let sizes = if sizes.is_empty() {
-        vec![1_000, 10_000, 100_000]
-    } else {
-        sizes
-    };
-    println!(
-        "| landmarks | steps | mapped | known ids: us/step (last 10%) | spatial+ML: us/step (last 10%) | map memory MB (shared) | M full copies MB | ratio |"
-    );
-    println!("|---:|---:|---:|---:|---:|---:|---:|---:|");
-    for n in sizes {
-        let log = Scenario::City { landmarks: n }.generate(1)?;
-        let known: AssociatorFactory = Arc::new(|_| Box::new(KnownIds));
-        let cfg = FastSlamConfig::new(Variant::V2, 100, 1);
-        let mut filter = FastSlam::for_log(&log, cfg, known)?;
-        let tail = time_tail(&mut filter, &log.steps)?;
-        let (used, full) = filter.map_memory();
-        let mapped = filter.best_particle().landmarks.len();
-
-        // Unknown ids: strip the ids, search candidates through the spatial index.
-        let mut unknown = log.clone();
-        for s in &mut unknown.steps {
-            for o in &mut s.observations {
-                o.id = None;
-            }
-        }
-        let mut cfg = FastSlamConfig::new(Variant::V2, 100, 1);
-        cfg.candidates = CandidateSearch::Spatial {
-            radius: 2.0,
-            cell_size: 4.0,
-        };
-        cfg.new_landmark_likelihood = 1e-3;
-        let strategy = MaximumLikelihood::new(1e-3)?;
-        let ml: AssociatorFactory = Arc::new(move |_| Box::new(strategy.clone()));
-        let mut filter = FastSlam::for_log(&unknown, cfg, ml)?;
-        let tail_spatial = time_tail(&mut filter, &unknown.steps)?;
-
-        let mb = |b: usize| b as f64 / (1024.0 * 1024.0);
-        println!(
-            "| {n} | {} | {mapped} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1}x |",
-            log.steps.len(),
-            tail * 1e6,
-            tail_spatial * 1e6,
-            mb(used),
-            mb(full),
-            full as f64 / used.max(1) as f64
-        );
-    }
-    Ok(())
+fn list(text: &str) -> Result<Vec<usize>, String> {
+    text.split(',')
+        .map(|s| s.trim().parse().map_err(|_| format!("`{s}` is not a size")))
+        .collect()
 }
 
-/// Run every step; return the mean wall time of the last 10% of them.
-fn time_tail(filter: &mut FastSlam, steps: &[slam::core::Step]) -> Result<f64, Box<dyn std::error::Error>> {
-    let start_tail = steps.len() - steps.len() / 10;
-    let mut t0 = Instant::now();
-    for (i, s) in steps.iter().enumerate() {
-        if i == start_tail {
-            t0 = Instant::now();
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut sizes = vec![1000, 10_000, 100_000];
+    let mut particles = 100;
+    let mut unknown = false;
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--unknown" => unknown = true,
+            "--sizes" => sizes = list(&args.next().ok_or("--sizes needs a value")?)?,
+            "--particles" => particles = args.next().ok_or("--particles needs a value")?.parse()?,
+            _ => return Err(format!("unknown option {a} (--sizes, --particles, --unknown)").into()),
         }
-        filter.step(s)?;
     }
-    Ok(t0.elapsed().as_secs_f64() / (steps.len() - start_tail).max(1) as f64)
+    let association = if unknown { "ml" } else { "known" };
+    println!(
+        "| variant | landmarks | steps | us/step (all) | us/step (last 10%) | map MiB | M full copies MiB | ratio |"
+    );
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|");
+    for variant in [Variant::V1, Variant::V2] {
+        for &n in &sizes {
+            let mut log = Scenario::City { landmarks: n }.generate(0)?;
+            let mut config = FastSlamConfig::new(variant, particles, 0);
+            if unknown {
+                for o in log.steps.iter_mut().flat_map(|s| s.observations.iter_mut()) {
+                    o.id = None;
+                }
+                config.candidates = CandidateSearch::Spatial {
+                    radius: 5.0,
+                    cell_size: 5.0,
+                };
+            }
+            let factory: AssociatorFactory = Arc::new(move |seed| {
+                slam::assoc::by_name(association, seed).unwrap_or_else(|_| Box::new(slam::assoc::KnownIds))
+            });
+            let mut filter = FastSlam::for_log(&log, config, factory)?;
+            let tail_from = log.steps.len() - log.steps.len() / 10;
+            let (mut all, mut tail) = (0.0, 0.0);
+            for (k, step) in log.steps.iter().enumerate() {
+                let t0 = Instant::now();
+                filter.step(step)?;
+                let dt = t0.elapsed().as_secs_f64();
+                all += dt;
+                if k >= tail_from {
+                    tail += dt;
+                }
+            }
+            let (used, full) = filter.map_memory();
+            let mib = |b: usize| b as f64 / (1024.0 * 1024.0);
+            println!(
+                "| {variant:?} {association} | {n} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.0}x |",
+                log.steps.len(),
+                1e6 * all / log.steps.len() as f64,
+                1e6 * tail / (log.steps.len() - tail_from) as f64,
+                mib(used),
+                mib(full),
+                full as f64 / used.max(1) as f64
+            );
+        }
+    }
+    Ok(())
 }
