@@ -8,7 +8,10 @@
 //! For each data set the outlier-free optimum is Levenberg-Marquardt from the file's
 //! vertices. Then, for each outlier fraction (relative to the number of loop closures) and
 //! seed, [`inject_outliers`] appends random loop closures and every method runs from the
-//! file's vertices; robust costs apply to loop closures only (odometry is kept as is). The
+//! file's vertices; robust costs apply to loop closures only (odometry is kept as is). GNC
+//! uses its defaults: it starts from least squares on the odometry and the loop closures
+//! that a nearby loop closure agrees with (`slam_graph::consistency`), and refits on the
+//! factors it keeps. The
 //! table gives the ATE of positions against the outlier-free optimum (median and maximum
 //! over the seeds), the mean fraction of outliers rejected and of inlier loop closures kept
 //! (a loop closure counts as rejected when its final IRLS / GNC weight is below 1/2), and

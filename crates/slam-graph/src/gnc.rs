@@ -34,6 +34,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 use statrs::distribution::{ChiSquared, ContinuousCDF};
 
+use crate::consistency::{ConsistencyParams, loop_closure_support};
 use crate::error::{GraphError, Result};
 use crate::factor::{Factor, Measurement};
 use crate::graph::{Graph, var_of};
@@ -157,6 +158,25 @@ pub fn is_loop_closure(factor: &Factor) -> bool {
     }
 }
 
+/// Where GNC starts.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum GncStart {
+    /// Yang et al.'s algorithm 1: least squares on every factor, and `mu_0` from the
+    /// largest residual of that solution (their remark 5), so the first surrogate is convex.
+    /// Many random outlier loop closures (30-50% of them on M3500) distort that solution so
+    /// far that the continuation ends in a wrong minimum.
+    LeastSquares,
+    /// Least squares on the odometry and the loop closures that a nearby loop closure
+    /// agrees with ([`crate::consistency::loop_closure_support`] > 0), the others left out;
+    /// `mu_0` from the largest residual of the robustified factors in that set, then GNC on
+    /// every factor. The start is then undistorted by outliers (random outliers have no
+    /// consistent neighbour), and the left-out loop closures are judged by their residuals
+    /// there: the pairwise-consistency screening that Kimera-RPGO runs before GNC (Rosinol
+    /// et al., ICRA 2020; Mangelson et al., ICRA 2018). Falls back to
+    /// [`GncStart::LeastSquares`] when no robustified factor has support.
+    ConsistentLoopClosures(ConsistencyParams),
+}
+
 /// Settings of [`GraduatedNonConvexity`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct GncParams {
@@ -174,6 +194,15 @@ pub struct GncParams {
     pub weight_tolerance: f64,
     /// Which factors are robustified.
     pub robustify: Robustify,
+    /// The starting solution and `mu_0`.
+    pub start: GncStart,
+    /// After the last step, least squares on the factors GNC kept (robustified factors with
+    /// weight >= 1/2 and every other factor), the others left out. GNC's decision is binary
+    /// in the limit (Yang et al., sec. IV), but at `mu = 1` the Geman-McClure cost still
+    /// down-weights inliers near the threshold, `w = (c^2 / (c^2 + s))^2`, and gives
+    /// outliers a small weight; the refit removes both biases. TLS ends with binary
+    /// weights, so the refit changes it by the weight tolerance only.
+    pub refit_inliers: bool,
     /// The Levenberg-Marquardt settings of each outer step (a few iterations suffice, the
     /// next step starts where this one stopped).
     pub inner: OptimizerParams,
@@ -192,6 +221,8 @@ impl Default for GncParams {
             relative_cost_tolerance: 1e-5,
             weight_tolerance: 1e-4,
             robustify: Robustify::LoopClosures,
+            start: GncStart::ConsistentLoopClosures(ConsistencyParams::default()),
+            refit_inliers: true,
             inner: OptimizerParams {
                 max_iterations: 10,
                 relative_tolerance: 1e-6,
@@ -205,11 +236,12 @@ impl Default for GncParams {
 /// What [`GraduatedNonConvexity::optimize`] returns.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct GncResult {
-    /// The last Levenberg-Marquardt run (its values are the GNC solution; its costs are
-    /// those of the final surrogate).
+    /// The last Levenberg-Marquardt run: the refit on the inliers when
+    /// [`GncParams::refit_inliers`] is set (its cost is their chi2), else the last GNC step
+    /// (its cost is the final surrogate's).
     pub optimization: OptimizationResult,
-    /// Per factor (graph order): the GNC weight `w_k` in `[0, 1]` at the solution; 1 for
-    /// factors that are not robustified.
+    /// Per factor (graph order): the GNC weight `w_k` in `[0, 1]` at the last GNC step
+    /// (before any refit); 1 for factors that are not robustified.
     pub weights: Vec<f64>,
     /// Per factor: whether it was robustified.
     pub robustified: Vec<bool>,
@@ -265,6 +297,18 @@ pub fn squared_errors(graph: &Graph, values: &Values) -> Result<Vec<f64>> {
         .collect()
 }
 
+/// The factors of `graph` with `keep` set, and its fixed variables.
+fn subgraph(graph: &Graph, keep: &[bool]) -> Graph {
+    let mut sub = Graph::new();
+    for &key in graph.fixed() {
+        sub.fix(key);
+    }
+    for (f, _) in graph.factors().iter().zip(keep).filter(|(_, k)| **k) {
+        sub.add_factor(*f);
+    }
+    sub
+}
+
 impl GraduatedNonConvexity {
     /// With the given settings.
     pub fn new(params: GncParams) -> Self {
@@ -299,6 +343,50 @@ impl GraduatedNonConvexity {
         Ok(())
     }
 
+    /// The solution GNC starts from ([`GncStart`]), which robustified factors set `mu_0`
+    /// (those in the start's least-squares set), and
+    /// a note for the termination message. `working` is `graph` without robust kernels on
+    /// the robustified factors.
+    fn starting_solution(
+        &self,
+        graph: &Graph,
+        working: &Graph,
+        robustified: &[bool],
+        initial: Values,
+    ) -> Result<(OptimizationResult, Vec<bool>, String)> {
+        let least_squares = |initial: Values, note: String| -> Result<(OptimizationResult, Vec<bool>, String)> {
+            let result = LevenbergMarquardt::new(self.params.outer).optimize(working, initial)?;
+            Ok((result, robustified.to_vec(), note))
+        };
+        let GncStart::ConsistentLoopClosures(consistency) = self.params.start else {
+            return least_squares(initial, "least-squares start".into());
+        };
+        let support = loop_closure_support(graph, &consistency)?;
+        let trusted: Vec<bool> = robustified.iter().zip(&support).map(|(&r, &n)| r && n > 0).collect();
+        let kept = trusted.iter().filter(|&&t| t).count();
+        let total = robustified.iter().filter(|&&r| r).count();
+        if kept == 0 {
+            return least_squares(
+                initial,
+                format!("no consistent loop closure among {total}: least-squares start"),
+            );
+        }
+        let keep: Vec<bool> = robustified.iter().zip(&trusted).map(|(&r, &t)| !r || t).collect();
+        match LevenbergMarquardt::new(self.params.outer).optimize(&subgraph(working, &keep), initial.clone()) {
+            Ok(result) => Ok((
+                result,
+                trusted,
+                format!("start from {kept} of {total} robustified factors with consistent neighbours"),
+            )),
+            // Leaving factors out can leave a variable unconstrained.
+            Err(GraphError::Indeterminate { key, .. }) => least_squares(
+                initial,
+                format!("{key:?} unconstrained without the inconsistent loop closures: least-squares start"),
+            ),
+            Err(e) => Err(e),
+        }
+    }
+
     /// Run GNC from `initial`. Factors of `graph` that are robustified lose any kernel they
     /// had (the surrogate replaces it); the others are optimized as they are.
     pub fn optimize(&self, graph: &Graph, initial: Values) -> Result<GncResult> {
@@ -324,13 +412,13 @@ impl GraduatedNonConvexity {
             }
         };
         attach(&mut working, None);
-        let mut result = LevenbergMarquardt::new(p.outer).optimize(&working, initial)?;
+        let (mut result, in_start, start_note) = self.starting_solution(graph, &working, &robustified, initial)?;
         let mut s = squared_errors(graph, &result.values)?;
         let max_ratio = s
             .iter()
             .zip(&thresholds)
-            .zip(&robustified)
-            .filter(|(_, r)| **r)
+            .zip(&in_start)
+            .filter(|(_, t)| **t)
             .map(|((s, c2), _)| s / c2)
             .fold(0.0, f64::max);
         let weights_at = |s: &[f64], mu: f64| -> Vec<f64> {
@@ -340,17 +428,24 @@ impl GraduatedNonConvexity {
                 .map(|((&s, &c2), &r)| if r { p.surrogate.evaluate(s, c2, mu).1 } else { 1.0 })
                 .collect()
         };
-        let Some(mut mu) = p.surrogate.initial_mu(max_ratio) else {
-            return Ok(GncResult {
-                optimization: result,
-                weights: vec![1.0; graph.len()],
-                robustified,
-                mu: 0.0,
-                outer_iterations: 0,
-                termination: "every robustified factor is an inlier of the least-squares solution".into(),
-                solve_seconds: start.elapsed().as_secs_f64(),
-            });
+        let screened = in_start != robustified;
+        let mu0 = match p.surrogate.initial_mu(max_ratio) {
+            Some(mu) => mu,
+            // Left-out factors are still to be judged: start at the original cost's scale.
+            None if screened => 1.0,
+            None => {
+                return Ok(GncResult {
+                    optimization: result,
+                    weights: vec![1.0; graph.len()],
+                    robustified,
+                    mu: 0.0,
+                    outer_iterations: 0,
+                    termination: format!("{start_note}; every robustified factor is an inlier of it"),
+                    solve_seconds: start.elapsed().as_secs_f64(),
+                });
+            }
         };
+        let mut mu = mu0;
         let mut outer_iterations = 0;
         let mut previous_cost: Option<f64> = None;
         let termination = loop {
@@ -384,8 +479,25 @@ impl GraduatedNonConvexity {
         };
         result = LevenbergMarquardt::new(p.outer).optimize(&working, result.values)?;
         s = squared_errors(graph, &result.values)?;
+        let weights = weights_at(&s, mu);
+        let mut termination = format!("{start_note}; mu_0 {mu0:e}; {termination}");
+        if p.refit_inliers {
+            let keep: Vec<bool> = robustified
+                .iter()
+                .zip(&weights)
+                .map(|(&r, &w)| !r || w >= 0.5)
+                .collect();
+            attach(&mut working, None);
+            match LevenbergMarquardt::new(p.outer).optimize(&subgraph(&working, &keep), result.values.clone()) {
+                Ok(refit) => result = refit,
+                Err(GraphError::Indeterminate { key, .. }) => {
+                    termination.push_str(&format!("; no refit ({key:?} unconstrained by the inliers)"));
+                }
+                Err(e) => return Err(e),
+            }
+        }
         Ok(GncResult {
-            weights: weights_at(&s, mu),
+            weights,
             optimization: result,
             robustified,
             mu,
@@ -532,19 +644,30 @@ mod tests {
             .optimize(&injected.graph, initial.clone())
             .unwrap();
         assert!(position_ate(&plain.values, &reference.values).unwrap() > 0.3);
-        // TLS ends with binary weights, i.e. least squares on the inliers; GM keeps weights
-        // (c^2 / (c^2 + s))^2 slightly below 1 on the inliers, a small bias.
-        for (surrogate, tolerance) in [
-            (Surrogate::GemanMcClure, 1e-3),
-            (Surrogate::TruncatedLeastSquares, 1e-6),
-        ] {
+        // With the refit on the kept factors, both surrogates end at least squares on the
+        // inliers, from either start (24 outliers among 72 loop closures is few enough for
+        // the least-squares start here; M3500 at 50% is not, see the data tests).
+        let starts = [
+            GncStart::LeastSquares,
+            GncStart::ConsistentLoopClosures(ConsistencyParams::default()),
+        ];
+        for (start, surrogate) in starts
+            .into_iter()
+            .flat_map(|st| [Surrogate::GemanMcClure, Surrogate::TruncatedLeastSquares].map(|su| (st, su)))
+        {
+            let tolerance = 1e-6;
             let gnc = GraduatedNonConvexity::new(GncParams {
                 surrogate,
+                start,
                 ..GncParams::default()
             });
             let result = gnc.optimize(&injected.graph, initial.clone()).unwrap();
             let ate = position_ate(result.values(), &reference.values).unwrap();
-            assert!(ate < tolerance, "{surrogate:?}: ATE {ate} ({})", result.termination);
+            assert!(
+                ate < tolerance,
+                "{start:?} {surrogate:?}: ATE {ate} ({})",
+                result.termination
+            );
             for &i in &injected.outliers {
                 assert!(
                     result.weights[i] < 1e-3,

@@ -10,6 +10,7 @@
 //! - [`factor`]: [`Factor`]s (pose prior, SE(2) between, pose-landmark, range-bearing);
 //! - [`robust`]: [`RobustKernel`]s applied by IRLS;
 //! - [`gnc`]: [`GraduatedNonConvexity`] (GNC with Geman-McClure and TLS surrogates);
+//! - [`consistency`]: pairwise consistency of loop closures with the odometry;
 //! - [`outliers`]: random outlier loop closures and rejection statistics;
 //! - [`graph`]: [`Graph`], factors plus fixed variables;
 //! - [`optimizer`]: [`GaussNewton`] and [`LevenbergMarquardt`] on sparse normal equations;
@@ -31,6 +32,7 @@
 //! assert!((p1.x - 1.0).abs() < 1e-9 && p1.y.abs() < 1e-9);
 //! ```
 
+pub mod consistency;
 pub mod error;
 pub mod factor;
 pub mod gnc;
