@@ -6,33 +6,9 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic
 
 use slam::assoc::by_name;
-use slam::core::{Checkpoint, Control, Estimate, Log, OnlineSlam};
+use slam::core::{Checkpoint, Log, OnlineSlam};
 use slam::graph::online::{GraphSlam, GraphSlamConfig};
-use slam::sim::Scenario;
-
-fn loop_log(seed: u64, steps: usize, ids: bool) -> Log {
-    let mut log = Scenario::Loop.generate(seed).unwrap();
-    log.steps.truncate(steps);
-    if !ids {
-        log.steps
-            .iter_mut()
-            .flat_map(|s| s.observations.iter_mut())
-            .for_each(|o| o.id = None);
-    }
-    log
-}
-
-fn estimate_bits(e: &Estimate) -> Vec<u64> {
-    let mut bits = Vec::new();
-    for p in &e.poses {
-        bits.extend([p.time, p.pose.x, p.pose.y, p.pose.theta].map(f64::to_bits));
-    }
-    for l in &e.landmarks {
-        bits.push(l.id.0 as u64);
-        bits.extend([l.position.x, l.position.y].map(f64::to_bits));
-    }
-    bits
-}
+use slam_sim::test_support::{BadSteps, assert_rejected_steps_leave_the_state, estimate_bits, loop_log};
 
 fn assert_resume_is_lossless(log: &Log, strategy: &str, config: GraphSlamConfig, k: usize) {
     let mut whole = GraphSlam::for_log(log, by_name(strategy, 3).unwrap(), config).unwrap();
@@ -67,47 +43,34 @@ fn the_online_front_end_resumes_bit_identically_with_unknown_association() {
     };
     // Stopped between two solves: the accumulated odometry covariance and the count since
     // the last solve carry over.
-    assert_resume_is_lossless(&loop_log(3, 300, false), "mahalanobis", config, 137);
+    assert_resume_is_lossless(&loop_log(3, Some(300), false).unwrap(), "mahalanobis", config, 137);
 }
 
 #[test]
 fn the_batch_front_end_resumes_bit_identically_with_sampled_association() {
-    assert_resume_is_lossless(&loop_log(5, 200, false), "ml-sampled", GraphSlamConfig::default(), 90);
+    assert_resume_is_lossless(
+        &loop_log(5, Some(200), false).unwrap(),
+        "ml-sampled",
+        GraphSlamConfig::default(),
+        90,
+    );
 }
 
 #[test]
 fn a_rejected_step_leaves_the_state_byte_for_byte() {
-    let log = loop_log(4, 60, true);
+    let log = loop_log(4, Some(60), true).unwrap();
     let mut graph = GraphSlam::for_log(&log, by_name("known", 0).unwrap(), GraphSlamConfig::default()).unwrap();
-    for s in &log.steps[..20] {
-        graph.step(s).unwrap();
-    }
-    let before = graph.state_bytes().unwrap();
-    let good = &log.steps[20];
-    let observed = log.steps[20..].iter().position(|s| !s.observations.is_empty()).unwrap() + 20;
-    let mut nan_control = good.clone();
-    nan_control.control = Some(Control::Velocity {
-        v: f64::NAN,
-        omega: 0.1,
-        dt: 0.1,
-    });
-    let mut inf_measurement = log.steps[observed].clone();
-    inf_measurement.observations[0].z[1] = f64::NEG_INFINITY;
-    let mut no_id = log.steps[observed].clone();
-    no_id.observations[0].id = None;
-    let mut back_in_time = good.clone();
-    back_in_time.time = -1.0;
-    for bad in [nan_control, inf_measurement, no_id, back_in_time] {
-        assert!(graph.step(&bad).is_err());
-        assert_eq!(graph.state_bytes().unwrap(), before, "changed by {bad:?}");
-    }
-    graph.step(good).unwrap();
-    assert_ne!(graph.state_bytes().unwrap(), before);
+    let bad = BadSteps {
+        component: 1,
+        measurement: f64::NEG_INFINITY,
+        time: -1.0,
+    };
+    assert_rejected_steps_leave_the_state(&mut graph, &log, 20, bad).unwrap();
 }
 
 #[test]
 fn files_of_another_version_or_strategy_are_refused() {
-    let log = loop_log(2, 30, true);
+    let log = loop_log(2, Some(30), true).unwrap();
     let mut graph = GraphSlam::for_log(&log, by_name("known", 0).unwrap(), GraphSlamConfig::default()).unwrap();
     for s in &log.steps {
         graph.step(s).unwrap();

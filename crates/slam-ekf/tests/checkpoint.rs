@@ -7,39 +7,16 @@
 use std::path::PathBuf;
 
 use slam_assoc::{CandidatePolicy, by_name};
-use slam_core::{Checkpoint, Control, Estimate, Log, OnlineSlam, Pose2};
+use slam_core::{Checkpoint, Log, OnlineSlam, Pose2};
 use slam_ekf::{EkfConfig, EkfError, EkfSlam, ViewRegion};
+use slam_sim::test_support::{
+    BadSteps, assert_rejected_steps_leave_the_state, estimate_bits_with_covariance, loop_log,
+};
 
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("slam-ekf-checkpoint-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     dir.join(name)
-}
-
-fn loop_log(seed: u64, ids: bool) -> Log {
-    let mut log = slam_sim::Scenario::Loop.generate(seed).unwrap();
-    if !ids {
-        log.steps
-            .iter_mut()
-            .flat_map(|s| s.observations.iter_mut())
-            .for_each(|o| o.id = None);
-    }
-    log
-}
-
-/// Every number of an estimate, as bits.
-fn estimate_bits(e: &Estimate) -> Vec<u64> {
-    let mut bits = Vec::new();
-    for p in &e.poses {
-        bits.extend([p.time, p.pose.x, p.pose.y, p.pose.theta].map(f64::to_bits));
-        bits.extend(p.covariance.unwrap().iter().map(|v| v.to_bits()));
-    }
-    for l in &e.landmarks {
-        bits.push(l.id.0 as u64);
-        bits.extend([l.position.x, l.position.y].map(f64::to_bits));
-        bits.extend(l.covariance.unwrap().iter().map(|v| v.to_bits()));
-    }
-    bits
 }
 
 /// Run `log` through once, and again stopped after `k` steps, saved, dropped and resumed
@@ -62,8 +39,8 @@ fn assert_resume_is_lossless(log: &Log, strategy: &str, config: EkfConfig, k: us
         resumed.step(s).unwrap();
     }
     assert_eq!(
-        estimate_bits(&resumed.estimate()),
-        estimate_bits(&whole.estimate()),
+        estimate_bits_with_covariance(&resumed.estimate()).unwrap(),
+        estimate_bits_with_covariance(&whole.estimate()).unwrap(),
         "{strategy}"
     );
     let (a, b) = (resumed.state(), whole.state());
@@ -95,7 +72,7 @@ fn assert_resume_is_lossless(log: &Log, strategy: &str, config: EkfConfig, k: us
 
 #[test]
 fn a_resumed_run_is_bit_identical_with_known_ids() {
-    assert_resume_is_lossless(&loop_log(3, true), "known", EkfConfig::default(), 240);
+    assert_resume_is_lossless(&loop_log(3, None, true).unwrap(), "known", EkfConfig::default(), 240);
 }
 
 #[test]
@@ -115,53 +92,35 @@ fn a_resumed_run_is_bit_identical_with_candidates_and_covariance_growth() {
         }),
         ..EkfConfig::default()
     };
-    assert_resume_is_lossless(&loop_log(5, false), "mahalanobis", config, 77);
+    assert_resume_is_lossless(&loop_log(5, None, false).unwrap(), "mahalanobis", config, 77);
 }
 
 #[test]
 fn a_resumed_run_is_bit_identical_with_sampled_association() {
     // The sampled maximum-likelihood strategy draws from a generator: its position is saved.
-    assert_resume_is_lossless(&loop_log(6, false), "ml-sampled", EkfConfig::default(), 150);
+    assert_resume_is_lossless(
+        &loop_log(6, None, false).unwrap(),
+        "ml-sampled",
+        EkfConfig::default(),
+        150,
+    );
 }
 
 #[test]
 fn a_rejected_step_leaves_the_saved_state_byte_for_byte() {
-    let log = loop_log(4, true);
+    let log = loop_log(4, None, true).unwrap();
     let mut ekf = EkfSlam::from_log(&log, by_name("known", 0).unwrap(), EkfConfig::default()).unwrap();
-    for s in &log.steps[..60] {
-        ekf.step(s).unwrap();
-    }
-    let before = ekf.state_bytes().unwrap();
-    let good = &log.steps[60];
-    let observed = log.steps[60..].iter().position(|s| !s.observations.is_empty()).unwrap() + 60;
-    let mut bad_steps = Vec::new();
-    let mut nan_control = good.clone();
-    nan_control.control = Some(Control::Velocity {
-        v: f64::NAN,
-        omega: 0.1,
-        dt: 0.1,
-    });
-    bad_steps.push(nan_control);
-    let mut inf_measurement = log.steps[observed].clone();
-    inf_measurement.observations[0].z[1] = f64::INFINITY;
-    bad_steps.push(inf_measurement);
-    let mut no_id = log.steps[observed].clone();
-    no_id.observations[0].id = None;
-    bad_steps.push(no_id);
-    let mut back_in_time = good.clone();
-    back_in_time.time = -1.0;
-    bad_steps.push(back_in_time);
-    for bad in &bad_steps {
-        assert!(ekf.step(bad).is_err());
-        assert_eq!(ekf.state_bytes().unwrap(), before, "changed by {bad:?}");
-    }
-    ekf.step(good).unwrap();
-    assert_ne!(ekf.state_bytes().unwrap(), before);
+    let bad = BadSteps {
+        component: 1,
+        measurement: f64::INFINITY,
+        time: -1.0,
+    };
+    assert_rejected_steps_leave_the_state(&mut ekf, &log, 60, bad).unwrap();
 }
 
 #[test]
 fn files_of_another_version_or_strategy_are_refused() {
-    let log = loop_log(2, true);
+    let log = loop_log(2, None, true).unwrap();
     let mut ekf = EkfSlam::from_log(&log, by_name("known", 0).unwrap(), EkfConfig::default()).unwrap();
     for s in &log.steps[..10] {
         ekf.step(s).unwrap();

@@ -8,8 +8,11 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use slam_core::{Checkpoint, Control, Estimate, Log, OnlineSlam};
+use slam_core::{Checkpoint, Log, OnlineSlam};
 use slam_fastslam::*;
+use slam_sim::test_support::{
+    BadSteps, assert_rejected_steps_leave_the_state, estimate_bits_with_covariance, loop_log,
+};
 
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("slam-fastslam-checkpoint-{}", std::process::id()));
@@ -17,34 +20,8 @@ fn scratch(name: &str) -> PathBuf {
     dir.join(name)
 }
 
-fn loop_log(steps: usize, seed: u64, ids: bool) -> Log {
-    let mut log = slam_sim::Scenario::Loop.generate(seed).unwrap();
-    log.steps.truncate(steps);
-    if !ids {
-        log.steps
-            .iter_mut()
-            .flat_map(|s| s.observations.iter_mut())
-            .for_each(|o| o.id = None);
-    }
-    log
-}
-
 fn factory(name: &'static str) -> AssociatorFactory {
     Arc::new(move |seed| slam_assoc::by_name(name, seed).unwrap())
-}
-
-fn estimate_bits(e: &Estimate) -> Vec<u64> {
-    let mut bits = Vec::new();
-    for p in &e.poses {
-        bits.extend([p.time, p.pose.x, p.pose.y, p.pose.theta].map(f64::to_bits));
-        bits.extend(p.covariance.unwrap().iter().map(|v| v.to_bits()));
-    }
-    for l in &e.landmarks {
-        bits.push(l.id.0 as u64);
-        bits.extend([l.position.x, l.position.y].map(f64::to_bits));
-        bits.extend(l.covariance.unwrap().iter().map(|v| v.to_bits()));
-    }
-    bits
 }
 
 fn particle_bits(f: &FastSlam) -> Vec<u64> {
@@ -97,7 +74,10 @@ fn assert_resume_is_lossless(log: &Log, config: FastSlamConfig, strategy: &'stat
         whole.resample_count()
     );
     assert_eq!(resumed.resample_count(), whole.resample_count());
-    assert_eq!(estimate_bits(&resumed.estimate()), estimate_bits(&whole.estimate()));
+    assert_eq!(
+        estimate_bits_with_covariance(&resumed.estimate()).unwrap(),
+        estimate_bits_with_covariance(&whole.estimate()).unwrap()
+    );
     assert_eq!(particle_bits(&resumed), particle_bits(&whole));
     assert_eq!(resumed.state_bytes().unwrap(), whole.state_bytes().unwrap());
     std::fs::remove_file(&path).unwrap();
@@ -114,13 +94,13 @@ fn spatial(mut config: FastSlamConfig) -> FastSlamConfig {
 
 #[test]
 fn fastslam2_with_maximum_likelihood_and_resampling_resumes_bit_identically() {
-    let log = loop_log(300, 4, false);
+    let log = loop_log(4, Some(300), false).unwrap();
     assert_resume_is_lossless(&log, spatial(FastSlamConfig::new(Variant::V2, 20, 2)), "ml", 137);
 }
 
 #[test]
 fn fastslam1_with_sampled_association_and_negative_evidence_resumes_bit_identically() {
-    let log = loop_log(240, 8, false);
+    let log = loop_log(8, Some(240), false).unwrap();
     let mut config = spatial(FastSlamConfig::new(Variant::V1, 20, 5));
     config.resampling = Resampling::Residual;
     config.existence = Some(ExistenceModel {
@@ -134,37 +114,19 @@ fn fastslam1_with_sampled_association_and_negative_evidence_resumes_bit_identica
 
 #[test]
 fn a_rejected_step_leaves_the_state_byte_for_byte() {
-    let log = loop_log(40, 7, true);
+    let log = loop_log(7, Some(40), true).unwrap();
     let mut f = FastSlam::for_log(&log, FastSlamConfig::new(Variant::V2, 10, 1), factory("known")).unwrap();
-    for s in &log.steps[..20] {
-        f.step(s).unwrap();
-    }
-    let before = f.state_bytes().unwrap();
-    let good = &log.steps[20];
-    let observed = log.steps[20..].iter().position(|s| !s.observations.is_empty()).unwrap() + 20;
-    let mut nan_control = good.clone();
-    nan_control.control = Some(Control::Velocity {
-        v: f64::NAN,
-        omega: 0.1,
-        dt: 0.1,
-    });
-    let mut inf_measurement = log.steps[observed].clone();
-    inf_measurement.observations[0].z[0] = f64::INFINITY;
-    let mut no_id = log.steps[observed].clone();
-    no_id.observations[0].id = None;
-    let mut back_in_time = good.clone();
-    back_in_time.time = -5.0;
-    for bad in [nan_control, inf_measurement, no_id, back_in_time] {
-        assert!(f.step(&bad).is_err());
-        assert_eq!(f.state_bytes().unwrap(), before, "changed by {bad:?}");
-    }
-    f.step(good).unwrap();
-    assert_ne!(f.state_bytes().unwrap(), before);
+    let bad = BadSteps {
+        component: 0,
+        measurement: f64::INFINITY,
+        time: -5.0,
+    };
+    assert_rejected_steps_leave_the_state(&mut f, &log, 20, bad).unwrap();
 }
 
 #[test]
 fn files_of_another_back_end_version_or_strategy_are_refused() {
-    let log = loop_log(10, 1, true);
+    let log = loop_log(1, Some(10), true).unwrap();
     let mut f = FastSlam::for_log(&log, FastSlamConfig::new(Variant::V1, 4, 1), factory("known")).unwrap();
     for s in &log.steps {
         f.step(s).unwrap();

@@ -12,14 +12,7 @@ use slam_fastslam::*;
 /// The simulator's `loop` scenario cut to `steps` steps, with or without landmark ids,
 /// and its true poses.
 fn loop_log(steps: usize, seed: u64, with_ids: bool) -> (Log, Vec<Pose2>) {
-    let mut log = slam_sim::Scenario::Loop.generate(seed).unwrap();
-    log.steps.truncate(steps);
-    if !with_ids {
-        log.steps
-            .iter_mut()
-            .flat_map(|s| s.observations.iter_mut())
-            .for_each(|o| o.id = None);
-    }
+    let log = slam_sim::test_support::loop_log(seed, Some(steps), with_ids).unwrap();
     let truth: Vec<Pose2> = log.truth.as_ref().unwrap().poses[..=steps]
         .iter()
         .map(|p| Pose2::new(p.position.x, p.position.y, p.heading.unwrap()))

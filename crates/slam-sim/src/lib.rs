@@ -12,7 +12,9 @@
 //! - [`dead_reckoning`]: the odometry-only baseline ([`DeadReckoning`], an
 //!   [`slam_core::OnlineSlam`]);
 //! - [`metrics`] and [`evaluation`]: ATE, RPE, landmark RMSE, NEES/NIS with chi-square bounds;
-//! - [`export`]: TUM, CSV, JSON and SVG output.
+//! - [`export`]: TUM, CSV, JSON and SVG output;
+//! - `test_support` (cargo feature `test-support`): helpers shared by the back ends'
+//!   state-file tests.
 //!
 //! ```
 //! use slam_sim::{DeadReckoning, Scenario, evaluate};
@@ -35,6 +37,9 @@ pub mod scenarios;
 pub mod sensor;
 pub mod simulator;
 pub mod world;
+
+#[cfg(feature = "test-support")]
+pub mod test_support;
 
 pub use datasets::Dataset;
 pub use dead_reckoning::DeadReckoning;

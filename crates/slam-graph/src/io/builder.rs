@@ -29,13 +29,13 @@ pub(crate) fn exact_pose([x, y, theta]: [f64; 3]) -> Pose2 {
 }
 
 /// `TAG id x y theta`.
-pub(crate) fn pose_vertex(line: &Line<'_>) -> Result<(u64, Pose2)> {
+fn pose_vertex(line: &Line<'_>) -> Result<(u64, Pose2)> {
     line.expect_len(4)?;
     Ok((line.id(1)?, exact_pose(line.numbers(2)?)))
 }
 
 /// `TAG id x y`.
-pub(crate) fn point_vertex(line: &Line<'_>) -> Result<(u64, Point2)> {
+fn point_vertex(line: &Line<'_>) -> Result<(u64, Point2)> {
     line.expect_len(3)?;
     let [x, y] = line.numbers(2)?;
     Ok((line.id(1)?, Point2::new(x, y)))
@@ -43,7 +43,7 @@ pub(crate) fn point_vertex(line: &Line<'_>) -> Result<(u64, Point2)> {
 
 /// `TAG i j dx dy dtheta e1 .. e6`: the two pose ids, the measured relative pose and
 /// the six matrix entries in file order.
-pub(crate) fn pose_edge(line: &Line<'_>) -> Result<(PoseKey, PoseKey, Pose2, [f64; 6])> {
+fn pose_edge(line: &Line<'_>) -> Result<(PoseKey, PoseKey, Pose2, [f64; 6])> {
     line.expect_len(11)?;
     Ok((
         PoseKey(line.id(1)?),
@@ -55,7 +55,7 @@ pub(crate) fn pose_edge(line: &Line<'_>) -> Result<(PoseKey, PoseKey, Pose2, [f6
 
 /// `TAG i j x y e1 e2 e3`: pose id, landmark id, robot-frame position and the three
 /// matrix entries in file order.
-pub(crate) fn point_edge(line: &Line<'_>) -> Result<(PoseKey, PointKey, Point2, [f64; 3])> {
+fn point_edge(line: &Line<'_>) -> Result<(PoseKey, PointKey, Point2, [f64; 3])> {
     line.expect_len(7)?;
     let [x, y] = line.numbers(3)?;
     Ok((
@@ -78,7 +78,7 @@ pub(crate) fn upper2([a11, a12, a22]: [f64; 3]) -> Matrix2<f64> {
 
 /// An information matrix built by `make`, with its errors (and a non-finite square root
 /// from entries near the float range) reported at `line`.
-pub(crate) fn information(line: &Line<'_>, make: impl FnOnce(&str) -> Result<Information>) -> Result<Information> {
+fn information(line: &Line<'_>, make: impl FnOnce(&str) -> Result<Information>) -> Result<Information> {
     let what = line.fields.iter().take(3).copied().collect::<Vec<_>>().join(" ");
     let info = make(&what).map_err(|e| match e {
         GraphError::NotPositiveDefinite { detail, .. } => line.error(ParseErrorKind::NotPositiveDefinite { detail }),
@@ -128,22 +128,50 @@ impl<'a> GraphBuilder<'a> {
         Ok(())
     }
 
-    /// A pose vertex line.
-    pub(crate) fn pose(&mut self, line: &Line<'_>, (id, pose): (u64, Pose2)) -> Result<()> {
+    /// A pose vertex line, `TAG id x y theta`.
+    pub(crate) fn pose(&mut self, line: &Line<'_>) -> Result<()> {
+        let (id, pose) = pose_vertex(line)?;
         self.claim_vertex(line, id)?;
         self.values.insert(PoseKey(id), pose);
         Ok(())
     }
 
-    /// A landmark vertex line.
-    pub(crate) fn point(&mut self, line: &Line<'_>, (id, point): (u64, Point2)) -> Result<()> {
+    /// A landmark vertex line, `TAG id x y`.
+    pub(crate) fn point(&mut self, line: &Line<'_>) -> Result<()> {
+        let (id, point) = point_vertex(line)?;
         self.claim_vertex(line, id)?;
         self.values.insert(PointKey(id), point);
         Ok(())
     }
 
+    /// A pose-pose edge line, `TAG i j dx dy dtheta e1 .. e6`, as a between factor; `make`
+    /// builds its information from the six matrix entries in file order (and the
+    /// description of the factor for its errors), see [`information`].
+    pub(crate) fn between(
+        &mut self,
+        line: &Line<'_>,
+        make: impl FnOnce([f64; 6], &str) -> Result<Information>,
+    ) -> Result<()> {
+        let (from, to, measured, entries) = pose_edge(line)?;
+        let info = information(line, |what| make(entries, what))?;
+        self.factor(line, Factor::between(from, to, measured, info))
+    }
+
+    /// A pose-landmark edge line, `TAG i j x y e1 e2 e3`, as a robot-frame landmark
+    /// factor; `make` builds its information from the three matrix entries in file order
+    /// (and the description of the factor for its errors), see [`information`].
+    pub(crate) fn pose_point(
+        &mut self,
+        line: &Line<'_>,
+        make: impl FnOnce([f64; 3], &str) -> Result<Information>,
+    ) -> Result<()> {
+        let (pose, point, measured, entries) = point_edge(line)?;
+        let info = information(line, |what| make(entries, what))?;
+        self.factor(line, Factor::pose_point(pose, point, measured, info))
+    }
+
     /// An edge line's factor (its construction error reported at the line).
-    pub(crate) fn factor(&mut self, line: &Line<'_>, factor: Result<Factor>) -> Result<()> {
+    fn factor(&mut self, line: &Line<'_>, factor: Result<Factor>) -> Result<()> {
         self.records += 1;
         let factor = factor.map_err(|e| line.error(ParseErrorKind::Factor(e.to_string())))?;
         let (keys, n) = factor.keys();
@@ -155,10 +183,11 @@ impl<'a> GraphBuilder<'a> {
     }
 
     /// A line whose tag the format does not define: counted, reported as one warning per
-    /// tag.
-    pub(crate) fn unknown(&mut self, line: &Line<'_>) {
+    /// tag. Never fails; the `Result` lets a reader's match arm end with it.
+    pub(crate) fn unknown(&mut self, line: &Line<'_>) -> Result<()> {
         let entry = self.unknown.entry(line.tag().to_string()).or_insert((0, line.number));
         entry.0 += 1;
+        Ok(())
     }
 
     /// The line that defines or first uses `key`, if any.

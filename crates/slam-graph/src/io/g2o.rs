@@ -8,25 +8,16 @@ use std::collections::BTreeSet;
 use std::io::BufRead;
 use std::path::Path;
 
-use super::builder::{GraphBuilder, information, point_edge, point_vertex, pose_edge, pose_vertex, upper2, upper3};
+use super::builder::{GraphBuilder, upper2, upper3};
 use super::lines::for_each_line;
-use super::{GraphFile, read_file, write_record, write_text};
+use super::{GraphFile, write_record, write_text, write_upper_factors};
 use crate::error::{GraphError, ParseErrorKind, Result};
-use crate::factor::{Factor, Measurement};
 use crate::graph::Graph;
 use crate::key::{Key, PointKey, PoseKey};
 use crate::noise::Information;
 use crate::values::Values;
 
-/// Read a g2o file (streamed; see [`from_reader`]).
-pub fn read(path: impl AsRef<Path>) -> Result<GraphFile> {
-    read_file(path.as_ref(), from_reader)
-}
-
-/// Parse g2o text; `file` names it in errors (see [`from_reader`]).
-pub fn parse(text: &str, file: &str) -> Result<GraphFile> {
-    from_reader(text.as_bytes(), file)
-}
+read_and_parse!("a g2o", "g2o");
 
 /// Read g2o records from `reader` line by line; `file` names it in errors. Unknown tags
 /// are collected as warnings (one per tag, with its count and first line). Variables
@@ -38,18 +29,10 @@ pub fn from_reader(reader: impl BufRead, file: &str) -> Result<GraphFile> {
     let mut b = GraphBuilder::new(file);
     let mut fixed_ids = Vec::new();
     let lines = for_each_line(reader, file, |line| match line.tag() {
-        "VERTEX_SE2" => b.pose(line, pose_vertex(line)?),
-        "VERTEX_XY" => b.point(line, point_vertex(line)?),
-        "EDGE_SE2" => {
-            let (from, to, measured, upper) = pose_edge(line)?;
-            let info = information(line, |what| Information::pose(&upper3(upper), what))?;
-            b.factor(line, Factor::between(from, to, measured, info))
-        }
-        "EDGE_SE2_XY" => {
-            let (pose, point, measured, upper) = point_edge(line)?;
-            let info = information(line, |what| Information::point(&upper2(upper), what))?;
-            b.factor(line, Factor::pose_point(pose, point, measured, info))
-        }
+        "VERTEX_SE2" => b.pose(line),
+        "VERTEX_XY" => b.point(line),
+        "EDGE_SE2" => b.between(line, |upper, what| Information::pose(&upper3(upper), what)),
+        "EDGE_SE2_XY" => b.pose_point(line, |upper, what| Information::point(&upper2(upper), what)),
         "FIX" => {
             if line.fields.len() < 2 {
                 return Err(line.error(ParseErrorKind::FieldCount {
@@ -63,10 +46,7 @@ pub fn from_reader(reader: impl BufRead, file: &str) -> Result<GraphFile> {
             }
             Ok(())
         }
-        _ => {
-            b.unknown(line);
-            Ok(())
-        }
+        _ => b.unknown(line),
     })?;
     for (id, line) in fixed_ids {
         if b.values.contains(Key::Point(PointKey(id))) {
@@ -112,39 +92,7 @@ pub fn to_string(graph: &Graph, values: &Values) -> Result<String> {
         };
         write_record(&mut out, "FIX", &[id], &[]);
     }
-    for f in graph.factors() {
-        let m = f.information().matrix();
-        match *f.measurement() {
-            Measurement::Between { from, to, measured } => write_record(
-                &mut out,
-                "EDGE_SE2",
-                &[from.0, to.0],
-                &[
-                    measured.x,
-                    measured.y,
-                    measured.theta,
-                    m[(0, 0)],
-                    m[(0, 1)],
-                    m[(0, 2)],
-                    m[(1, 1)],
-                    m[(1, 2)],
-                    m[(2, 2)],
-                ],
-            ),
-            Measurement::PosePoint { pose, point, measured } => write_record(
-                &mut out,
-                "EDGE_SE2_XY",
-                &[pose.0, point.0],
-                &[measured.x, measured.y, m[(0, 0)], m[(0, 1)], m[(1, 1)]],
-            ),
-            other => {
-                return Err(GraphError::Unrepresentable {
-                    what: format!("{other:?}"),
-                    format: "g2o",
-                });
-            }
-        }
-    }
+    write_upper_factors(&mut out, graph, ["EDGE_SE2", "EDGE_SE2_XY"], Information::matrix, "g2o")?;
     Ok(out)
 }
 

@@ -11,23 +11,14 @@ use std::path::Path;
 
 use nalgebra::Matrix3;
 
-use super::builder::{GraphBuilder, information, point_edge, pose_edge, upper2, upper3};
+use super::builder::{GraphBuilder, upper2, upper3};
 use super::lines::for_each_line;
-use super::{GraphFile, read_file, write_record, write_text};
-use crate::error::{GraphError, Result};
-use crate::factor::{Factor, Measurement};
+use super::{GraphFile, write_text, write_upper_factors};
+use crate::error::Result;
 use crate::graph::Graph;
 use crate::noise::Information;
 
-/// Read an iSAM file (streamed; see [`from_reader`]).
-pub fn read(path: impl AsRef<Path>) -> Result<GraphFile> {
-    read_file(path.as_ref(), from_reader)
-}
-
-/// Parse iSAM text; `file` names it in errors (see [`from_reader`]).
-pub fn parse(text: &str, file: &str) -> Result<GraphFile> {
-    from_reader(text.as_bytes(), file)
-}
+read_and_parse!("an iSAM", "iSAM");
 
 /// Read iSAM records from `reader` line by line; `file` names it in errors. Unknown tags
 /// become warnings. Every pose is composed from the odometry and every landmark placed
@@ -35,22 +26,13 @@ pub fn parse(text: &str, file: &str) -> Result<GraphFile> {
 pub fn from_reader(reader: impl BufRead, file: &str) -> Result<GraphFile> {
     let mut b = GraphBuilder::new(file);
     let lines = for_each_line(reader, file, |line| match line.tag() {
-        "ODOMETRY" | "EDGE2" => {
-            let (from, to, measured, r) = pose_edge(line)?;
-            let info = information(line, |what| Information::from_sqrt_upper(3, &upper3(r), what))?;
-            b.factor(line, Factor::between(from, to, measured, info))
-        }
-        "LANDMARK" => {
-            let (pose, point, measured, r) = point_edge(line)?;
+        "ODOMETRY" | "EDGE2" => b.between(line, |r, what| Information::from_sqrt_upper(3, &upper3(r), what)),
+        "LANDMARK" => b.pose_point(line, |r, what| {
             let mut r3 = Matrix3::zeros();
             r3.fixed_view_mut::<2, 2>(0, 0).copy_from(&upper2(r));
-            let info = information(line, |what| Information::from_sqrt_upper(2, &r3, what))?;
-            b.factor(line, Factor::pose_point(pose, point, measured, info))
-        }
-        _ => {
-            b.unknown(line);
-            Ok(())
-        }
+            Information::from_sqrt_upper(2, &r3, what)
+        }),
+        _ => b.unknown(line),
     })?;
     b.finish(lines, None)
 }
@@ -59,39 +41,7 @@ pub fn from_reader(reader: impl BufRead, file: &str) -> Result<GraphFile> {
 /// robot-frame landmark factors, with the square-root information).
 pub fn to_string(graph: &Graph) -> Result<String> {
     let mut out = String::new();
-    for f in graph.factors() {
-        let s = f.information().sqrt();
-        match *f.measurement() {
-            Measurement::Between { from, to, measured } => write_record(
-                &mut out,
-                "EDGE2",
-                &[from.0, to.0],
-                &[
-                    measured.x,
-                    measured.y,
-                    measured.theta,
-                    s[(0, 0)],
-                    s[(0, 1)],
-                    s[(0, 2)],
-                    s[(1, 1)],
-                    s[(1, 2)],
-                    s[(2, 2)],
-                ],
-            ),
-            Measurement::PosePoint { pose, point, measured } => write_record(
-                &mut out,
-                "LANDMARK",
-                &[pose.0, point.0],
-                &[measured.x, measured.y, s[(0, 0)], s[(0, 1)], s[(1, 1)]],
-            ),
-            other => {
-                return Err(GraphError::Unrepresentable {
-                    what: format!("{other:?}"),
-                    format: "iSAM",
-                });
-            }
-        }
-    }
+    write_upper_factors(&mut out, graph, ["EDGE2", "LANDMARK"], Information::sqrt, "iSAM")?;
     Ok(out)
 }
 

@@ -13,6 +13,23 @@
 
 #![deny(clippy::indexing_slicing)]
 
+/// The entry points `read(path)` and `parse(text, file)` of a format module, both reading
+/// with the module's `from_reader(reader, file)`; `$a_name` names the format, with its
+/// article, in their docs.
+macro_rules! read_and_parse {
+    ($a_name:literal, $name:literal) => {
+        #[doc = concat!("Read ", $a_name, " file (streamed; see [`from_reader`]).")]
+        pub fn read(path: impl AsRef<std::path::Path>) -> crate::Result<super::GraphFile> {
+            super::read_file(path.as_ref(), from_reader)
+        }
+
+        #[doc = concat!("Parse ", $name, " text; `file` names it in errors (see [`from_reader`]).")]
+        pub fn parse(text: &str, file: &str) -> crate::Result<super::GraphFile> {
+            from_reader(text.as_bytes(), file)
+        }
+    };
+}
+
 mod builder;
 pub mod g2o;
 pub mod isam;
@@ -26,7 +43,13 @@ use std::path::Path;
 
 pub use lines::MAX_LINE_BYTES;
 
+use nalgebra::Matrix3;
+use slam_core::Pose2;
+
+use crate::factor::Measurement;
 use crate::graph::Graph;
+use crate::key::PoseKey;
+use crate::noise::Information;
 use crate::values::Values;
 
 /// A graph read from a file, with its initial values and the reader's warnings
@@ -74,4 +97,61 @@ pub(crate) fn write_record(out: &mut String, tag: &str, ids: &[u64], numbers: &[
         let _ = write!(out, " {v:?}");
     }
     out.push('\n');
+}
+
+/// Append one between-factor record `tag i j dx dy dtheta e1 .. e6`: the two pose ids,
+/// the measured relative pose and six matrix entries in the format's order.
+pub(crate) fn write_between(
+    out: &mut String,
+    tag: &str,
+    [from, to]: [PoseKey; 2],
+    measured: &Pose2,
+    entries: [f64; 6],
+) {
+    let [e1, e2, e3, e4, e5, e6] = entries;
+    write_record(
+        out,
+        tag,
+        &[from.0, to.0],
+        &[measured.x, measured.y, measured.theta, e1, e2, e3, e4, e5, e6],
+    );
+}
+
+/// Append every factor of `graph` as one record: a between factor as `between_tag i j dx dy
+/// dtheta` and a robot-frame landmark factor as `point_tag i j x y`, each followed by the
+/// upper triangle, row-major, of the matrix `entries` takes from its information (the
+/// information itself, or its square root). Any other factor is
+/// [`crate::GraphError::Unrepresentable`] in `format`.
+pub(crate) fn write_upper_factors(
+    out: &mut String,
+    graph: &Graph,
+    [between_tag, point_tag]: [&str; 2],
+    entries: impl Fn(&Information) -> &Matrix3<f64>,
+    format: &'static str,
+) -> crate::Result<()> {
+    for f in graph.factors() {
+        let m = entries(f.information());
+        match *f.measurement() {
+            Measurement::Between { from, to, measured } => write_between(
+                out,
+                between_tag,
+                [from, to],
+                &measured,
+                [m[(0, 0)], m[(0, 1)], m[(0, 2)], m[(1, 1)], m[(1, 2)], m[(2, 2)]],
+            ),
+            Measurement::PosePoint { pose, point, measured } => write_record(
+                out,
+                point_tag,
+                &[pose.0, point.0],
+                &[measured.x, measured.y, m[(0, 0)], m[(0, 1)], m[(1, 1)]],
+            ),
+            other => {
+                return Err(crate::GraphError::Unrepresentable {
+                    what: format!("{other:?}"),
+                    format,
+                });
+            }
+        }
+    }
+    Ok(())
 }

@@ -10,24 +10,16 @@ use std::path::Path;
 
 use nalgebra::Matrix3;
 
-use super::builder::{GraphBuilder, information, pose_edge, pose_vertex};
+use super::builder::GraphBuilder;
 use super::lines::for_each_line;
-use super::{GraphFile, read_file, write_record, write_text};
+use super::{GraphFile, write_between, write_record, write_text};
 use crate::error::{GraphError, Result};
-use crate::factor::{Factor, Measurement};
+use crate::factor::Measurement;
 use crate::graph::Graph;
 use crate::noise::Information;
 use crate::values::Values;
 
-/// Read a TORO file (streamed; see [`from_reader`]).
-pub fn read(path: impl AsRef<Path>) -> Result<GraphFile> {
-    read_file(path.as_ref(), from_reader)
-}
-
-/// Parse TORO text; `file` names it in errors (see [`from_reader`]).
-pub fn parse(text: &str, file: &str) -> Result<GraphFile> {
-    from_reader(text.as_bytes(), file)
-}
+read_and_parse!("a TORO", "TORO");
 
 /// Read TORO records from `reader` line by line; `file` names it in errors. Unknown tags
 /// become warnings; poses without a vertex are composed from the edges (one that cannot
@@ -35,17 +27,11 @@ pub fn parse(text: &str, file: &str) -> Result<GraphFile> {
 pub fn from_reader(reader: impl BufRead, file: &str) -> Result<GraphFile> {
     let mut b = GraphBuilder::new(file);
     let lines = for_each_line(reader, file, |line| match line.tag() {
-        "VERTEX2" | "VERTEX" => b.pose(line, pose_vertex(line)?),
-        "EDGE2" | "EDGE" => {
-            let (from, to, measured, [xx, xy, yy, tt, xt, yt]) = pose_edge(line)?;
-            let upper = Matrix3::new(xx, xy, xt, 0.0, yy, yt, 0.0, 0.0, tt);
-            let info = information(line, |what| Information::pose(&upper, what))?;
-            b.factor(line, Factor::between(from, to, measured, info))
-        }
-        _ => {
-            b.unknown(line);
-            Ok(())
-        }
+        "VERTEX2" | "VERTEX" => b.pose(line),
+        "EDGE2" | "EDGE" => b.between(line, |[xx, xy, yy, tt, xt, yt], what| {
+            Information::pose(&Matrix3::new(xx, xy, xt, 0.0, yy, yt, 0.0, 0.0, tt), what)
+        }),
+        _ => b.unknown(line),
     })?;
     b.finish(lines, Some("had no VERTEX2 line and were composed from the edges"))
 }
@@ -71,21 +57,12 @@ pub fn to_string(graph: &Graph, values: &Values) -> Result<String> {
         };
         let m = f.information().matrix();
         // TORO order: xx xy yy tt xt yt.
-        write_record(
+        write_between(
             &mut out,
             "EDGE2",
-            &[from.0, to.0],
-            &[
-                measured.x,
-                measured.y,
-                measured.theta,
-                m[(0, 0)],
-                m[(0, 1)],
-                m[(1, 1)],
-                m[(2, 2)],
-                m[(0, 2)],
-                m[(1, 2)],
-            ],
+            [from, to],
+            &measured,
+            [m[(0, 0)], m[(0, 1)], m[(1, 1)], m[(2, 2)], m[(0, 2)], m[(1, 2)]],
         );
     }
     Ok(out)
