@@ -166,15 +166,26 @@ pub enum GncStart {
     /// Many random outlier loop closures (30-50% of them on M3500) distort that solution so
     /// far that the continuation ends in a wrong minimum.
     LeastSquares,
-    /// Least squares on the odometry and the loop closures that a nearby loop closure
-    /// agrees with ([`crate::consistency::loop_closure_support`] > 0), the others left out;
-    /// `mu_0` from the largest residual of the robustified factors in that set, then GNC on
-    /// every factor. The start is then undistorted by outliers (random outliers have no
-    /// consistent neighbour), and the left-out loop closures are judged by their residuals
-    /// there: the pairwise-consistency screening that Kimera-RPGO runs before GNC (Rosinol
-    /// et al., ICRA 2020; Mangelson et al., ICRA 2018). Falls back to
-    /// [`GncStart::LeastSquares`] when no robustified factor has support.
-    ConsistentLoopClosures(ConsistencyParams),
+    /// Least squares on the odometry and the loop closures that at least `min_support`
+    /// nearby loop closures agree with ([`crate::consistency::loop_closure_support`]), the
+    /// others left out; `mu_0` from the largest residual of the robustified factors in that
+    /// set, then GNC on every factor. The start is then undistorted by outliers (random
+    /// outliers rarely have a consistent neighbour), and the left-out loop closures are
+    /// judged by their residuals there: the pairwise-consistency screening that Kimera-RPGO
+    /// runs before GNC (Rosinol et al., ICRA 2020; Mangelson et al., ICRA 2018). Falls back
+    /// to [`GncStart::LeastSquares`] when no robustified factor has the support.
+    ConsistentLoopClosures {
+        /// The cycle test.
+        consistency: ConsistencyParams,
+        /// How many consistent neighbours a loop closure needs to be in the start. One
+        /// lets a random outlier in now and then: M3500's odometry has 0.15 rad of heading
+        /// noise per step, so a short cycle's gate is about a metre wide and an outlier
+        /// that lands near a true loop closure passes with it by chance (1 of 977 outliers
+        /// at 50% on seed 7). Two make that chance negligible while keeping most inliers
+        /// (1074 of 1954 on that graph). 0 admits every loop closure: the least-squares
+        /// start.
+        min_support: usize,
+    },
 }
 
 /// Settings of [`GraduatedNonConvexity`].
@@ -221,7 +232,10 @@ impl Default for GncParams {
             relative_cost_tolerance: 1e-5,
             weight_tolerance: 1e-4,
             robustify: Robustify::LoopClosures,
-            start: GncStart::ConsistentLoopClosures(ConsistencyParams::default()),
+            start: GncStart::ConsistentLoopClosures {
+                consistency: ConsistencyParams::default(),
+                min_support: 2,
+            },
             refit_inliers: true,
             inner: OptimizerParams {
                 max_iterations: 10,
@@ -358,17 +372,25 @@ impl GraduatedNonConvexity {
             let result = LevenbergMarquardt::new(self.params.outer).optimize(working, initial)?;
             Ok((result, robustified.to_vec(), note))
         };
-        let GncStart::ConsistentLoopClosures(consistency) = self.params.start else {
+        let GncStart::ConsistentLoopClosures {
+            consistency,
+            min_support,
+        } = self.params.start
+        else {
             return least_squares(initial, "least-squares start".into());
         };
         let support = loop_closure_support(graph, &consistency)?;
-        let trusted: Vec<bool> = robustified.iter().zip(&support).map(|(&r, &n)| r && n > 0).collect();
+        let trusted: Vec<bool> = robustified
+            .iter()
+            .zip(&support)
+            .map(|(&r, &n)| r && n >= min_support)
+            .collect();
         let kept = trusted.iter().filter(|&&t| t).count();
         let total = robustified.iter().filter(|&&r| r).count();
         if kept == 0 {
             return least_squares(
                 initial,
-                format!("no consistent loop closure among {total}: least-squares start"),
+                format!("no loop closure among {total} with {min_support} consistent neighbours: least-squares start"),
             );
         }
         let keep: Vec<bool> = robustified.iter().zip(&trusted).map(|(&r, &t)| !r || t).collect();
@@ -376,7 +398,7 @@ impl GraduatedNonConvexity {
             Ok(result) => Ok((
                 result,
                 trusted,
-                format!("start from {kept} of {total} robustified factors with consistent neighbours"),
+                format!("start from {kept} of {total} robustified factors with {min_support}+ consistent neighbours"),
             )),
             // Leaving factors out can leave a variable unconstrained.
             Err(GraphError::Indeterminate { key, .. }) => least_squares(
@@ -647,10 +669,7 @@ mod tests {
         // With the refit on the kept factors, both surrogates end at least squares on the
         // inliers, from either start (24 outliers among 72 loop closures is few enough for
         // the least-squares start here; M3500 at 50% is not, see the data tests).
-        let starts = [
-            GncStart::LeastSquares,
-            GncStart::ConsistentLoopClosures(ConsistencyParams::default()),
-        ];
+        let starts = [GncStart::LeastSquares, GncParams::default().start];
         for (start, surrogate) in starts
             .into_iter()
             .flat_map(|st| [Surrogate::GemanMcClure, Surrogate::TruncatedLeastSquares].map(|su| (st, su)))

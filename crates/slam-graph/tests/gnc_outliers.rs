@@ -11,9 +11,9 @@ use slam_graph::{
     inject_outliers,
 };
 
-/// Runs GNC with `surrogate` on `rel` with 50% outliers (seed 0) and checks the position
+/// Runs GNC with `surrogate` on `rel` with 50% outliers (injector `seed`) and checks the position
 /// ATE against Levenberg-Marquardt on the outlier-free file, and the outlier rejection.
-fn check(rel: &str, surrogate: Surrogate, max_ate: f64) {
+fn check(rel: &str, seed: u64, surrogate: Surrogate, max_ate: f64) {
     let path = match dataset_path(rel) {
         Ok(p) => p,
         Err(reason) => {
@@ -29,7 +29,7 @@ fn check(rel: &str, surrogate: Surrogate, max_ate: f64) {
         &file.graph,
         &OutlierParams {
             count: OutlierCount::FractionOfLoopClosures(0.5),
-            seed: 0,
+            seed,
             ..OutlierParams::default()
         },
     )
@@ -58,15 +58,23 @@ fn check(rel: &str, surrogate: Surrogate, max_ate: f64) {
 
 #[test]
 fn gnc_geman_mcclure_on_m3500_with_50_percent_outliers() {
-    check("pose_graph_2d/M3500.g2o", Surrogate::GemanMcClure, 1e-3);
+    check("pose_graph_2d/M3500.g2o", 0, Surrogate::GemanMcClure, 1e-3);
 }
 
 #[test]
 fn gnc_tls_on_m3500_with_50_percent_outliers() {
-    check("pose_graph_2d/M3500.g2o", Surrogate::TruncatedLeastSquares, 1e-3);
+    check("pose_graph_2d/M3500.g2o", 0, Surrogate::TruncatedLeastSquares, 1e-3);
 }
 
 #[test]
 fn gnc_tls_on_intel_with_50_percent_outliers() {
-    check("pose_graph_2d/intel.g2o", Surrogate::TruncatedLeastSquares, 1e-3);
+    check("pose_graph_2d/intel.g2o", 0, Surrogate::TruncatedLeastSquares, 1e-3);
+}
+
+/// Seed 7 puts an outlier next to a true loop closure that it passes one cycle test with;
+/// with one consistent neighbour required it entered the start and ended with weight 1
+/// (ATE 0.12 m), two keep it out.
+#[test]
+fn gnc_tls_on_m3500_when_an_outlier_has_one_consistent_neighbour() {
+    check("pose_graph_2d/M3500.g2o", 7, Surrogate::TruncatedLeastSquares, 1e-3);
 }
