@@ -152,3 +152,50 @@ fn info_lists_the_back_ends() {
         "{stdout}"
     );
 }
+
+/// `run --backend graph --solve-every K` re-solves the graph every K steps: its ATE is the
+/// library's with that setting (and the CLI's settings for an unknown association), and a
+/// different K gives a different result.
+#[test]
+fn graph_solve_every_reaches_the_library_result() {
+    use slam::assoc::Mahalanobis;
+    use slam::core::run_log;
+    use slam::graph::online::{Gating, GraphSlam, GraphSlamConfig, ONLINE_SOLVE_EVERY};
+    use slam::sim::{Scenario, evaluate};
+
+    let log = Scenario::Loop.generate(4).unwrap();
+    let library = |solve_every| {
+        let config = GraphSlamConfig {
+            solve_every,
+            solve_on_loop_closure: true,
+            gating: Gating::SinceLastSighting,
+            ..GraphSlamConfig::default()
+        };
+        let mut graph = GraphSlam::for_log(&log, Box::new(Mahalanobis::default()), config).unwrap();
+        evaluate(&log, &run_log(&mut graph, &log).unwrap()).ate_rmse.unwrap()
+    };
+    let cli = |extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            "--backend",
+            "graph",
+            "--assoc",
+            "mahalanobis",
+            "--scenario",
+            "loop",
+            "--seed",
+            "4",
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        let (ok, stdout, err) = slam(&args);
+        assert!(ok, "{err}");
+        last_json(&stdout)["ate_rmse"].as_f64().unwrap()
+    };
+    let (every_50, every_10) = (library(Some(50)), library(Some(10)));
+    println!("graph on loop seed 4: solve every 50 steps {every_50}, every 10 {every_10}");
+    assert_ne!(every_50, every_10);
+    assert_eq!(cli(&["--solve-every", "50"]), every_50);
+    assert_eq!(cli(&["--solve-every", "10"]), every_10);
+    assert_eq!(cli(&[]), library(Some(ONLINE_SOLVE_EVERY)));
+}

@@ -51,9 +51,10 @@ pub mod robust;
 mod sparse;
 pub mod values;
 
+pub use consistency::ConsistencyParams;
 pub use error::{GraphError, Result};
 pub use factor::{ErrorJacobians, Factor, Measurement, Var};
-pub use gnc::{GncParams, GncResult, GraduatedNonConvexity, InlierThreshold, Robustify, Surrogate};
+pub use gnc::{GncParams, GncResult, GncStart, GraduatedNonConvexity, InlierThreshold, Robustify, Surrogate};
 pub use graph::Graph;
 pub use key::{Key, PointKey, PoseKey, VariableKey};
 pub use marginals::{Marginals, marginals};
