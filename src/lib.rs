@@ -11,6 +11,9 @@
 //! | [`graph`] | `slam-graph` | graph SLAM, g2o I/O |
 //! | [`sim`] | `slam-sim` | simulator, dataset loaders, metrics, exports |
 //!
+//! [`smoothing`] combines two back ends: EKF SLAM decides the association and graph SLAM
+//! smooths the whole path ([`smoothing::EkfAssociatedGraph`]).
+//!
 //! ```
 //! use slam::core::{Pose2, Point2};
 //! let robot = Pose2::new(1.0, 2.0, std::f64::consts::FRAC_PI_2);
@@ -26,6 +29,8 @@ pub use slam_graph as graph;
 pub use slam_sim as sim;
 
 pub use slam_core::datasets;
+
+pub mod smoothing;
 
 #[doc = include_str!("../README.md")]
 #[cfg(doctest)]

@@ -63,7 +63,8 @@ impl BackendOptions {
 }
 
 /// The names [`build`] accepts.
-pub const BACKENDS: &[&str] = &["odometry", "ekf", "fastslam1", "fastslam2", "graph"];
+/// `ekf-graph`: the EKF associates, graph SLAM smooths ([`slam::smoothing`]).
+pub const BACKENDS: &[&str] = &["odometry", "ekf", "fastslam1", "fastslam2", "graph", "ekf-graph"];
 
 /// Build the back end `name` for `log` (its motion and measurement models, its start).
 pub fn build(name: &str, log: &Log, options: &BackendOptions) -> Result<Box<dyn DynOnlineSlam>, String> {
@@ -77,6 +78,17 @@ pub fn build(name: &str, log: &Log, options: &BackendOptions) -> Result<Box<dyn 
         "graph" => slam::graph::online::GraphSlam::for_log(log, options.associator()?, options.graph_config())
             .map(|g| Box::new(g) as Box<dyn DynOnlineSlam>)
             .map_err(|e| e.to_string()),
+        "ekf-graph" => slam::smoothing::EkfAssociatedGraph::for_log(
+            log,
+            options.associator()?,
+            slam::ekf::EkfConfig::default(),
+            slam::graph::online::GraphSlamConfig {
+                solve_every: options.solve_every,
+                ..slam::graph::online::GraphSlamConfig::default()
+            },
+        )
+        .map(|g| Box::new(g) as Box<dyn DynOnlineSlam>)
+        .map_err(|e| e.to_string()),
         other => Err(format!("unknown back end `{other}` (known: {})", BACKENDS.join(", "))),
     }
 }

@@ -50,7 +50,7 @@ pub fn execute() -> Result<(), String> {
         let metrics = evaluate(&log, &estimate);
         write_outputs(&out.join(name), &log, &estimate)?;
         let num = |v: Option<f64>, digits: usize| v.map_or("-".to_string(), |x| format!("{x:.digits$}"));
-        let time = if name == "graph" {
+        let time = if name.ends_with("graph") {
             format!("{:.1} ms total", seconds * 1e3)
         } else {
             format!("{:.1} us/step", seconds / log.steps.len().max(1) as f64 * 1e6)

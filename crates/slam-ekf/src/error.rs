@@ -43,6 +43,14 @@ pub enum EkfError {
     /// The filter's configuration or construction arguments are inconsistent.
     #[error("invalid EKF configuration: {0}")]
     Config(String),
+    /// [`crate::EkfSlam::apply_step`] got a step prepared for another state.
+    #[error("a step prepared after {prepared_at} steps cannot be applied after {now}")]
+    StalePreparedStep {
+        /// The filter's step count when the step was prepared.
+        prepared_at: usize,
+        /// Its step count now.
+        now: usize,
+    },
 }
 
 /// Result alias for `slam-ekf`.

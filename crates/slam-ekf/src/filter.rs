@@ -39,6 +39,11 @@ pub struct ObservationOutcome {
     pub association: Association,
     /// Normalized innovation squared `nu^T S^-1 nu` of an associated observation.
     pub nis: Option<f64>,
+    /// The key of the landmark the observation updated (`Landmark`) or created (`New`);
+    /// `None` when it was rejected. With these keys as ids, a log carries the filter's
+    /// data association to another back end (e.g. a graph smoother).
+    #[serde(default)]
+    pub landmark: Option<usize>,
 }
 
 /// What the last step did: per-observation outcomes and the joint NIS of the batched
@@ -114,6 +119,32 @@ impl std::fmt::Debug for EkfSlam {
             .field("config", &self.config)
             .field("landmarks", &self.state.landmarks.len())
             .finish()
+    }
+}
+
+/// A step planned by [`EkfSlam::prepare_step`] from the filter's state, not yet applied.
+pub struct PreparedStep {
+    step: Step,
+    /// The filter's step count when it was planned.
+    at: usize,
+    plan: StepPlan,
+}
+
+impl std::fmt::Debug for PreparedStep {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PreparedStep")
+            .field("at", &self.at)
+            .field("outcomes", &self.plan.outcomes)
+            .finish()
+    }
+}
+
+impl PreparedStep {
+    /// Per observation: what the association decided, and the key of the landmark it will
+    /// update or create ([`ObservationOutcome::landmark`]). The NIS values are those of the
+    /// batched update (the sequential update computes its own when applied).
+    pub fn outcomes(&self) -> &[ObservationOutcome] {
+        &self.plan.outcomes
     }
 }
 
@@ -289,6 +320,33 @@ impl EkfSlam {
         })
     }
 
+    /// Validate and plan `step` (prediction, association, the update) without changing the
+    /// filter: the first half of [`OnlineSlam::step`]. A caller that runs the filter beside
+    /// another estimator can read the step's association ([`PreparedStep::outcomes`]),
+    /// prepare its own step from it, and apply both only when both succeeded.
+    pub fn prepare_step(&mut self, step: &Step) -> Result<PreparedStep> {
+        self.validate(step)?;
+        Ok(PreparedStep {
+            step: step.clone(),
+            at: self.state.steps,
+            plan: self.plan(step)?,
+        })
+    }
+
+    /// Apply a step prepared from the current state: the second half of
+    /// [`OnlineSlam::step`]. A step prepared before the filter last changed is refused and
+    /// changes nothing.
+    pub fn apply_step(&mut self, prepared: PreparedStep) -> Result<()> {
+        if prepared.at != self.state.steps {
+            return Err(EkfError::StalePreparedStep {
+                prepared_at: prepared.at,
+                now: self.state.steps,
+            });
+        }
+        self.commit(&prepared.step, prepared.plan);
+        Ok(())
+    }
+
     /// What the last step's update did, with its NIS values.
     pub fn last_report(&self) -> &UpdateReport {
         &self.state.report
@@ -416,6 +474,10 @@ impl EkfSlam {
                 observation: i,
                 association,
                 nis: None,
+                landmark: match association {
+                    Association::Landmark(key) => Some(key),
+                    _ => None,
+                },
             });
         }
         let s = blocks.joint(&pairings);
@@ -443,6 +505,12 @@ impl EkfSlam {
         }
         let w = chol_l.solve_lower_triangular(&nu).unwrap_or_else(|| nu.clone());
         let seen = pairings.iter().map(|p| candidates[p.candidate].landmark).collect();
+        // The keys `commit` gives the new landmarks, in this order.
+        for (j, (i, _)) in new_landmarks.iter().enumerate() {
+            if let Some(o) = outcomes.get_mut(*i) {
+                o.landmark = Some(self.state.next_key + j);
+            }
+        }
         Ok(StepPlan {
             predicted,
             outcomes,
@@ -635,10 +703,8 @@ impl OnlineSlam for EkfSlam {
     /// Predict with the control, associate the observations, add new landmarks, and apply
     /// one batched update; on any error nothing is changed.
     fn step(&mut self, step: &Step) -> Result<()> {
-        self.validate(step)?;
-        let plan = self.plan(step)?;
-        self.commit(step, plan);
-        Ok(())
+        let prepared = self.prepare_step(step)?;
+        self.apply_step(prepared)
     }
 
     fn estimate(&self) -> Estimate {

@@ -33,4 +33,4 @@ pub use checkpoint::{CovarianceRecord, EkfCheckpoint};
 pub use config::{EkfConfig, Linearization, Mode, UpdateMode, ViewRegion};
 pub use covariance::Covariance;
 pub use error::{EkfError, Result};
-pub use filter::{EkfSlam, EkfState, LandmarkSlot, ObservationOutcome, UpdateReport};
+pub use filter::{EkfSlam, EkfState, LandmarkSlot, ObservationOutcome, PreparedStep, UpdateReport};

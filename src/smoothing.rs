@@ -1,0 +1,109 @@
+//! EKF association, graph smoothing: [`EkfAssociatedGraph`].
+//!
+//! An EKF SLAM filter decides the data association online, with the joint covariance of
+//! the pose and every landmark that its gate needs (the filter's strength); every
+//! observation it associates or maps is handed, labelled with the filter's landmark key,
+//! to a graph SLAM front end with known ids, whose batch solution smooths the whole path
+//! (the smoother's strength: later observations correct earlier poses, and relinearization
+//! removes the filter's linearization error). This is the filter front end / smoothing
+//! back end split of full SLAM (Thrun, Burgard & Fox, *Probabilistic Robotics*, 2005,
+//! ch. 11: GraphSLAM needs its correspondences decided, and an online filter is one way to
+//! decide them). On Victoria Park raw with Mahalanobis association it reaches a lower
+//! error against GPS than the filter alone (see the README).
+
+use slam_assoc::{Associator, KnownIds};
+use slam_core::{Estimate, LandmarkId, Log, OnlineSlam, Step};
+use slam_ekf::{EkfConfig, EkfError, EkfSlam};
+use slam_graph::GraphError;
+use slam_graph::online::{GraphSlam, GraphSlamConfig};
+
+/// An error of either half of [`EkfAssociatedGraph`].
+#[derive(Debug, thiserror::Error)]
+pub enum SmoothingError {
+    /// The filter refused the step (or could not be built).
+    #[error("EKF association: {0}")]
+    Ekf(#[from] EkfError),
+    /// The graph refused the labelled step (or could not be built).
+    #[error("graph smoother: {0}")]
+    Graph(#[from] GraphError),
+}
+
+/// EKF SLAM for the association and graph SLAM over every pose for the estimate (module
+/// documentation). A step either changes both or, when either refuses it, neither.
+pub struct EkfAssociatedGraph {
+    ekf: EkfSlam,
+    graph: GraphSlam,
+}
+
+impl std::fmt::Debug for EkfAssociatedGraph {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("EkfAssociatedGraph")
+            .field("ekf", &self.ekf)
+            .field("graph", &self.graph)
+            .finish()
+    }
+}
+
+impl EkfAssociatedGraph {
+    /// Both halves for `log`'s models: the filter with `associator` and `ekf`, the graph
+    /// with known ids (the filter's landmark keys) and `graph`.
+    pub fn for_log(
+        log: &Log,
+        associator: Box<dyn Associator>,
+        ekf: EkfConfig,
+        graph: GraphSlamConfig,
+    ) -> Result<Self, SmoothingError> {
+        Ok(Self {
+            ekf: EkfSlam::from_log(log, associator, ekf)?,
+            graph: GraphSlam::for_log(log, Box::new(KnownIds), graph)?,
+        })
+    }
+
+    /// The association half.
+    pub fn ekf(&self) -> &EkfSlam {
+        &self.ekf
+    }
+
+    /// The smoothing half.
+    pub fn graph(&self) -> &GraphSlam {
+        &self.graph
+    }
+}
+
+impl OnlineSlam for EkfAssociatedGraph {
+    type Error = SmoothingError;
+
+    fn name(&self) -> &str {
+        "ekf-graph"
+    }
+
+    /// Plan the filter's step, give the graph the observations the filter associated or
+    /// mapped (id: the filter's landmark key; rejected ones are left out), then apply the
+    /// filter's step. The graph's step is all or nothing, so a refusal by either leaves both
+    /// as they were.
+    fn step(&mut self, step: &Step) -> Result<(), SmoothingError> {
+        let prepared = self.ekf.prepare_step(step)?;
+        let mut labelled = step.clone();
+        labelled.observations = prepared
+            .outcomes()
+            .iter()
+            .filter_map(|o| {
+                let key = o.landmark?;
+                let mut observation = *step.observations.get(o.observation)?;
+                observation.id = Some(LandmarkId(key));
+                Some(observation)
+            })
+            .collect();
+        self.graph.step(&labelled)?;
+        self.ekf.apply_step(prepared)?;
+        Ok(())
+    }
+
+    /// The graph's batch solution; landmark ids are the filter's keys.
+    fn estimate(&self) -> Estimate {
+        Estimate {
+            backend: self.name().into(),
+            ..self.graph.estimate()
+        }
+    }
+}

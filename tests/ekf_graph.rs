@@ -1,0 +1,136 @@
+//! `EkfAssociatedGraph`: the graph half sees exactly the filter's associations, a refused
+//! step changes neither half, and on Victoria Park raw the smoothed path is below 5 m.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use slam::assoc::{KnownIds, by_name};
+use slam::core::{Checkpoint, Control, LandmarkId, Log, OnlineSlam, run_log};
+use slam::ekf::{EkfConfig, EkfSlam};
+use slam::graph::online::{GraphSlam, GraphSlamConfig};
+use slam::sim::datasets::DatasetKind;
+use slam::sim::{Scenario, evaluate};
+use slam::smoothing::EkfAssociatedGraph;
+
+fn unlabelled_loop(seed: u64) -> Log {
+    let mut log = Scenario::Loop.generate(seed).unwrap();
+    for o in log.steps.iter_mut().flat_map(|s| s.observations.iter_mut()) {
+        o.id = None;
+    }
+    log
+}
+
+/// The independent path: run the EKF alone, label each step's observations with the keys
+/// of its last report, then run graph SLAM with known ids on that log.
+fn relabelled_by_a_separate_filter(log: &Log) -> Log {
+    let mut ekf = EkfSlam::from_log(log, by_name("mahalanobis", 0).unwrap(), EkfConfig::default()).unwrap();
+    let mut labelled = log.clone();
+    for (step, out) in log.steps.iter().zip(labelled.steps.iter_mut()) {
+        ekf.step(step).unwrap();
+        out.observations = ekf
+            .last_report()
+            .outcomes
+            .iter()
+            .filter_map(|o| {
+                let mut obs = step.observations[o.observation];
+                obs.id = Some(LandmarkId(o.landmark?));
+                Some(obs)
+            })
+            .collect();
+    }
+    labelled
+}
+
+#[test]
+fn the_graph_half_is_graph_slam_on_the_filters_associations() {
+    for seed in [1, 5] {
+        let log = unlabelled_loop(seed);
+        let mut combined = EkfAssociatedGraph::for_log(
+            &log,
+            by_name("mahalanobis", 0).unwrap(),
+            EkfConfig::default(),
+            GraphSlamConfig::default(),
+        )
+        .unwrap();
+        let estimate = run_log(&mut combined, &log).unwrap();
+        let labelled = relabelled_by_a_separate_filter(&log);
+        let mut graph = GraphSlam::for_log(&labelled, Box::new(KnownIds), GraphSlamConfig::default()).unwrap();
+        let reference = run_log(&mut graph, &labelled).unwrap();
+        assert_eq!(estimate.poses, reference.poses);
+        assert_eq!(estimate.landmarks, reference.landmarks);
+        assert_eq!(estimate.backend, "ekf-graph");
+        let (smoothed, filtered) = (
+            evaluate(&log, &estimate).ate_rmse.unwrap(),
+            evaluate(&log, &combined.ekf().estimate()).ate_rmse.unwrap(),
+        );
+        println!("loop seed {seed}: ekf-graph ATE {smoothed:.4} m, its EKF {filtered:.6} m");
+        assert_eq!(estimate.landmarks.len(), 8);
+        assert!(smoothed < 0.1, "{smoothed}");
+    }
+}
+
+#[test]
+fn a_refused_step_changes_neither_half() {
+    let log = unlabelled_loop(2);
+    let mut combined = EkfAssociatedGraph::for_log(
+        &log,
+        by_name("mahalanobis", 0).unwrap(),
+        EkfConfig::default(),
+        GraphSlamConfig::default(),
+    )
+    .unwrap();
+    for s in &log.steps[..30] {
+        combined.step(s).unwrap();
+    }
+    let (ekf_before, graph_before) = (
+        combined.ekf().state_bytes().unwrap(),
+        combined.graph().state_bytes().unwrap(),
+    );
+    let mut bad = log.steps[30].clone();
+    bad.control = Some(Control::Velocity {
+        v: f64::NAN,
+        omega: 0.0,
+        dt: 0.1,
+    });
+    assert!(combined.step(&bad).is_err());
+    let mut backwards = log.steps[30].clone();
+    backwards.time = 0.0;
+    assert!(combined.step(&backwards).is_err());
+    assert_eq!(combined.ekf().state_bytes().unwrap(), ekf_before);
+    assert_eq!(combined.graph().state_bytes().unwrap(), graph_before);
+    combined.step(&log.steps[30]).unwrap();
+    assert_ne!(combined.graph().state_bytes().unwrap(), graph_before);
+}
+
+#[test]
+#[ignore = "about half a minute in release; run with --include-ignored"]
+fn victoria_park_smoothed_on_ekf_associations_is_below_five_metres() {
+    let kind = DatasetKind::VictoriaPark;
+    let dir = match slam::core::datasets::dataset_path(kind.default_folder()) {
+        Ok(dir) => dir,
+        Err(reason) => {
+            println!("skipping: {reason}");
+            return;
+        }
+    };
+    let log = kind.load(&dir).unwrap();
+    let started = std::time::Instant::now();
+    let mut combined = EkfAssociatedGraph::for_log(
+        &log,
+        by_name("mahalanobis", 0).unwrap(),
+        EkfConfig::default(),
+        GraphSlamConfig::default(),
+    )
+    .unwrap();
+    let estimate = run_log(&mut combined, &log).unwrap();
+    let (smoothed, filtered) = (
+        evaluate(&log, &estimate).ate_rmse.unwrap(),
+        evaluate(&log, &combined.ekf().estimate()).ate_rmse.unwrap(),
+    );
+    println!(
+        "victoria park, ekf-graph (mahalanobis): {} steps in {:.1} s, aligned ATE {smoothed:.3} m (its EKF {filtered:.3} m), {} landmarks",
+        log.steps.len(),
+        started.elapsed().as_secs_f64(),
+        estimate.landmarks.len()
+    );
+    assert!(smoothed < 5.0, "aligned ATE {smoothed} m");
+    assert!(smoothed < filtered, "smoothing {smoothed} m, filter {filtered} m");
+}
