@@ -11,6 +11,8 @@
 //! decide them). On Victoria Park raw with Mahalanobis association it reaches a lower
 //! error against GPS than the filter alone (see the README).
 
+use std::collections::HashMap;
+
 use slam_assoc::{Associator, KnownIds};
 use slam_core::{Estimate, LandmarkId, Log, OnlineSlam, Step};
 use slam_ekf::{EkfConfig, EkfError, EkfSlam};
@@ -99,11 +101,25 @@ impl OnlineSlam for EkfAssociatedGraph {
         Ok(())
     }
 
-    /// The graph's batch solution; landmark ids are the filter's keys.
+    /// The graph's batch solution. A landmark keeps the id of the observation that made it
+    /// in the filter (known association); without one, its id is the filter's key.
     fn estimate(&self) -> Estimate {
+        let ids: HashMap<usize, LandmarkId> = self
+            .ekf
+            .state()
+            .landmarks()
+            .iter()
+            .filter_map(|slot| Some((slot.key, slot.id?)))
+            .collect();
+        let mut estimate = self.graph.estimate();
+        for landmark in &mut estimate.landmarks {
+            if let Some(&id) = ids.get(&landmark.id.0) {
+                landmark.id = id;
+            }
+        }
         Estimate {
             backend: self.name().into(),
-            ..self.graph.estimate()
+            ..estimate
         }
     }
 }

@@ -55,7 +55,10 @@ fn the_graph_half_is_graph_slam_on_the_filters_associations() {
         let mut graph = GraphSlam::for_log(&labelled, Box::new(KnownIds), GraphSlamConfig::default()).unwrap();
         let reference = run_log(&mut graph, &labelled).unwrap();
         assert_eq!(estimate.poses, reference.poses);
-        assert_eq!(estimate.landmarks, reference.landmarks);
+        assert_eq!(
+            estimate.landmarks, reference.landmarks,
+            "unknown ids: the filter's keys"
+        );
         assert_eq!(estimate.backend, "ekf-graph");
         let (smoothed, filtered) = (
             evaluate(&log, &estimate).ate_rmse.unwrap(),
@@ -65,6 +68,27 @@ fn the_graph_half_is_graph_slam_on_the_filters_associations() {
         assert_eq!(estimate.landmarks.len(), 8);
         assert!(smoothed < 0.1, "{smoothed}");
     }
+}
+
+#[test]
+fn with_known_ids_the_landmarks_keep_theirs() {
+    let log = Scenario::Loop.generate(3).unwrap();
+    let mut combined = EkfAssociatedGraph::for_log(
+        &log,
+        by_name("known", 0).unwrap(),
+        EkfConfig::default(),
+        GraphSlamConfig::default(),
+    )
+    .unwrap();
+    let estimate = run_log(&mut combined, &log).unwrap();
+    let eval = evaluate(&log, &estimate);
+    println!("loop seed 3, known ids: landmark RMSE {:?}", eval.landmark_rmse);
+    let mut ids: Vec<usize> = estimate.landmarks.iter().map(|l| l.id.0).collect();
+    ids.sort_unstable();
+    let mut truth: Vec<usize> = log.truth.as_ref().unwrap().landmarks.iter().map(|l| l.id.0).collect();
+    truth.sort_unstable();
+    assert_eq!(ids, truth);
+    assert!(eval.landmark_rmse.unwrap() < 0.1);
 }
 
 #[test]
