@@ -191,6 +191,29 @@ pub struct Particle {
     pub(crate) next_key: u64,
 }
 
+/// One particle's step, planned from the particle without changing it.
+struct ParticlePlan {
+    pose: Pose2,
+    log_weight: f64,
+    /// Landmark filters to write, in order (updated or new).
+    writes: Vec<(u64, LandmarkFilter)>,
+    /// Keys of the landmarks observed (negative evidence spares them).
+    seen: Vec<u64>,
+    next_key: u64,
+}
+
+impl ParticlePlan {
+    /// Landmark `key` as this plan leaves it so far: its last write, else `particle`'s.
+    fn landmark(&self, particle: &Particle, key: u64) -> Option<LandmarkFilter> {
+        self.writes
+            .iter()
+            .rev()
+            .find(|(k, _)| *k == key)
+            .map(|(_, lm)| *lm)
+            .or_else(|| particle.landmarks.get(key).copied())
+    }
+}
+
 /// SplitMix64 (Steele, Lea & Flood, *Fast splittable pseudorandom number generators*,
 /// OOPSLA 2014): a bijective mixer that turns (seed, step, particle) into independent seeds.
 fn splitmix64(mut z: u64) -> u64 {
@@ -528,71 +551,109 @@ impl FastSlam {
             .map_or(log_likelihood, |floor| log_likelihood.max(floor))
     }
 
-    /// Propagate, associate, update and weight one particle; returns the new particle.
-    fn step_particle(&self, index: usize, step: &Step) -> Result<Particle> {
+    /// Propagate, associate, update and weight one particle, without changing it: what
+    /// [`FastSlam::apply_plan`] then writes.
+    fn plan_particle(&self, index: usize, step: &Step) -> Result<ParticlePlan> {
         let seed = stream_seed(self.config.seed, self.step_index, index as u64);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let old = &self.particles[index];
-        let mut particle = old.clone();
         let observations = &step.observations;
         // The 2.0 proposal weighs the associated observations itself (`proposal_log_w`).
-        let (decisions, proposal_log_w) = match (self.config.variant, step.control) {
+        let (pose, decisions, proposal_log_w) = match (self.config.variant, step.control) {
             (Variant::V2, Some(control)) => {
                 let predicted = self.motion.predict(&old.pose, &control)?;
                 let r = self.motion.state_noise(&old.pose, &control)?;
                 let decisions = self.decide(old, &predicted, observations, Some(&r), splitmix64(seed))?;
                 let (pose, log_w) = self.sample_proposal(old, &predicted, &r, observations, &decisions, &mut rng)?;
-                particle.pose = pose;
-                (decisions, Some(log_w))
+                (pose, decisions, Some(log_w))
             }
             (_, control) => {
+                let mut pose = old.pose;
                 if let Some(control) = control {
                     let u = DVector::from_vec(control.values());
                     let noisy = sample_psd(&u, &self.motion.control_covariance(&control)?, &mut rng);
                     let noisy = control.with_values(noisy.as_slice()).unwrap_or(control);
-                    particle.pose = self.motion.predict(&old.pose, &noisy)?;
+                    pose = self.motion.predict(&old.pose, &noisy)?;
                 }
-                (
-                    self.decide(old, &particle.pose, observations, None, splitmix64(seed))?,
-                    None,
-                )
+                let decisions = self.decide(old, &pose, observations, None, splitmix64(seed))?;
+                (pose, decisions, None)
             }
         };
+        let mut plan = ParticlePlan {
+            pose,
+            log_weight: 0.0,
+            writes: Vec::new(),
+            seen: Vec::with_capacity(observations.len()),
+            next_key: old.next_key,
+        };
         let mut log_w = proposal_log_w.unwrap_or(0.0);
-
-        let mut seen = Vec::with_capacity(observations.len());
         for (o, d) in observations.iter().zip(&decisions) {
             match d.association {
                 Association::Landmark(key) => {
                     if let (None, Some((nu, s))) = (proposal_log_w, d.weight_terms) {
                         log_w += self.floored(log_normal2(&nu, &s)?);
                     }
-                    self.update_landmark(&mut particle, key as u64, &o.z)?;
-                    seen.push(key as u64);
+                    let key = key as u64;
+                    if let Some(lm) = plan.landmark(old, key) {
+                        let updated = self.updated_landmark(&pose, key, &lm, &o.z)?;
+                        plan.writes.push((key, updated));
+                    }
+                    plan.seen.push(key);
                 }
                 Association::New => {
                     log_w += self.config.new_landmark_likelihood.ln();
-                    let key = self.add_landmark(&mut particle, o)?;
-                    seen.push(key);
+                    let (key, lm) = self.new_landmark(&pose, &mut plan.next_key, o)?;
+                    plan.writes.push((key, lm));
+                    plan.seen.push(key);
                 }
                 Association::Rejected => {}
             }
         }
-        if let Some(existence) = self.config.existence {
-            self.apply_negative_evidence(&mut particle, &seen, &existence);
-        }
-        particle.log_weight = old.log_weight + log_w;
-        particle.path.push(step.time, particle.pose);
-        Ok(particle)
+        plan.log_weight = old.log_weight + log_w;
+        Ok(plan)
     }
 
-    /// The 2x2 EKF update of one landmark at the particle's pose, Joseph form.
-    fn update_landmark(&self, particle: &mut Particle, key: u64, z: &Vector2<f64>) -> Result<()> {
-        let pose = particle.pose;
-        let Some(lm) = particle.landmarks.get(key).copied() else {
-            return Ok(());
-        };
-        let lin = self.measurement.linearize(&pose, &lm.mean)?;
+    /// Write `plan` into `particle` (the one it was planned from), in place: tree nodes are
+    /// copied only where another particle still shares them. Then negative evidence and
+    /// the path. Cannot fail.
+    fn apply_plan(&self, particle: &mut Particle, plan: ParticlePlan, time: f64) {
+        particle.pose = plan.pose;
+        particle.log_weight = plan.log_weight;
+        particle.next_key = plan.next_key;
+        for (key, lm) in plan.writes {
+            let old_cell = particle.landmarks.get(key).and_then(|old| self.cell_of(&old.mean));
+            let new_cell = self.cell_of(&lm.mean);
+            match particle.landmarks.get_mut(key) {
+                Some(slot) => *slot = lm,
+                None => {
+                    particle.landmarks.insert(key, lm);
+                }
+            }
+            match (old_cell, new_cell) {
+                (Some(from), Some(to)) if from != to => {
+                    remove_from_cell(&mut particle.cells, from, key);
+                    add_to_cell(&mut particle.cells, to, key);
+                }
+                (None, Some(to)) => add_to_cell(&mut particle.cells, to, key),
+                _ => {}
+            }
+        }
+        if let Some(existence) = self.config.existence {
+            self.apply_negative_evidence(particle, &plan.seen, &existence);
+        }
+        particle.path.push(time, particle.pose);
+    }
+
+    /// The 2x2 EKF update of landmark `key` (filter `lm`) by `z` from `pose`, Joseph form;
+    /// its existence count goes up by one.
+    fn updated_landmark(
+        &self,
+        pose: &Pose2,
+        key: u64,
+        lm: &LandmarkFilter,
+        z: &Vector2<f64>,
+    ) -> Result<LandmarkFilter> {
+        let lin = self.measurement.linearize(pose, &lm.mean)?;
         let h = lin.jac_landmark;
         let q = self.measurement.noise();
         let s = symmetrize2(&(h * lm.covariance * h.transpose() + q));
@@ -603,22 +664,13 @@ impl FastSlam {
         })?;
         let k = lm.covariance * h.transpose() * s_inv;
         let nu = self.measurement.innovation(z, &lin.z);
-        let mean = lm.mean + k * nu;
         let i_kh = Matrix2::identity() - k * h;
-        let covariance = symmetrize2(&(i_kh * lm.covariance * i_kh.transpose() + k * q * k.transpose()));
-        let old_cell = self.cell_of(&lm.mean);
-        if let Some(slot) = particle.landmarks.get_mut(key) {
-            slot.mean = mean;
-            slot.covariance = covariance;
-            slot.existence = slot.existence.saturating_add(1);
-        }
-        if let (Some(from), Some(to)) = (old_cell, self.cell_of(&mean))
-            && from != to
-        {
-            remove_from_cell(&mut particle.cells, from, key);
-            add_to_cell(&mut particle.cells, to, key);
-        }
-        Ok(())
+        Ok(LandmarkFilter {
+            mean: lm.mean + k * nu,
+            covariance: symmetrize2(&(i_kh * lm.covariance * i_kh.transpose() + k * q * k.transpose())),
+            existence: lm.existence.saturating_add(1),
+            ..*lm
+        })
     }
 
     fn cell_of(&self, p: &Point2) -> Option<u64> {
@@ -628,33 +680,28 @@ impl FastSlam {
         }
     }
 
-    /// Initialise a landmark from the inverse measurement model: mean `g(x, z)`, covariance
-    /// `G_z Q G_z^T`.
-    fn add_landmark(&self, particle: &mut Particle, o: &Observation) -> Result<u64> {
-        let inv = self.measurement.inverse(&particle.pose, &o.z)?;
+    /// A landmark initialised from the inverse measurement model at `pose`: mean `g(x, z)`,
+    /// covariance `G_z Q G_z^T`; its key is the observation's id with known ids, else the
+    /// next free key (`next_key` advances).
+    fn new_landmark(&self, pose: &Pose2, next_key: &mut u64, o: &Observation) -> Result<(u64, LandmarkFilter)> {
+        let inv = self.measurement.inverse(pose, &o.z)?;
         let q = self.measurement.noise();
         let covariance = symmetrize2(&(inv.jac_measurement * q * inv.jac_measurement.transpose()));
         let key = match (self.config.candidates, o.id) {
             (CandidateSearch::ById, Some(id)) => id.0 as u64,
             _ => {
-                let k = particle.next_key;
-                particle.next_key += 1;
+                let k = *next_key;
+                *next_key += 1;
                 k
             }
         };
-        particle.landmarks.insert(
-            key,
-            LandmarkFilter {
-                mean: inv.landmark,
-                covariance,
-                id: o.id,
-                existence: self.config.existence.map_or(1, |e| e.initial),
-            },
-        );
-        if let Some(cell) = self.cell_of(&inv.landmark) {
-            add_to_cell(&mut particle.cells, cell, key);
-        }
-        Ok(key)
+        let lm = LandmarkFilter {
+            mean: inv.landmark,
+            covariance,
+            id: o.id,
+            existence: self.config.existence.map_or(1, |e| e.initial),
+        };
+        Ok((key, lm))
     }
 
     /// Landmarks within range and field of view that were not seen lose one count and are
@@ -786,10 +833,16 @@ impl OnlineSlam for FastSlam {
     /// One step for every particle in parallel; on any error the filter is unchanged.
     fn step(&mut self, step: &Step) -> Result<()> {
         step.validate_with(&self.motion, self.last_time)?;
-        let mut particles: Vec<Particle> = (0..self.particles.len())
+        let plans: Vec<ParticlePlan> = (0..self.particles.len())
             .into_par_iter()
-            .map(|i| self.step_particle(i, step))
+            .map(|i| self.plan_particle(i, step))
             .collect::<Result<_>>()?;
+        // Every particle planned its step: only now is anything written.
+        let mut particles = std::mem::take(&mut self.particles);
+        particles
+            .par_iter_mut()
+            .zip(plans)
+            .for_each(|(p, plan)| self.apply_plan(p, plan, step.time));
         let mut log_w: Vec<f64> = particles.iter().map(|p| p.log_weight).collect();
         normalize_log_weights(&mut log_w);
         for (p, w) in particles.iter_mut().zip(&log_w) {
@@ -802,12 +855,24 @@ impl OnlineSlam for FastSlam {
             let mut rng = ChaCha8Rng::seed_from_u64(stream_seed(self.config.seed, self.step_index, u64::MAX));
             let parents = self.config.resampling.resample(&log_w, &mut rng);
             let uniform = -(m as f64).ln();
+            // Each parent's last child takes the parent itself, the others share its nodes:
+            // a parent with one child is then its sole owner and updates in place.
+            let mut children = vec![0usize; m];
+            for &i in &parents {
+                if let Some(c) = children.get_mut(i) {
+                    *c += 1;
+                }
+            }
+            let mut slots: Vec<Option<Particle>> = std::mem::take(&mut self.particles).into_iter().map(Some).collect();
             self.particles = parents
                 .into_iter()
-                .map(|i| {
-                    let mut p = self.particles[i].clone();
+                .filter_map(|i| {
+                    let c = children.get_mut(i)?;
+                    *c -= 1;
+                    let slot = slots.get_mut(i)?;
+                    let mut p = if *c == 0 { slot.take() } else { slot.clone() }?;
                     p.log_weight = uniform;
-                    p
+                    Some(p)
                 })
                 .collect();
             self.resample_count += 1;
