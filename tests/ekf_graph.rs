@@ -1,14 +1,24 @@
-//! `EkfAssociatedGraph`: the graph half sees exactly the filter's associations, a refused
-//! step changes neither half, and on Victoria Park raw the smoothed path is below 5 m.
+//! `EkfAssociatedGraph`: the graph half sees exactly the filter's associations, known ids
+//! survive, and a refused step changes neither half (Victoria Park: `graph_victoria_park.rs`).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use slam::assoc::{KnownIds, by_name};
 use slam::core::{Checkpoint, Control, LandmarkId, Log, OnlineSlam, run_log};
 use slam::ekf::{EkfConfig, EkfSlam};
 use slam::graph::online::{GraphSlam, GraphSlamConfig};
-use slam::sim::datasets::DatasetKind;
 use slam::sim::{Scenario, evaluate};
 use slam::smoothing::EkfAssociatedGraph;
+
+/// The combined back end for `log` with association `strategy` and default settings.
+fn ekf_graph(log: &Log, strategy: &str) -> EkfAssociatedGraph {
+    EkfAssociatedGraph::for_log(
+        log,
+        by_name(strategy, 0).unwrap(),
+        EkfConfig::default(),
+        GraphSlamConfig::default(),
+    )
+    .unwrap()
+}
 
 fn unlabelled_loop(seed: u64) -> Log {
     let mut log = Scenario::Loop.generate(seed).unwrap();
@@ -43,13 +53,7 @@ fn relabelled_by_a_separate_filter(log: &Log) -> Log {
 fn the_graph_half_is_graph_slam_on_the_filters_associations() {
     for seed in [1, 5] {
         let log = unlabelled_loop(seed);
-        let mut combined = EkfAssociatedGraph::for_log(
-            &log,
-            by_name("mahalanobis", 0).unwrap(),
-            EkfConfig::default(),
-            GraphSlamConfig::default(),
-        )
-        .unwrap();
+        let mut combined = ekf_graph(&log, "mahalanobis");
         let estimate = run_log(&mut combined, &log).unwrap();
         let labelled = relabelled_by_a_separate_filter(&log);
         let mut graph = GraphSlam::for_log(&labelled, Box::new(KnownIds), GraphSlamConfig::default()).unwrap();
@@ -73,13 +77,7 @@ fn the_graph_half_is_graph_slam_on_the_filters_associations() {
 #[test]
 fn with_known_ids_the_landmarks_keep_theirs() {
     let log = Scenario::Loop.generate(3).unwrap();
-    let mut combined = EkfAssociatedGraph::for_log(
-        &log,
-        by_name("known", 0).unwrap(),
-        EkfConfig::default(),
-        GraphSlamConfig::default(),
-    )
-    .unwrap();
+    let mut combined = ekf_graph(&log, "known");
     let estimate = run_log(&mut combined, &log).unwrap();
     let eval = evaluate(&log, &estimate);
     println!("loop seed 3, known ids: landmark RMSE {:?}", eval.landmark_rmse);
@@ -94,13 +92,7 @@ fn with_known_ids_the_landmarks_keep_theirs() {
 #[test]
 fn a_refused_step_changes_neither_half() {
     let log = unlabelled_loop(2);
-    let mut combined = EkfAssociatedGraph::for_log(
-        &log,
-        by_name("mahalanobis", 0).unwrap(),
-        EkfConfig::default(),
-        GraphSlamConfig::default(),
-    )
-    .unwrap();
+    let mut combined = ekf_graph(&log, "mahalanobis");
     for s in &log.steps[..30] {
         combined.step(s).unwrap();
     }
@@ -122,39 +114,4 @@ fn a_refused_step_changes_neither_half() {
     assert_eq!(combined.graph().state_bytes().unwrap(), graph_before);
     combined.step(&log.steps[30]).unwrap();
     assert_ne!(combined.graph().state_bytes().unwrap(), graph_before);
-}
-
-#[test]
-#[ignore = "about half a minute in release; run with --include-ignored"]
-fn victoria_park_smoothed_on_ekf_associations_is_below_five_metres() {
-    let kind = DatasetKind::VictoriaPark;
-    let dir = match slam::core::datasets::dataset_path(kind.default_folder()) {
-        Ok(dir) => dir,
-        Err(reason) => {
-            println!("skipping: {reason}");
-            return;
-        }
-    };
-    let log = kind.load(&dir).unwrap();
-    let started = std::time::Instant::now();
-    let mut combined = EkfAssociatedGraph::for_log(
-        &log,
-        by_name("mahalanobis", 0).unwrap(),
-        EkfConfig::default(),
-        GraphSlamConfig::default(),
-    )
-    .unwrap();
-    let estimate = run_log(&mut combined, &log).unwrap();
-    let (smoothed, filtered) = (
-        evaluate(&log, &estimate).ate_rmse.unwrap(),
-        evaluate(&log, &combined.ekf().estimate()).ate_rmse.unwrap(),
-    );
-    println!(
-        "victoria park, ekf-graph (mahalanobis): {} steps in {:.1} s, aligned ATE {smoothed:.3} m (its EKF {filtered:.3} m), {} landmarks",
-        log.steps.len(),
-        started.elapsed().as_secs_f64(),
-        estimate.landmarks.len()
-    );
-    assert!(smoothed < 5.0, "aligned ATE {smoothed} m");
-    assert!(smoothed < filtered, "smoothing {smoothed} m, filter {filtered} m");
 }

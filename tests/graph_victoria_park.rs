@@ -1,28 +1,35 @@
-//! The online graph front end on Victoria Park (raw, unknown association) against GPS:
-//! the aligned position RMSE over the whole run must stay below 5 m. Skips, saying why,
-//! when the dataset folder is absent. Run with `cargo test --release --test
-//! graph_victoria_park -- --nocapture --include-ignored`.
+//! Graph SLAM on Victoria Park (raw, unknown association) against GPS: the aligned position
+//! RMSE over the whole run must stay below 5 m, with the graph's own online front end and
+//! with the EKF deciding the association (`ekf-graph`). Skips, saying why, when the dataset
+//! folder is absent. Run with `cargo test --release --test graph_victoria_park --
+//! --nocapture --include-ignored`.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic
 
 use slam::assoc::by_name;
-use slam::core::run_log;
+use slam::core::{Log, OnlineSlam, run_log};
+use slam::ekf::EkfConfig;
 use slam::graph::online::{Gating, GraphSlam, GraphSlamConfig, ONLINE_SOLVE_EVERY};
 use slam::sim::datasets::DatasetKind;
 use slam::sim::evaluate;
+use slam::smoothing::EkfAssociatedGraph;
+
+/// The raw Victoria Park log, or `None` (with the reason printed) without the data.
+fn victoria_park() -> Option<Log> {
+    let kind = DatasetKind::VictoriaPark;
+    match slam::core::datasets::dataset_path(kind.default_folder()) {
+        Ok(dir) => Some(kind.load(&dir).unwrap()),
+        Err(reason) => {
+            println!("skipping: {reason}");
+            None
+        }
+    }
+}
 
 #[test]
 #[ignore = "minutes in release; run with --include-ignored"]
 fn victoria_park_with_mahalanobis_association_is_below_five_metres() {
-    let kind = DatasetKind::VictoriaPark;
-    let dir = match slam::core::datasets::dataset_path(kind.default_folder()) {
-        Ok(dir) => dir,
-        Err(reason) => {
-            println!("skipping: {reason}");
-            return;
-        }
-    };
-    let log = kind.load(&dir).unwrap();
+    let Some(log) = victoria_park() else { return };
     let config = GraphSlamConfig {
         solve_every: Some(ONLINE_SOLVE_EVERY),
         solve_on_loop_closure: true,
@@ -32,8 +39,7 @@ fn victoria_park_with_mahalanobis_association_is_below_five_metres() {
     let started = std::time::Instant::now();
     let mut graph = GraphSlam::for_log(&log, by_name("mahalanobis", 0).unwrap(), config).unwrap();
     let estimate = run_log(&mut graph, &log).unwrap();
-    let eval = evaluate(&log, &estimate);
-    let ate = eval.ate_rmse.unwrap();
+    let ate = evaluate(&log, &estimate).ate_rmse.unwrap();
     println!(
         "victoria park, graph (mahalanobis, solve every {ONLINE_SOLVE_EVERY} and on loop closures): {} steps in {:.1} s, \
          aligned ATE {ate:.3} m, {} landmarks",
@@ -42,4 +48,31 @@ fn victoria_park_with_mahalanobis_association_is_below_five_metres() {
         estimate.landmarks.len()
     );
     assert!(ate < 5.0, "aligned ATE {ate} m");
+}
+
+#[test]
+#[ignore = "about half a minute in release; run with --include-ignored"]
+fn victoria_park_smoothed_on_ekf_associations_is_below_five_metres() {
+    let Some(log) = victoria_park() else { return };
+    let started = std::time::Instant::now();
+    let mut combined = EkfAssociatedGraph::for_log(
+        &log,
+        by_name("mahalanobis", 0).unwrap(),
+        EkfConfig::default(),
+        GraphSlamConfig::default(),
+    )
+    .unwrap();
+    let estimate = run_log(&mut combined, &log).unwrap();
+    let (smoothed, filtered) = (
+        evaluate(&log, &estimate).ate_rmse.unwrap(),
+        evaluate(&log, &combined.ekf().estimate()).ate_rmse.unwrap(),
+    );
+    println!(
+        "victoria park, ekf-graph (mahalanobis): {} steps in {:.1} s, aligned ATE {smoothed:.3} m (its EKF {filtered:.3} m), {} landmarks",
+        log.steps.len(),
+        started.elapsed().as_secs_f64(),
+        estimate.landmarks.len()
+    );
+    assert!(smoothed < 5.0, "aligned ATE {smoothed} m");
+    assert!(smoothed < filtered, "smoothing {smoothed} m, filter {filtered} m");
 }
