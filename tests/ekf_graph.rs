@@ -3,9 +3,10 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use slam::assoc::{KnownIds, by_name};
-use slam::core::{Checkpoint, Control, LandmarkId, Log, OnlineSlam, run_log};
+use slam::core::{Checkpoint, LandmarkId, Log, OnlineSlam, run_log};
 use slam::ekf::{EkfConfig, EkfSlam};
 use slam::graph::online::{GraphSlam, GraphSlamConfig};
+use slam::sim::test_support::BadSteps;
 use slam::sim::{Scenario, evaluate};
 use slam::smoothing::EkfAssociatedGraph;
 
@@ -100,16 +101,16 @@ fn a_refused_step_changes_neither_half() {
         combined.ekf().state_bytes().unwrap(),
         combined.graph().state_bytes().unwrap(),
     );
-    let mut bad = log.steps[30].clone();
-    bad.control = Some(Control::Velocity {
-        v: f64::NAN,
-        omega: 0.0,
-        dt: 0.1,
-    });
-    assert!(combined.step(&bad).is_err());
-    let mut backwards = log.steps[30].clone();
-    backwards.time = 0.0;
-    assert!(combined.step(&backwards).is_err());
+    let spoil = BadSteps {
+        component: 0,
+        measurement: f64::INFINITY,
+        time: 0.0,
+    };
+    let [nan_control, inf_measurement, _without_id, back_in_time] = spoil.steps(&log, 30).unwrap();
+    // Without an id is how every observation of this log comes: not a bad step here.
+    for bad in [nan_control, inf_measurement, back_in_time] {
+        assert!(combined.step(&bad).is_err(), "{bad:?}");
+    }
     assert_eq!(combined.ekf().state_bytes().unwrap(), ekf_before);
     assert_eq!(combined.graph().state_bytes().unwrap(), graph_before);
     combined.step(&log.steps[30]).unwrap();

@@ -621,14 +621,18 @@ impl FastSlam {
         particle.log_weight = plan.log_weight;
         particle.next_key = plan.next_key;
         for (key, lm) in plan.writes {
-            let old_cell = particle.landmarks.get(key).and_then(|old| self.cell_of(&old.mean));
             let new_cell = self.cell_of(&lm.mean);
-            match particle.landmarks.get_mut(key) {
-                Some(slot) => *slot = lm,
+            let old_cell = match particle.landmarks.get_mut(key) {
+                Some(slot) => {
+                    let old_cell = self.cell_of(&slot.mean);
+                    *slot = lm;
+                    old_cell
+                }
                 None => {
                     particle.landmarks.insert(key, lm);
+                    None
                 }
-            }
+            };
             match (old_cell, new_cell) {
                 (Some(from), Some(to)) if from != to => {
                     remove_from_cell(&mut particle.cells, from, key);
