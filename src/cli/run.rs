@@ -15,7 +15,8 @@ use crate::cli::input::Input;
 /// Arguments of `slam run`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Back end: odometry (dead reckoning, the baseline), ekf, fastslam1, fastslam2, graph.
+    /// Back end: odometry (dead reckoning, the baseline), ekf, fastslam1, fastslam2, graph,
+    /// ekf-graph (graph SLAM on the EKF's associations).
     #[arg(long, default_value = "odometry")]
     pub backend: String,
     /// Data association: known, nn, mahalanobis, gnn, jcbb, ml, ml-sampled (default: known ids).

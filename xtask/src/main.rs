@@ -46,6 +46,7 @@ fn verify(full: bool) -> ExitCode {
         if full { 20 } else { 8 },
     ));
     results.extend(checks::association_invariance());
+    results.extend(checks::fastslam_association_invariance());
     results.extend(checks::loop_accuracy(seeds));
     results.push(checks::ekf_loop_nees(if full { 50 } else { 20 }));
     results.push(checks::tum_round_trip());

@@ -22,11 +22,18 @@ pub struct Jcbb {
     joint_thresholds: Vec<f64>,
 }
 
+/// The default joint-compatibility probability: that of the default individual gate
+/// ([`Gate::default`], 99%), so a one-pairing hypothesis passes the joint test exactly when
+/// it passes the individual one. At 95% a consistent filter would reject one correct
+/// hypothesis in twenty that every individual test accepts.
+pub const DEFAULT_JOINT_PROBABILITY: f64 = 0.99;
+
 impl Default for Jcbb {
+    /// [`Gate::default`] and [`DEFAULT_JOINT_PROBABILITY`].
     fn default() -> Self {
         Self {
             gate: Gate::default(),
-            joint_probability: 0.95,
+            joint_probability: DEFAULT_JOINT_PROBABILITY,
             joint_thresholds: Vec::new(),
         }
     }
@@ -34,7 +41,7 @@ impl Default for Jcbb {
 
 impl Jcbb {
     /// A strategy with individual gate `gate` and joint-compatibility probability
-    /// `joint_probability` (e.g. 0.95).
+    /// `joint_probability` (e.g. [`DEFAULT_JOINT_PROBABILITY`]).
     pub fn new(gate: Gate, joint_probability: f64) -> Result<Self> {
         ensure_probability("joint compatibility probability", joint_probability)?;
         Ok(Self {

@@ -11,7 +11,8 @@
 //! - [`NearestNeighbor`]: Euclidean distance in measurement space, gated;
 //! - [`Mahalanobis`]: individual compatibility against a chi-square [`Gate`];
 //! - [`Gnn`]: one-to-one minimum total Mahalanobis distance ([`min_cost_assignment`]);
-//! - [`Jcbb`]: joint compatibility branch and bound (Neira & Tardos 2001);
+//! - [`Jcbb`]: joint compatibility branch and bound (Neira & Tardos 2001), with the back
+//!   end's joint covariance ([`SharedPoseInnovation`] when landmarks share only the pose);
 //! - [`MaximumLikelihood`]: the most likely landmark or a new one below `p0`, or sampled;
 //! - [`by_name`]: any of them from its command-line name ([`STRATEGIES`]);
 //! - [`CandidateTracker`]: provisional landmarks confirmed after k sightings, dropped when
@@ -33,6 +34,7 @@ pub mod mahalanobis;
 pub mod named;
 pub mod nearest;
 pub mod problem;
+pub mod shared_pose;
 
 pub use assignment::min_cost_assignment;
 pub use candidates::{CandidatePolicy, CandidateTracker, TrackStatus, TrackerEvents};
@@ -50,3 +52,4 @@ pub use problem::{
     Association, AssociationProblem, Associator, AssociatorState, Candidate, JointInnovation, MEASUREMENT_DIM, Pairing,
     PairwiseDistances,
 };
+pub use shared_pose::{SharedPoseInnovation, SharedPoseTerm};

@@ -13,15 +13,15 @@ pub const DEFAULT_NN_GATE: f64 = 2.0;
 /// New-landmark likelihood `p0` of `ml` and `ml-sampled` built by name.
 pub const DEFAULT_P0: f64 = 1e-4;
 
-/// The strategy `name` with default parameters ([`Gate::default`], 95% joint
-/// compatibility, [`DEFAULT_NN_GATE`], [`DEFAULT_P0`]); `seed` seeds `ml-sampled`.
+/// The strategy `name` with default parameters ([`Gate::default`], 99% joint
+/// compatibility ([`crate::jcbb::DEFAULT_JOINT_PROBABILITY`]), [`DEFAULT_NN_GATE`], [`DEFAULT_P0`]); `seed` seeds `ml-sampled`.
 pub fn by_name(name: &str, seed: u64) -> Result<Box<dyn Associator>> {
     Ok(match name {
         "known" => Box::new(KnownIds),
         "nn" => Box::new(NearestNeighbor::new(DEFAULT_NN_GATE)?),
         "mahalanobis" => Box::new(Mahalanobis::new(Gate::default())),
         "gnn" => Box::new(Gnn::new(Gate::default())),
-        "jcbb" => Box::new(Jcbb::new(Gate::default(), 0.95)?),
+        "jcbb" => Box::new(Jcbb::default()),
         "ml" => Box::new(MaximumLikelihood::new(DEFAULT_P0)?),
         "ml-sampled" => Box::new(MaximumLikelihood::sampled(DEFAULT_P0, seed)?),
         _ => {

@@ -35,7 +35,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use slam_assoc::{Association, AssociationProblem, Associator, Candidate};
+use slam_assoc::{Association, AssociationProblem, Associator, Candidate, SharedPoseInnovation, SharedPoseTerm};
 use slam_core::{
     Estimate, EstimatedLandmark, EstimatedPose, LandmarkId, Log, MeasurementModel, MeasurementModelKind, MotionModel,
     MotionModelKind, Observation, OnlineSlam, Point2, Pose2, Step, wrap_angle,
@@ -415,13 +415,17 @@ impl FastSlam {
         (avg(unique.len(), unique_leaves), avg(full, leaves))
     }
 
+    /// The candidate landmarks of `observations` in `particle`'s map, linearized at `pose`:
+    /// `S = H_l Sigma H_l^T + Q`, plus `H_x R H_x^T` when `pose_noise` is the proposal's
+    /// `R` (2.0 associates before sampling the pose); and per candidate the terms of the
+    /// joint innovation covariance through the pose.
     fn candidates_for(
         &self,
         particle: &Particle,
         pose: &Pose2,
         observations: &[Observation],
         pose_noise: Option<&Matrix3<f64>>,
-    ) -> Result<Vec<Candidate>> {
+    ) -> Result<(Vec<Candidate>, Vec<SharedPoseTerm>)> {
         let mut keys: Vec<u64> = Vec::new();
         match self.config.candidates {
             CandidateSearch::ById => {
@@ -446,6 +450,7 @@ impl FastSlam {
         keys.dedup();
         let q = self.measurement.noise();
         let mut out = Vec::with_capacity(keys.len());
+        let mut terms = Vec::with_capacity(keys.len());
         for key in keys {
             let Some(lm) = particle.landmarks.get(key) else {
                 continue;
@@ -453,7 +458,8 @@ impl FastSlam {
             let Ok(lin) = self.measurement.linearize(pose, &lm.mean) else {
                 continue;
             };
-            let mut s = lin.jac_landmark * lm.covariance * lin.jac_landmark.transpose() + q;
+            let independent = lin.jac_landmark * lm.covariance * lin.jac_landmark.transpose() + q;
+            let mut s = independent;
             if let Some(r) = pose_noise {
                 s += lin.jac_pose * r * lin.jac_pose.transpose();
             }
@@ -463,25 +469,43 @@ impl FastSlam {
                 predicted: lin.z,
                 innovation_covariance: symmetrize2(&s),
             });
+            terms.push(SharedPoseTerm {
+                jac_pose: lin.jac_pose,
+                independent,
+            });
         }
-        Ok(out)
+        Ok((out, terms))
     }
 
+    /// Associate `observations` for `particle` at `pose`. `pose_noise` enters each
+    /// candidate's `S` (see [`FastSlam::candidates_for`]); `joint_pose_noise` is the pose
+    /// covariance JCBB's joint test shares between pairings. 1.0 passes the motion noise
+    /// `R` only there: its particle conditions on its sampled pose, so each pairing's gate
+    /// and weight use `H_l Sigma H_l^T + Q` (Thrun et al., *Probabilistic Robotics*, table
+    /// 13.2), but a sample off by the motion noise shifts every innovation of the step
+    /// together, and a joint test blind to that rejects hypotheses the individual gates
+    /// accept.
     fn decide(
         &self,
         particle: &Particle,
         pose: &Pose2,
         observations: &[Observation],
         pose_noise: Option<&Matrix3<f64>>,
+        joint_pose_noise: Option<Matrix3<f64>>,
         seed: u64,
     ) -> Result<Vec<Decision>> {
-        let candidates = self.candidates_for(particle, pose, observations, pose_noise)?;
+        let (candidates, terms) = self.candidates_for(particle, pose, observations, pose_noise)?;
+        // Without a control the pose is known: the joint covariance is block-diagonal.
+        let joint = SharedPoseInnovation {
+            pose_covariance: joint_pose_noise.unwrap_or_else(Matrix3::zeros),
+            terms,
+        };
         let mut associator = (self.associator)(seed);
         let problem = AssociationProblem {
             observations,
             candidates: &candidates,
             model: &self.measurement,
-            joint: None,
+            joint: Some(&joint),
         };
         let decisions = associator.associate(&problem)?;
         Ok(decisions
@@ -491,8 +515,14 @@ impl FastSlam {
                 let weight_terms = match association {
                     Association::Landmark(key) => candidates
                         .iter()
-                        .find(|c| c.landmark == key)
-                        .map(|c| (self.measurement.innovation(&o.z, &c.predicted), c.innovation_covariance)),
+                        .zip(&joint.terms)
+                        .find(|(c, _)| c.landmark == key)
+                        .map(|(c, t)| {
+                            (
+                                self.measurement.innovation(&o.z, &c.predicted),
+                                symmetrize2(&t.independent),
+                            )
+                        }),
                     _ => None,
                 };
                 Decision {
@@ -563,19 +593,21 @@ impl FastSlam {
             (Variant::V2, Some(control)) => {
                 let predicted = self.motion.predict(&old.pose, &control)?;
                 let r = self.motion.state_noise(&old.pose, &control)?;
-                let decisions = self.decide(old, &predicted, observations, Some(&r), splitmix64(seed))?;
+                let decisions = self.decide(old, &predicted, observations, Some(&r), Some(r), splitmix64(seed))?;
                 let (pose, log_w) = self.sample_proposal(old, &predicted, &r, observations, &decisions, &mut rng)?;
                 (pose, decisions, Some(log_w))
             }
             (_, control) => {
                 let mut pose = old.pose;
+                let mut motion_noise = None;
                 if let Some(control) = control {
                     let u = DVector::from_vec(control.values());
                     let noisy = sample_psd(&u, &self.motion.control_covariance(&control)?, &mut rng);
                     let noisy = control.with_values(noisy.as_slice()).unwrap_or(control);
                     pose = self.motion.predict(&old.pose, &noisy)?;
+                    motion_noise = Some(self.motion.state_noise(&old.pose, &control)?);
                 }
-                let decisions = self.decide(old, &pose, observations, None, splitmix64(seed))?;
+                let decisions = self.decide(old, &pose, observations, None, motion_noise, splitmix64(seed))?;
                 (pose, decisions, None)
             }
         };
@@ -606,7 +638,10 @@ impl FastSlam {
                     plan.writes.push((key, lm));
                     plan.seen.push(key);
                 }
-                Association::Rejected => {}
+                // An observation the particle's map does not explain costs p0 whether it
+                // starts a landmark or is dropped: a particle must not gain weight by
+                // rejecting what fits it badly.
+                Association::Rejected => log_w += self.config.new_landmark_likelihood.ln(),
             }
         }
         plan.log_weight = old.log_weight + log_w;
