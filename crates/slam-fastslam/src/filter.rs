@@ -203,13 +203,15 @@ struct ParticlePlan {
 }
 
 impl ParticlePlan {
-    /// Landmark `key` as this plan leaves it so far: its last write, else `particle`'s.
-    fn landmark(&self, particle: &Particle, key: u64) -> Option<LandmarkFilter> {
+    /// Landmark `key` as this plan leaves it so far: its last write, else `before` (the
+    /// filter the step started from), else `particle`'s.
+    fn landmark(&self, particle: &Particle, key: u64, before: Option<LandmarkFilter>) -> Option<LandmarkFilter> {
         self.writes
             .iter()
             .rev()
             .find(|(k, _)| *k == key)
             .map(|(_, lm)| *lm)
+            .or(before)
             .or_else(|| particle.landmarks.get(key).copied())
     }
 }
@@ -305,8 +307,27 @@ impl std::fmt::Debug for FastSlam {
 /// What a particle decided for its observations at one step, before its map is updated.
 struct Decision {
     association: Association,
-    /// The 2x2 innovation covariance and innovation at association time, for the weight.
-    weight_terms: Option<(Vector2<f64>, Matrix2<f64>)>,
+    /// The landmark it was paired with, as the map held it at association time.
+    paired: Option<PairedLandmark>,
+}
+
+/// A pairing's landmark filter and its innovation, for the update and the weight.
+#[derive(Clone, Copy)]
+struct PairedLandmark {
+    /// The landmark filter before this step.
+    filter: LandmarkFilter,
+    /// Innovation `z - h(x, l)` at association time.
+    innovation: Vector2<f64>,
+    /// `H_l Sigma H_l^T + Q` at association time (the 1.0 weight's covariance).
+    covariance: Matrix2<f64>,
+}
+
+/// One step's candidates for one particle, in one order: what the associator sees, the
+/// joint-covariance terms, and the landmark filters they were linearized from.
+struct CandidateSet {
+    candidates: Vec<Candidate>,
+    joint: SharedPoseInnovation,
+    filters: Vec<LandmarkFilter>,
 }
 
 impl FastSlam {
@@ -397,22 +418,16 @@ impl FastSlam {
     /// Memory actually used by the particles' landmark maps (unique nodes, shared ones
     /// counted once) against `M` full copies of those maps, in bytes.
     pub fn map_memory(&self) -> (usize, usize) {
-        let (branch, leaf) = node_bytes::<LandmarkFilter>();
         let mut unique = HashSet::new();
         let mut full = 0usize;
         for p in &self.particles {
-            let mut own = 0usize;
             p.landmarks.for_each_node(&mut |addr| {
                 unique.insert(addr);
-                own += 1;
+                full += 1;
             });
-            full += own;
         }
-        // Leaves are one per landmark; the rest of the nodes are branches.
-        let leaves: usize = self.particles.iter().map(|p| p.landmarks.len()).sum();
-        let avg = |nodes: usize, leaves: usize| leaves * leaf + nodes.saturating_sub(leaves) * branch;
-        let unique_leaves = (unique.len() as f64 * leaves as f64 / full.max(1) as f64) as usize;
-        (avg(unique.len(), unique_leaves), avg(full, leaves))
+        let node = node_bytes::<LandmarkFilter>();
+        (unique.len() * node, full * node)
     }
 
     /// The candidate landmarks of `observations` in `particle`'s map, linearized at `pose`:
@@ -425,18 +440,11 @@ impl FastSlam {
         pose: &Pose2,
         observations: &[Observation],
         pose_noise: Option<&Matrix3<f64>>,
-    ) -> Result<(Vec<Candidate>, Vec<SharedPoseTerm>)> {
+        joint_pose_noise: Option<Matrix3<f64>>,
+    ) -> Result<CandidateSet> {
         let mut keys: Vec<u64> = Vec::new();
         match self.config.candidates {
-            CandidateSearch::ById => {
-                for o in observations {
-                    if let Some(id) = o.id
-                        && particle.landmarks.contains_key(id.0 as u64)
-                    {
-                        keys.push(id.0 as u64);
-                    }
-                }
-            }
+            CandidateSearch::ById => keys.extend(observations.iter().filter_map(|o| o.id).map(|id| id.0 as u64)),
             CandidateSearch::Spatial { radius, cell_size } => {
                 for o in observations {
                     let Ok(inv) = self.measurement.inverse(pose, &o.z) else {
@@ -451,6 +459,7 @@ impl FastSlam {
         let q = self.measurement.noise();
         let mut out = Vec::with_capacity(keys.len());
         let mut terms = Vec::with_capacity(keys.len());
+        let mut filters = Vec::with_capacity(keys.len());
         for key in keys {
             let Some(lm) = particle.landmarks.get(key) else {
                 continue;
@@ -473,8 +482,17 @@ impl FastSlam {
                 jac_pose: lin.jac_pose,
                 independent,
             });
+            filters.push(*lm);
         }
-        Ok((out, terms))
+        // Without a control the pose is known: the joint covariance is block-diagonal.
+        Ok(CandidateSet {
+            candidates: out,
+            joint: SharedPoseInnovation {
+                pose_covariance: joint_pose_noise.unwrap_or_else(Matrix3::zeros),
+                terms,
+            },
+            filters,
+        })
     }
 
     /// Associate `observations` for `particle` at `pose`. `pose_noise` enters each
@@ -494,41 +512,33 @@ impl FastSlam {
         joint_pose_noise: Option<Matrix3<f64>>,
         seed: u64,
     ) -> Result<Vec<Decision>> {
-        let (candidates, terms) = self.candidates_for(particle, pose, observations, pose_noise)?;
-        // Without a control the pose is known: the joint covariance is block-diagonal.
-        let joint = SharedPoseInnovation {
-            pose_covariance: joint_pose_noise.unwrap_or_else(Matrix3::zeros),
-            terms,
-        };
+        let set = self.candidates_for(particle, pose, observations, pose_noise, joint_pose_noise)?;
         let mut associator = (self.associator)(seed);
         let problem = AssociationProblem {
             observations,
-            candidates: &candidates,
+            candidates: &set.candidates,
             model: &self.measurement,
-            joint: Some(&joint),
+            joint: Some(&set.joint),
         };
         let decisions = associator.associate(&problem)?;
         Ok(decisions
             .into_iter()
             .zip(observations)
             .map(|(association, o)| {
-                let weight_terms = match association {
-                    Association::Landmark(key) => candidates
-                        .iter()
-                        .zip(&joint.terms)
-                        .find(|(c, _)| c.landmark == key)
-                        .map(|(c, t)| {
-                            (
-                                self.measurement.innovation(&o.z, &c.predicted),
-                                symmetrize2(&t.independent),
-                            )
-                        }),
+                let paired = match association {
+                    Association::Landmark(key) => {
+                        set.candidates
+                            .iter()
+                            .position(|c| c.landmark == key)
+                            .map(|i| PairedLandmark {
+                                filter: set.filters[i],
+                                innovation: self.measurement.innovation(&o.z, &set.candidates[i].predicted),
+                                covariance: symmetrize2(&set.joint.terms[i].independent),
+                            })
+                    }
                     _ => None,
                 };
-                Decision {
-                    association,
-                    weight_terms,
-                }
+                Decision { association, paired }
             })
             .collect())
     }
@@ -539,7 +549,6 @@ impl FastSlam {
     /// observation's own update (module docs), each term floored like the 1.0 weights.
     fn sample_proposal(
         &self,
-        particle: &Particle,
         predicted: &Pose2,
         process_noise: &Matrix3<f64>,
         observations: &[Observation],
@@ -551,12 +560,10 @@ impl FastSlam {
         let mut mu = *predicted;
         let mut sigma = *process_noise;
         for (o, d) in observations.iter().zip(decisions) {
-            let Association::Landmark(key) = d.association else {
+            let (Association::Landmark(_), Some(paired)) = (d.association, d.paired) else {
                 continue;
             };
-            let Some(lm) = particle.landmarks.get(key as u64) else {
-                continue;
-            };
+            let lm = paired.filter;
             let lin = self.measurement.linearize(&mu, &lm.mean)?;
             let q_j = lin.jac_landmark * lm.covariance * lin.jac_landmark.transpose() + q;
             let h: Matrix2x3<f64> = lin.jac_pose;
@@ -594,7 +601,7 @@ impl FastSlam {
                 let predicted = self.motion.predict(&old.pose, &control)?;
                 let r = self.motion.state_noise(&old.pose, &control)?;
                 let decisions = self.decide(old, &predicted, observations, Some(&r), Some(r), splitmix64(seed))?;
-                let (pose, log_w) = self.sample_proposal(old, &predicted, &r, observations, &decisions, &mut rng)?;
+                let (pose, log_w) = self.sample_proposal(&predicted, &r, observations, &decisions, &mut rng)?;
                 (pose, decisions, Some(log_w))
             }
             (_, control) => {
@@ -622,11 +629,11 @@ impl FastSlam {
         for (o, d) in observations.iter().zip(&decisions) {
             match d.association {
                 Association::Landmark(key) => {
-                    if let (None, Some((nu, s))) = (proposal_log_w, d.weight_terms) {
-                        log_w += self.floored(log_normal2(&nu, &s)?);
+                    if let (None, Some(p)) = (proposal_log_w, d.paired) {
+                        log_w += self.floored(log_normal2(&p.innovation, &p.covariance)?);
                     }
                     let key = key as u64;
-                    if let Some(lm) = plan.landmark(old, key) {
+                    if let Some(lm) = plan.landmark(old, key, d.paired.map(|p| p.filter)) {
                         let updated = self.updated_landmark(&pose, key, &lm, &o.z)?;
                         plan.writes.push((key, updated));
                     }

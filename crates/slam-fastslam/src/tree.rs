@@ -22,17 +22,19 @@ use serde::{Deserialize, Serialize};
 const BITS: u32 = 4;
 const FANOUT: usize = 1 << BITS;
 const MASK: u64 = (FANOUT as u64) - 1;
-const MAX_DEPTH: u32 = u64::BITS / BITS;
+const MAX_DEPTH: u32 = u64::BITS.div_ceil(BITS);
 
+/// A node: its children inline (one allocation per branch, one pointer to follow per
+/// level), or a value.
 #[derive(Debug, Clone)]
 enum Node<V> {
-    Branch(Box<[Option<Arc<Node<V>>>; FANOUT]>),
+    Branch([Option<Arc<Node<V>>>; FANOUT]),
     Leaf(V),
 }
 
 impl<V> Node<V> {
     fn empty_branch() -> Self {
-        Node::Branch(Box::new(std::array::from_fn(|_| None)))
+        Node::Branch(std::array::from_fn(|_| None))
     }
 }
 
@@ -103,9 +105,10 @@ impl<V: Clone> PersistentMap<V> {
         self.get(key).is_some()
     }
 
-    /// Mutable access to the value at `key`, copying the shared nodes on its path first.
+    /// Mutable access to the value at `key`, copying the shared nodes on its path first, in
+    /// one walk down (a missing key may leave equal copies of the nodes above it).
     pub fn get_mut(&mut self, key: u64) -> Option<&mut V> {
-        if !self.contains_key(key) {
+        if capacity_depth(key) > self.depth {
             return None;
         }
         let mut node = Arc::make_mut(self.root.as_mut()?);
@@ -202,13 +205,10 @@ impl<V: Clone> PersistentMap<V> {
     }
 }
 
-/// Approximate heap bytes of one branch node and of one leaf holding a `V`.
-pub fn node_bytes<V>() -> (usize, usize) {
-    let arc_header = 2 * std::mem::size_of::<usize>();
-    (
-        arc_header + std::mem::size_of::<Node<V>>() + FANOUT * std::mem::size_of::<Option<Arc<Node<V>>>>(),
-        arc_header + std::mem::size_of::<Node<V>>(),
-    )
+/// Heap bytes of one node (a branch or a leaf holding a `V`: one allocation each, the
+/// reference counts and the node).
+pub fn node_bytes<V>() -> usize {
+    2 * std::mem::size_of::<usize>() + std::mem::size_of::<Node<V>>()
 }
 
 #[inline(never)]
@@ -393,7 +393,7 @@ impl<V: Clone> NodeTableReader<V> {
                     let Some(h) = height else {
                         return Err(format!("node {i}: a branch without children"));
                     };
-                    (Arc::new(Node::Branch(Box::new(slots))), h + 1, leaves)
+                    (Arc::new(Node::Branch(slots)), h + 1, leaves)
                 }
             };
             nodes.push(built);
@@ -450,6 +450,9 @@ mod tests {
         let ours: Vec<(u64, u64)> = m.iter().map(|(k, v)| (k, *v)).collect();
         let theirs: Vec<(u64, u64)> = reference.iter().map(|(k, v)| (*k, *v)).collect();
         assert_eq!(ours, theirs);
+        let missing = (0..).find(|k| !reference.contains_key(k)).unwrap();
+        assert!(m.get_mut(missing).is_none() && m.get_mut(1 << 60).is_none());
+        assert_eq!(m.len(), reference.len());
         assert_eq!(m.get(u64::MAX), None);
         m.insert(u64::MAX, 1);
         assert_eq!(m.get(u64::MAX), Some(&1));
@@ -468,7 +471,7 @@ mod tests {
         assert_eq!(b.get(100), Some(&-1.0));
         assert!(!a.shares_value(&b, 100));
         assert!(a.shares_value(&b, 101) && a.shares_value(&b, 4095));
-        // The write copied one root-to-leaf path: depth 3 branches + 1 leaf.
+        // The write copied one root-to-leaf path: every branch level and the leaf.
         let mut nodes = HashSet::new();
         a.for_each_node(&mut |p| {
             nodes.insert(p);
@@ -477,7 +480,7 @@ mod tests {
         b.for_each_node(&mut |p| {
             nodes.insert(p);
         });
-        assert_eq!(nodes.len() - before, 4);
+        assert_eq!(nodes.len() - before, b.depth as usize + 1);
     }
 
     #[test]
