@@ -28,6 +28,9 @@ use crate::tree::{MapRecord, NodeTable, NodeTableReader, NodeTableWriter};
 pub struct ParticleRecord {
     /// Pose sample.
     pub pose: Pose2,
+    /// Motion noise accumulated since the pose was last sampled (FastSLAM 2.0).
+    #[serde(default = "nalgebra::Matrix3::zeros")]
+    pub pose_covariance: nalgebra::Matrix3<f64>,
     /// Normalised log-weight.
     pub log_weight: f64,
     /// Its landmark map in [`FastSlamCheckpoint::landmark_nodes`].
@@ -94,6 +97,7 @@ impl Checkpoint for FastSlam {
             .iter()
             .map(|p| ParticleRecord {
                 pose: p.pose,
+                pose_covariance: p.pose_covariance,
                 log_weight: p.log_weight,
                 landmarks: landmarks.add(&p.landmarks),
                 cells: cells.add(&p.cells),
@@ -148,6 +152,7 @@ impl Checkpoint for FastSlam {
             .map(|p| {
                 Ok(Particle {
                     pose: p.pose,
+                    pose_covariance: p.pose_covariance,
                     log_weight: p.log_weight,
                     landmarks: landmarks.map(&p.landmarks)?,
                     cells: cells.map(&p.cells)?,

@@ -17,6 +17,16 @@
 //!   `N(z; h(x^, l), H_x R H_x^T + Q)` of Montemerlo, Thrun, Koller & Wegbreit, *FastSLAM
 //!   2.0*, IJCAI 2003, eqs. 12-17 and 23-25. (The product of those one-observation weights
 //!   counts the shared motion noise `R` once per observation and biases the estimate.)
+//!   Between observations a 2.0 particle carries a pose Gaussian instead of a sample: a step
+//!   without observations propagates it, `x^ = g(x^, u)`, `R = G R G^T + V M V^T`, and the
+//!   next observation's proposal starts from it, so `x^, R` are the motion model over the
+//!   whole interval since the pose was last sampled, `p(x_t | x_{t-k}, u_{t-k+1..t})` with
+//!   the intermediate poses (which no observation constrains) marginalized out. With
+//!   controls faster than the sensor (Victoria Park: encoders at 40 Hz, laser at 5 Hz) the
+//!   one-step `R` would leave the observations almost nothing to correct, and 2.0 would
+//!   degrade to 1.0 sampling the rest of the interval blind. (The same propagation is the
+//!   `predict` step of T. Bailey's FastSLAM 2.0 reference code, which samples only in its
+//!   observation step.)
 //!
 //! Association goes through the [`slam_assoc::Associator`] trait, once per particle, with
 //! candidates from the particle's own map: by id, or from a spatial grid index that is a
@@ -178,8 +188,13 @@ pub type AssociatorFactory = Arc<dyn Fn(u64) -> Box<dyn Associator> + Send + Syn
 /// One particle.
 #[derive(Debug, Clone)]
 pub struct Particle {
-    /// Current pose sample.
+    /// Current pose sample (2.0: the mean of the pose Gaussian between observations).
     pub pose: Pose2,
+    /// FastSLAM 2.0: covariance of the motion noise accumulated since the pose was last
+    /// sampled (zero right after a sample, always zero in 1.0). Steps without observations
+    /// propagate the pose Gaussian `(pose, pose_covariance)` instead of sampling, so the
+    /// proposal at the next observation sees all the motion noise since the last one.
+    pub pose_covariance: Matrix3<f64>,
     /// Normalised log-weight.
     pub log_weight: f64,
     /// Landmark filters by key.
@@ -194,6 +209,7 @@ pub struct Particle {
 /// One particle's step, planned from the particle without changing it.
 struct ParticlePlan {
     pose: Pose2,
+    pose_covariance: Matrix3<f64>,
     log_weight: f64,
     /// Landmark filters to write, in order (updated or new).
     writes: Vec<(u64, LandmarkFilter)>,
@@ -356,6 +372,7 @@ impl FastSlam {
                 };
                 Particle {
                     pose,
+                    pose_covariance: Matrix3::zeros(),
                     log_weight: -(m as f64).ln(),
                     landmarks: PersistentMap::new(),
                     cells: PersistentMap::new(),
@@ -596,13 +613,39 @@ impl FastSlam {
         let old = &self.particles[index];
         let observations = &step.observations;
         // The 2.0 proposal weighs the associated observations itself (`proposal_log_w`).
+        let mut pose_covariance = Matrix3::zeros();
+        let pending = old.pose_covariance.iter().any(|v| *v != 0.0);
         let (pose, decisions, proposal_log_w) = match (self.config.variant, step.control) {
-            (Variant::V2, Some(control)) => {
-                let predicted = self.motion.predict(&old.pose, &control)?;
-                let r = self.motion.state_noise(&old.pose, &control)?;
-                let decisions = self.decide(old, &predicted, observations, Some(&r), Some(r), splitmix64(seed))?;
-                let (pose, log_w) = self.sample_proposal(&predicted, &r, observations, &decisions, &mut rng)?;
-                (pose, decisions, Some(log_w))
+            (Variant::V2, control) if control.is_some() || pending => {
+                // The pose Gaussian: the last one propagated through this step's motion,
+                // `mu = g(mu, u)`, `Sigma = G Sigma G^T + R`.
+                let (predicted, sigma) = match control {
+                    Some(control) => {
+                        let lin = self.motion.linearize(&old.pose, &control)?;
+                        let r = self.motion.state_noise(&old.pose, &control)?;
+                        let g = lin.jac_pose;
+                        let sigma = g * old.pose_covariance * g.transpose() + r;
+                        (lin.pose, 0.5 * (sigma + sigma.transpose()))
+                    }
+                    None => (old.pose, old.pose_covariance),
+                };
+                if observations.is_empty() {
+                    // Nothing to condition on: keep the Gaussian, sample at the next
+                    // observation (its proposal then covers the whole interval).
+                    pose_covariance = sigma;
+                    (predicted, Vec::new(), Some(0.0))
+                } else {
+                    let decisions = self.decide(
+                        old,
+                        &predicted,
+                        observations,
+                        Some(&sigma),
+                        Some(sigma),
+                        splitmix64(seed),
+                    )?;
+                    let (pose, log_w) = self.sample_proposal(&predicted, &sigma, observations, &decisions, &mut rng)?;
+                    (pose, decisions, Some(log_w))
+                }
             }
             (_, control) => {
                 let mut pose = old.pose;
@@ -620,6 +663,7 @@ impl FastSlam {
         };
         let mut plan = ParticlePlan {
             pose,
+            pose_covariance,
             log_weight: 0.0,
             writes: Vec::new(),
             seen: Vec::with_capacity(observations.len()),
@@ -660,6 +704,7 @@ impl FastSlam {
     /// the path. Cannot fail.
     fn apply_plan(&self, particle: &mut Particle, plan: ParticlePlan, time: f64) {
         particle.pose = plan.pose;
+        particle.pose_covariance = plan.pose_covariance;
         particle.log_weight = plan.log_weight;
         particle.next_key = plan.next_key;
         for (key, lm) in plan.writes {
@@ -819,7 +864,7 @@ impl FastSlam {
         let mut cov = Matrix3::zeros();
         for p in &self.particles {
             let d = p.pose.vector_difference(&mean);
-            cov += p.log_weight.exp() * d * d.transpose();
+            cov += p.log_weight.exp() * (d * d.transpose() + p.pose_covariance);
         }
         EstimatedPose {
             time,

@@ -231,3 +231,52 @@ fn invalid_configurations_are_rejected() {
     cfg.new_landmark_likelihood = 0.0;
     assert!(FastSlam::for_log(&log, cfg, known()).is_err());
 }
+
+#[test]
+fn fastslam2_samples_only_at_observations_with_the_motion_noise_since_the_last_one() {
+    // World translation with noise (0.3, 0.2) per step, world-offset observations of one
+    // landmark every fourth step: in between a 2.0 particle keeps the mean of the motion
+    // and accumulates its covariance (k steps: k R); an observation step samples and resets it.
+    let (sx, sy) = (0.3f64, 0.2f64);
+    let log = Log {
+        metadata: Metadata::default(),
+        motion: MotionModelKind::WorldTranslation(WorldTranslation::new(sx, sy).unwrap()),
+        measurement: MeasurementModelKind::WorldOffset(WorldOffset::new(0.5, 0.5).unwrap()),
+        start_time: 0.0,
+        initial_pose: Pose2::identity(),
+        initial_covariance: Matrix3::zeros(),
+        steps: vec![],
+        truth: None,
+    };
+    let mut filter = FastSlam::for_log(&log, FastSlamConfig::new(Variant::V2, 5, 3), known()).unwrap();
+    let mut last_sample: Vec<Pose2> = filter.particles().iter().map(|p| p.pose).collect();
+    for k in 1..=12usize {
+        let seen = k % 4 == 0;
+        let step = Step {
+            time: k as f64,
+            control: Some(Control::Translation { dx: 1.0, dy: 0.5 }),
+            observations: if seen {
+                vec![Observation {
+                    z: Vector2::new(3.0 - k as f64, 1.0 - 0.5 * k as f64),
+                    id: Some(LandmarkId(1)),
+                }]
+            } else {
+                vec![]
+            },
+        };
+        filter.step(&step).unwrap();
+        let since = (k % 4) as f64;
+        for (p, s) in filter.particles().iter().zip(&last_sample) {
+            let c = p.pose_covariance;
+            assert!((c[(0, 0)] - since * sx * sx).abs() < 1e-12, "step {k}: {c}");
+            assert!((c[(1, 1)] - since * sy * sy).abs() < 1e-12, "step {k}: {c}");
+            if !seen {
+                // The mean of the motion from the last sample, no noise drawn.
+                assert!((p.pose.x - s.x - since).abs() < 1e-12 && (p.pose.y - s.y - 0.5 * since).abs() < 1e-12);
+            }
+        }
+        if seen {
+            last_sample = filter.particles().iter().map(|p| p.pose).collect();
+        }
+    }
+}
