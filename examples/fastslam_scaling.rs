@@ -3,7 +3,11 @@
 //! copies thanks to the shared persistent tree of Montemerlo et al., AAAI 2002, sec. 4).
 //!
 //! `cargo run --release --example fastslam_scaling [-- --sizes 1000,10000,100000]
-//! [--particles 100] [--unknown]`
+//! [--particles 100] [--unknown] [--repeat R]`
+//!
+//! Each size is run `R` times (default 1) and the fastest run is reported, after one
+//! untimed run of the smallest size: the first run in a process also pays for growing the
+//! heap and starting the thread pool, which doubled the 10^3 figure in some runs.
 //!
 //! Known ids find a landmark by key in the particle's tree (O(log n)); `--unknown` strips
 //! the ids and uses maximum-likelihood association with candidates from the spatial grid
@@ -28,60 +32,101 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut sizes = vec![1000, 10_000, 100_000];
     let mut particles = 100;
     let mut unknown = false;
+    let mut repeat = 1usize;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
             "--unknown" => unknown = true,
+            "--repeat" => repeat = args.next().ok_or("--repeat needs a value")?.parse::<usize>()?.max(1),
             "--sizes" => sizes = list(&args.next().ok_or("--sizes needs a value")?)?,
             "--particles" => particles = args.next().ok_or("--particles needs a value")?.parse()?,
-            _ => return Err(format!("unknown option {a} (--sizes, --particles, --unknown)").into()),
+            _ => return Err(format!("unknown option {a} (--sizes, --particles, --unknown, --repeat)").into()),
         }
     }
     let association = if unknown { "ml" } else { "known" };
+    if let Some(&smallest) = sizes.iter().min() {
+        run(Variant::V1, smallest, particles, association)?; // warm-up, not reported
+    }
     println!(
         "| variant | landmarks | steps | us/step (all) | us/step (last 10%) | map MiB | M full copies MiB | ratio |"
     );
     println!("|---|---:|---:|---:|---:|---:|---:|---:|");
     for variant in [Variant::V1, Variant::V2] {
         for &n in &sizes {
-            let mut log = Scenario::City { landmarks: n }.generate(0)?;
-            let mut config = FastSlamConfig::new(variant, particles, 0);
-            if unknown {
-                for o in log.steps.iter_mut().flat_map(|s| s.observations.iter_mut()) {
-                    o.id = None;
-                }
-                config.candidates = CandidateSearch::Spatial {
-                    radius: 5.0,
-                    cell_size: 5.0,
-                };
-            }
-            let factory: AssociatorFactory = Arc::new(move |seed| {
-                slam::assoc::by_name(association, seed).unwrap_or_else(|_| Box::new(slam::assoc::KnownIds))
-            });
-            let mut filter = FastSlam::for_log(&log, config, factory)?;
-            let tail_from = log.steps.len() - log.steps.len() / 10;
-            let (mut all, mut tail) = (0.0, 0.0);
-            for (k, step) in log.steps.iter().enumerate() {
-                let t0 = Instant::now();
-                filter.step(step)?;
-                let dt = t0.elapsed().as_secs_f64();
-                all += dt;
-                if k >= tail_from {
-                    tail += dt;
+            let mut best: Option<Run> = None;
+            for _ in 0..repeat {
+                let r = run(variant, n, particles, association)?;
+                if best.as_ref().is_none_or(|b| r.all < b.all) {
+                    best = Some(r);
                 }
             }
-            let (used, full) = filter.map_memory();
+            let Some(r) = best else { continue };
             let mib = |b: usize| b as f64 / (1024.0 * 1024.0);
             println!(
                 "| {variant:?} {association} | {n} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.0}x |",
-                log.steps.len(),
-                1e6 * all / log.steps.len() as f64,
-                1e6 * tail / (log.steps.len() - tail_from) as f64,
-                mib(used),
-                mib(full),
-                full as f64 / used.max(1) as f64
+                r.steps,
+                1e6 * r.all,
+                1e6 * r.tail,
+                mib(r.used),
+                mib(r.full),
+                r.full as f64 / r.used.max(1) as f64
             );
         }
     }
     Ok(())
+}
+
+/// One timed run: seconds per step over the run and over its last tenth, and the map
+/// memory (used, M full copies) in bytes at the end.
+struct Run {
+    steps: usize,
+    all: f64,
+    tail: f64,
+    used: usize,
+    full: usize,
+}
+
+/// FastSLAM `variant` with `particles` particles on the city scenario with `n` landmarks;
+/// `association` "ml" strips the ids and searches the spatial grid.
+fn run(
+    variant: Variant,
+    n: usize,
+    particles: usize,
+    association: &'static str,
+) -> Result<Run, Box<dyn std::error::Error>> {
+    let mut log = Scenario::City { landmarks: n }.generate(0)?;
+    let mut config = FastSlamConfig::new(variant, particles, 0);
+    if association == "ml" {
+        for o in log.steps.iter_mut().flat_map(|s| s.observations.iter_mut()) {
+            o.id = None;
+        }
+        config.candidates = CandidateSearch::Spatial {
+            radius: 5.0,
+            cell_size: 5.0,
+        };
+    }
+    let factory: AssociatorFactory = Arc::new(move |seed| {
+        slam::assoc::by_name(association, seed).unwrap_or_else(|_| Box::new(slam::assoc::KnownIds))
+    });
+    let mut filter = FastSlam::for_log(&log, config, factory)?;
+    let steps = log.steps.len();
+    let tail_from = steps - steps / 10;
+    let (mut all, mut tail) = (0.0, 0.0);
+    for (k, step) in log.steps.iter().enumerate() {
+        let t0 = Instant::now();
+        filter.step(step)?;
+        let dt = t0.elapsed().as_secs_f64();
+        all += dt;
+        if k >= tail_from {
+            tail += dt;
+        }
+    }
+    let (used, full) = filter.map_memory();
+    Ok(Run {
+        steps,
+        all: all / steps as f64,
+        tail: tail / (steps - tail_from) as f64,
+        used,
+        full,
+    })
 }

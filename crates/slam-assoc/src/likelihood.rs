@@ -18,7 +18,8 @@ pub enum LikelihoodSelection {
 }
 
 /// For each observation, the likelihood of every candidate,
-/// `p_j = exp(-d_j^2 / 2) / (2 pi sqrt(det S_j))`; a new landmark when every `p_j < p0`
+/// `p_j = exp(-d_j^2 / 2) / (2 pi sqrt(det S_j))` (compared as `ln p_j`); a new landmark
+/// when every `p_j < p0`
 /// (the new-landmark likelihood of FastSLAM), otherwise the maximum (or a sample).
 /// Observations are decided independently.
 #[derive(Debug, Clone, PartialEq)]
@@ -51,10 +52,13 @@ impl MaximumLikelihood {
         Ok(s)
     }
 
-    /// The likelihood of observation `i` under candidate `j` given its squared distance.
-    fn likelihood(problem: &AssociationProblem<'_>, j: usize, d2: f64) -> f64 {
-        let det = problem.candidates[j].innovation_covariance.determinant();
-        (-0.5 * d2).exp() / (2.0 * std::f64::consts::PI * det.sqrt())
+    /// `ln(1 / (2 pi sqrt(det S_j)))` of every candidate: `ln p_j = -d_j^2 / 2` plus it.
+    fn log_normalizers(problem: &AssociationProblem<'_>) -> Vec<f64> {
+        problem
+            .candidates
+            .iter()
+            .map(|c| -(2.0 * std::f64::consts::PI).ln() - 0.5 * c.innovation_covariance.determinant().ln())
+            .collect()
     }
 }
 
@@ -69,19 +73,22 @@ impl Associator for MaximumLikelihood {
     fn associate(&mut self, problem: &AssociationProblem<'_>) -> Result<Vec<Association>> {
         let d = problem.distances()?;
         let m = problem.candidates.len();
+        let log_norm = Self::log_normalizers(problem);
         let p0 = self.new_landmark_likelihood;
         let mut out = Vec::with_capacity(problem.observations.len());
+        let mut likelihoods = Vec::with_capacity(m);
         for i in 0..problem.observations.len() {
-            let likelihoods: Vec<f64> = (0..m).map(|j| Self::likelihood(problem, j, d.get(i, j))).collect();
+            let log_p = |j: usize| -0.5 * d.get(i, j) + log_norm[j];
             let choice = match &mut self.selection {
-                LikelihoodSelection::Max => likelihoods
-                    .iter()
-                    .copied()
-                    .enumerate()
+                // Compared in logs: no exponential, and no underflow far from a landmark.
+                LikelihoodSelection::Max => (0..m)
+                    .map(|j| (j, log_p(j)))
                     .max_by(|a, b| a.1.total_cmp(&b.1))
-                    .filter(|&(_, p)| p >= p0)
+                    .filter(|&(_, lp)| lp >= p0.ln())
                     .map(|(j, _)| j),
                 LikelihoodSelection::Sampled(rng) => {
+                    likelihoods.clear();
+                    likelihoods.extend((0..m).map(|j| log_p(j).exp()));
                     let total: f64 = likelihoods.iter().sum::<f64>() + p0;
                     let mut u = rng.random::<f64>() * total;
                     let mut pick = None;

@@ -29,7 +29,6 @@ pub struct ParticleRecord {
     /// Pose sample.
     pub pose: Pose2,
     /// Motion noise accumulated since the pose was last sampled (FastSLAM 2.0).
-    #[serde(default = "nalgebra::Matrix3::zeros")]
     pub pose_covariance: nalgebra::Matrix3<f64>,
     /// Normalised log-weight.
     pub log_weight: f64,
@@ -81,7 +80,9 @@ impl Checkpoint for FastSlam {
     type State = FastSlamCheckpoint;
     /// The per-particle association factory, building the strategy it built when saved.
     type Resources = AssociatorFactory;
-    const STATE_VERSION: u32 = 1;
+    /// 2: the trees are 8-ary (base-8 digits in the node tables) and particles carry the
+    /// 2.0 pose covariance; files of version 1 are refused.
+    const STATE_VERSION: u32 = 2;
     const BACKENDS: &'static [&'static str] = &["fastslam1", "fastslam2"];
 
     fn steps_done(&self) -> u64 {

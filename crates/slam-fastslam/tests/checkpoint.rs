@@ -137,11 +137,18 @@ fn files_of_another_back_end_version_or_strategy_are_refused() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("`known`") && err.contains("`ml`"), "{err}");
-    let newer = text.replacen("\"version\":1", "\"version\":7", 1);
-    let err = FastSlam::resume_bytes(newer.as_bytes(), "f.json", factory("known"))
-        .unwrap_err()
-        .to_string();
-    assert!(err.contains("f.json") && err.contains("version 7"), "{err}");
+    let current = format!("\"version\":{}", <FastSlam as Checkpoint>::STATE_VERSION);
+    assert!(text.contains(&current), "{current}");
+    for other in [1, 7] {
+        let changed = text.replacen(&current, &format!("\"version\":{other}"), 1);
+        let err = FastSlam::resume_bytes(changed.as_bytes(), "f.json", factory("known"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("f.json") && err.contains(&format!("version {other}")),
+            "{err}"
+        );
+    }
     // A header that names the other variant than the payload's configuration.
     let relabelled = text.replacen("\"backend\":\"fastslam1\"", "\"backend\":\"fastslam2\"", 1);
     let err = FastSlam::resume_bytes(relabelled.as_bytes(), "f.json", factory("known"))
