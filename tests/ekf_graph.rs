@@ -1,5 +1,5 @@
 //! `EkfAssociatedGraph`: the graph half sees exactly the filter's associations, known ids
-//! survive, and a refused step changes neither half (Victoria Park: `graph_victoria_park.rs`).
+//! survive, and a refused step changes neither half (Victoria Park: `victoria_park.rs`).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use slam::assoc::{KnownIds, by_name};

@@ -64,7 +64,7 @@ pub enum Solver {
 
 /// Steps between two solves suggested for an unknown association (the `slam` command's
 /// default then): the front end gates against the map of the last solve, so loops close
-/// against a corrected map. Measured on Victoria Park (`tests/graph_victoria_park.rs`).
+/// against a corrected map. Measured on Victoria Park (`tests/victoria_park.rs`).
 pub const ONLINE_SOLVE_EVERY: usize = 1000;
 
 /// Which pose `j` the drift term `H_x P_{j->k} H_x^T` of the association gate starts from.
