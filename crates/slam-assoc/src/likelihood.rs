@@ -75,6 +75,7 @@ impl Associator for MaximumLikelihood {
         let m = problem.candidates.len();
         let log_norm = Self::log_normalizers(problem);
         let p0 = self.new_landmark_likelihood;
+        let log_p0 = p0.ln();
         let mut out = Vec::with_capacity(problem.observations.len());
         let mut likelihoods = Vec::with_capacity(m);
         for i in 0..problem.observations.len() {
@@ -84,7 +85,7 @@ impl Associator for MaximumLikelihood {
                 LikelihoodSelection::Max => (0..m)
                     .map(|j| (j, log_p(j)))
                     .max_by(|a, b| a.1.total_cmp(&b.1))
-                    .filter(|&(_, lp)| lp >= p0.ln())
+                    .filter(|&(_, lp)| lp >= log_p0)
                     .map(|(j, _)| j),
                 LikelihoodSelection::Sampled(rng) => {
                     likelihoods.clear();
