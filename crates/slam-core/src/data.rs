@@ -182,6 +182,32 @@ pub struct GroundTruth {
     pub poses: Vec<ReferencePose>,
     /// True landmark positions.
     pub landmarks: Vec<LandmarkPosition>,
+    /// The point of the robot frame whose positions `poses` record: the origin when the
+    /// reference tracks the robot frame itself (simulation, motion capture), a lever arm
+    /// where it tracks a sensor mounted elsewhere (a GPS antenna). An estimated pose `x` is
+    /// compared at `x * (reference_point, 0)`.
+    #[serde(default)]
+    pub reference_point: Vector2<f64>,
+}
+
+impl GroundTruth {
+    /// A reference of the robot frame itself (`reference_point` at the origin).
+    pub fn new(poses: Vec<ReferencePose>, landmarks: Vec<LandmarkPosition>) -> Self {
+        Self {
+            poses,
+            landmarks,
+            reference_point: Vector2::zeros(),
+        }
+    }
+
+    /// The pose of the reference point for the robot pose `pose`, `pose * (reference_point, 0)`,
+    /// with its covariance `J P J^T` (`J` the Jacobian of the composition in `pose`), so
+    /// the estimate is compared where the reference measures.
+    pub fn reference_pose_of(&self, pose: &Pose2, covariance: Option<&Matrix3<f64>>) -> (Pose2, Option<Matrix3<f64>>) {
+        let lever = Pose2::new(self.reference_point.x, self.reference_point.y, 0.0);
+        let (at, jac, _) = pose.compose_with_jacobians(&lever);
+        (at, covariance.map(|p| jac * p * jac.transpose()))
+    }
 }
 
 /// Free-form description of where a log came from.

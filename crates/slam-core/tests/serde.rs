@@ -49,6 +49,7 @@ fn sample_log() -> Log {
                 id: LandmarkId(4),
                 position: Point2::new(4.0, 2.0),
             }],
+            reference_point: Vector2::new(0.5, -0.25),
         }),
     }
 }
@@ -98,4 +99,44 @@ fn validation_names_the_bad_step() {
     let mut log = sample_log();
     log.initial_covariance[(0, 0)] = -1.0;
     assert!(log.validate().is_err());
+}
+
+#[test]
+fn ground_truth_without_a_reference_point_tracks_the_robot_frame() {
+    let json = r#"{"poses":[{"time":0.0,"position":[1.0,2.0],"heading":null}],"landmarks":[]}"#;
+    let truth: GroundTruth = serde_json::from_str(json).unwrap();
+    assert_eq!(truth.reference_point, Vector2::zeros());
+    let pose = Pose2::new(1.0, 2.0, 0.7);
+    assert_eq!(truth.reference_pose_of(&pose, None).0, pose);
+}
+
+#[test]
+fn reference_point_pose_and_covariance_match_the_composition_and_finite_differences() {
+    let truth = GroundTruth {
+        reference_point: Vector2::new(3.78, 0.5),
+        ..GroundTruth::default()
+    };
+    let pose = Pose2::new(10.0, -4.0, 2.0);
+    let lever = |x: &Pose2| x.compose(&Pose2::new(3.78, 0.5, 0.0));
+    let p = Matrix3::new(0.5, 0.1, 0.02, 0.1, 0.3, -0.01, 0.02, -0.01, 0.04);
+    let (at, cov) = truth.reference_pose_of(&pose, Some(&p));
+    assert_eq!(at, lever(&pose));
+    // The antenna moves with the heading: d(position)/d(theta) = R'(theta) (3.78, 0.5).
+    let h = 1e-6;
+    let mut jac = Matrix3::zeros();
+    for i in 0..3 {
+        let mut plus = pose.to_vector();
+        plus[i] += h;
+        let mut minus = pose.to_vector();
+        minus[i] -= h;
+        let d = (lever(&Pose2::from_vector(&plus)).to_vector() - lever(&Pose2::from_vector(&minus)).to_vector())
+            / (2.0 * h);
+        jac.set_column(i, &d);
+    }
+    let expected = jac * p * jac.transpose();
+    assert!(
+        (cov.unwrap() - expected).abs().max() < 1e-8,
+        "{:?} vs {expected:?}",
+        cov
+    );
 }

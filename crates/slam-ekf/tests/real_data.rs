@@ -76,13 +76,13 @@ fn victoria_park_raw_with_unknown_association() {
         Box::new(Mahalanobis::default()) as Box<dyn Associator>,
         Box::new(Jcbb::default()),
     ] {
-        // GPS is in its own frame: the position RMSE is taken after SE(2) alignment. The
-        // issue's target is 5 m; this filter reaches about 5.05 m (see the printed line),
-        // so the test checks the order-of-magnitude gain over dead reckoning.
+        // GPS is in its own frame: the position RMSE of the antenna (the laser mount) is
+        // taken after SE(2) alignment; the target is 5 m (both strategies reach about
+        // 2.3 m, see the printed line), and an order of magnitude below dead reckoning.
         let (eval, baseline) = run(&log, associator);
         let (rmse, dr) = (eval.ate_rmse.unwrap(), baseline.ate_rmse.unwrap());
         assert!(
-            rmse < dr / 10.0,
+            rmse < 5.0 && rmse < dr / 10.0,
             "position RMSE against GPS {rmse} m vs dead reckoning {dr} m"
         );
     }

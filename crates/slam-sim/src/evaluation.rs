@@ -1,7 +1,7 @@
 //! All metrics of one estimate against one log's reference, as one serializable record.
 
 use serde::{Deserialize, Serialize};
-use slam_core::{Estimate, Log, Pose2};
+use slam_core::{Estimate, EstimatedPose, Log, Pose2};
 
 use crate::metrics::{PosePair, ate, landmark_rmse, match_by_time, pose_nees, rpe};
 
@@ -51,12 +51,25 @@ pub struct Evaluation {
     pub nees_mean: Option<f64>,
 }
 
-/// Evaluate `estimate` against the reference of `log` (its ground truth or GPS).
+/// Evaluate `estimate` against the reference of `log` (its ground truth or GPS). Poses are
+/// compared at the reference's point of the robot frame
+/// ([`slam_core::GroundTruth::reference_point`], e.g. a GPS antenna), so a lever arm does
+/// not count as error.
 pub fn evaluate(log: &Log, estimate: &Estimate) -> Evaluation {
     let pairs: Vec<PosePair> = log
         .truth
         .as_ref()
-        .map(|t| match_by_time(&estimate.poses, &t.poses, DEFAULT_MAX_DT))
+        .map(|t| {
+            let at_reference: Vec<EstimatedPose> = estimate
+                .poses
+                .iter()
+                .map(|p| {
+                    let (pose, covariance) = t.reference_pose_of(&p.pose, p.covariance.as_ref());
+                    EstimatedPose { pose, covariance, ..*p }
+                })
+                .collect();
+            match_by_time(&at_reference, &t.poses, DEFAULT_MAX_DT)
+        })
         .unwrap_or_default();
     let aligned = ate(&pairs, true).ok();
     let alignment = aligned.map_or_else(Pose2::identity, |a| a.alignment);

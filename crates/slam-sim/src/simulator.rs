@@ -151,10 +151,7 @@ impl Simulation {
                 initial_pose: self.initial_pose,
                 initial_covariance: Matrix3::zeros(),
                 steps,
-                truth: Some(GroundTruth {
-                    poses: truth,
-                    landmarks: self.world.landmarks.clone(),
-                }),
+                truth: Some(GroundTruth::new(truth, self.world.landmarks.clone())),
             },
             detected,
         })

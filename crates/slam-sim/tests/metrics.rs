@@ -60,6 +60,30 @@ fn metrics_of_the_truth_are_zero() {
 }
 
 #[test]
+fn poses_are_compared_at_the_reference_point_of_the_robot_frame() {
+    // The reference tracks a point 3 m ahead and 0.5 m left of the robot origin (a GPS
+    // antenna): the robot path itself scores zero, where without the reference point every
+    // unaligned pose is off by the lever arm's length.
+    let mut log = Scenario::Loop.generate(2).unwrap();
+    let robot = truth_as_estimate(&log);
+    let lever = Pose2::new(3.0, 0.5, 0.0);
+    let truth = log.truth.as_mut().unwrap();
+    for p in &mut truth.poses {
+        let robot_pose = Pose2::new(p.position.x, p.position.y, p.heading.unwrap());
+        p.position = robot_pose.compose(&lever).position();
+    }
+    let without = evaluate(&log, &robot).ate_rmse_unaligned.unwrap();
+    log.truth.as_mut().unwrap().reference_point = nalgebra::Vector2::new(3.0, 0.5);
+    let with = evaluate(&log, &robot);
+    assert!(
+        with.ate_rmse.unwrap() < 1e-9 && with.ate_rmse_unaligned.unwrap() < 1e-9,
+        "{with:?}"
+    );
+    assert!(with.rpe_translation.unwrap() < 1e-9);
+    assert!((without - 9.25f64.sqrt()).abs() < 1e-9, "{without}");
+}
+
+#[test]
 fn a_rigidly_moved_copy_has_zero_aligned_error_and_the_offset_unaligned() {
     let log = Scenario::Loop.generate(2).unwrap();
     let truth = truth_as_estimate(&log);

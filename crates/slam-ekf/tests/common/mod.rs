@@ -111,6 +111,7 @@ fn build(
                     position: *p,
                 })
                 .collect(),
+            ..GroundTruth::default()
         }),
     };
     Sim { log, truth, landmarks }

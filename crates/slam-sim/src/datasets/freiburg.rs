@@ -102,10 +102,7 @@ pub fn freiburg_from_readers(dir: &Path, sensor: impl BufRead, world: impl BufRe
         initial_pose: Pose2::identity(),
         initial_covariance: Matrix3::zeros(),
         steps,
-        truth: Some(GroundTruth {
-            poses: Vec::new(),
-            landmarks,
-        }),
+        truth: Some(GroundTruth::new(Vec::new(), landmarks)),
     };
     log.validate()?;
     Ok(log)

@@ -184,6 +184,7 @@ impl IsamGraph {
                     position,
                 })
                 .collect(),
+            ..GroundTruth::default()
         }
     }
 

@@ -196,10 +196,7 @@ pub fn utias_from_readers<R: BufRead>(dir: &Path, robot: &str, files: UtiasReade
         initial_pose: Pose2::new(first.position.x, first.position.y, first.heading.unwrap_or(0.0)),
         initial_covariance: Matrix3::zeros(),
         steps,
-        truth: Some(GroundTruth {
-            poses: truth_poses,
-            landmarks,
-        }),
+        truth: Some(GroundTruth::new(truth_poses, landmarks)),
     };
     log.validate()?;
     Ok(log)

@@ -9,7 +9,7 @@
 //! the laser sits a = 3.78 m forward and b = 0.50 m left of the rear axle centre
 //! ([`RangeBearing::with_offset`]), and bearings are shifted by -pi/2 so 0 is forward.
 //! Association is unknown (observations carry no id). GPS fixes are the reference
-//! positions, without heading. The dataset's readme warns that the GPS unit failed at
+//! positions, without heading, of the laser's mount ([`GPS_ANTENNA`]). The dataset's readme warns that the GPS unit failed at
 //! times (jumps and gaps); isolated jumps, fixes that leave a mutually consistent pair of
 //! neighbours by more than the vehicle can drive ([`gps_jumps`]), are not a reference and
 //! are dropped, their count kept in the metadata (`gps_jumps_dropped`).
@@ -35,6 +35,14 @@ pub const WHEELBASE: f64 = 2.83;
 pub const ENCODER_OFFSET: f64 = 0.76;
 /// Laser position in the vehicle frame: a forward, b left, metres.
 pub const LASER_OFFSET: (f64, f64) = (3.78, 0.50);
+/// The point of the vehicle frame that the GPS fixes locate, metres forward and left of
+/// the rear axle centre: the laser's mount. Guivant & Nebot (2001, section VI) write the
+/// vehicle model for the laser's position, RFS-SLAM (`ProcessModel_Ackerman2D`, its
+/// `sensorOffset_x/y`) tracks that point and scores it against `gps.dat`, and the fixes
+/// agree: over lever arms and clock offsets, the EKF path's aligned RMSE against GPS is
+/// least within 0.3 m of this point and at zero clock offset (2.32 m there, 4.59 m at the
+/// rear axle; a clock offset alone reaches 3.09 m at -1 s).
+pub const GPS_ANTENNA: (f64, f64) = LASER_OFFSET;
 /// Speed (m/s) and steering (rad) noise assumed for the log's motion model.
 pub const MOTION_SIGMA: (f64, f64) = (0.5, 0.05);
 /// Range (m) and bearing (rad) noise assumed for the tree detections.
@@ -140,6 +148,7 @@ pub fn victoria_park_from_readers(
         truth: Some(GroundTruth {
             poses: gps,
             landmarks: Vec::new(),
+            reference_point: Vector2::new(GPS_ANTENNA.0, GPS_ANTENNA.1),
         }),
     };
     log.validate()?;
