@@ -1,7 +1,8 @@
 //! Victoria Park (raw, unknown association) against GPS: the aligned position RMSE over the
 //! whole run must stay below 5 m, for graph SLAM with its own online front end and with the
 //! EKF deciding the association (`ekf-graph`), and for FastSLAM 1.0 and 2.0 with maximum
-//! likelihood per particle (100 particles, seed 0). Skips, saying why, when the dataset
+//! likelihood per particle (100 particles, seeds 0-4). Positions are those of the GPS
+//! antenna (the laser mount, `GPS_ANTENNA`). Skips, saying why, when the dataset
 //! folder is absent. Run with `cargo test --release --test victoria_park -- --nocapture
 //! --include-ignored`.
 
@@ -80,26 +81,31 @@ fn victoria_park_smoothed_on_ekf_associations_is_below_five_metres() {
 }
 
 #[test]
-#[ignore = "about half a minute in release; run with --include-ignored"]
-fn fastslam_with_maximum_likelihood_is_below_five_metres_on_seed_0() {
-    // Seed 0 is the README's row; over seeds 0-4 both variants sit at about 5 m (README).
+#[ignore = "about two minutes in release; run with --include-ignored"]
+fn fastslam_with_maximum_likelihood_is_below_five_metres_on_every_seed() {
+    // Seed 0 is the README's row; the seed changes every particle's draws, so each of
+    // seeds 0-4 must hold the bound on its own.
     let Some(log) = victoria_park() else { return };
     for variant in [Variant::V1, Variant::V2] {
-        let mut config = FastSlamConfig::new(variant, 100, 0);
-        config.candidates = CandidateSearch::Spatial {
-            radius: 5.0,
-            cell_size: 5.0,
-        };
-        let factory: AssociatorFactory = std::sync::Arc::new(|seed| by_name("ml", seed).unwrap());
-        let started = std::time::Instant::now();
-        let mut filter = FastSlam::for_log(&log, config, factory).unwrap();
-        let estimate = run_log(&mut filter, &log).unwrap();
-        let ate = evaluate(&log, &estimate).ate_rmse.unwrap();
-        println!(
-            "victoria park, {variant:?} (ml, 100 particles, seed 0): {:.1} s, aligned ATE {ate:.3} m, {} landmarks",
-            started.elapsed().as_secs_f64(),
-            estimate.landmarks.len()
-        );
-        assert!(ate < 5.0, "{variant:?}: aligned ATE {ate} m");
+        let mut errors = Vec::new();
+        for seed in 0..5 {
+            let mut config = FastSlamConfig::new(variant, 100, seed);
+            config.candidates = CandidateSearch::Spatial {
+                radius: 5.0,
+                cell_size: 5.0,
+            };
+            let factory: AssociatorFactory = std::sync::Arc::new(|seed| by_name("ml", seed).unwrap());
+            let started = std::time::Instant::now();
+            let mut filter = FastSlam::for_log(&log, config, factory).unwrap();
+            let estimate = run_log(&mut filter, &log).unwrap();
+            let ate = evaluate(&log, &estimate).ate_rmse.unwrap();
+            println!(
+                "victoria park, {variant:?} (ml, 100 particles, seed {seed}): {:.1} s, aligned ATE {ate:.3} m, {} landmarks",
+                started.elapsed().as_secs_f64(),
+                estimate.landmarks.len()
+            );
+            errors.push(ate);
+        }
+        assert!(errors.iter().all(|&e| e < 5.0), "{variant:?}: aligned ATE {errors:?} m");
     }
 }

@@ -121,14 +121,15 @@ pub struct FastSlamConfig {
 
 impl FastSlamConfig {
     /// FastSLAM `variant` with `particles` particles, systematic resampling at ESS < M/2,
-    /// known ids, `p0 = 1e-3`, no negative evidence.
+    /// known ids, `p0` = [`slam_assoc::named::DEFAULT_P0`] (the `p0` of the `ml` strategy
+    /// built by name), no negative evidence.
     pub fn new(variant: Variant, particles: usize, seed: u64) -> Self {
         Self {
             variant,
             particles,
             resampling: Resampling::Systematic,
             resample_threshold: 0.5,
-            new_landmark_likelihood: 1e-3,
+            new_landmark_likelihood: slam_assoc::named::DEFAULT_P0,
             candidates: CandidateSearch::ById,
             existence: None,
             min_log_likelihood: None,
