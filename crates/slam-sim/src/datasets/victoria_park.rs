@@ -37,8 +37,8 @@ pub const ENCODER_OFFSET: f64 = 0.76;
 pub const LASER_OFFSET: (f64, f64) = (3.78, 0.50);
 /// The point of the vehicle frame that the GPS fixes locate, metres forward and left of
 /// the rear axle centre: the laser's mount. Guivant & Nebot (2001, section VI) write the
-/// vehicle model for the laser's position, RFS-SLAM (`ProcessModel_Ackerman2D`, its
-/// `sensorOffset_x/y`) tracks that point and scores it against `gps.dat`, and the fixes
+/// vehicle kinematics for that point, RFS-SLAM (`ProcessModel_Ackerman2D` with its
+/// `sensorOffset_x/y`) tracks it and loads `gps.dat` as its ground truth, and the fixes
 /// agree: over lever arms and clock offsets, the EKF path's aligned RMSE against GPS is
 /// least within 0.3 m of this point and at zero clock offset (2.32 m there, 4.59 m at the
 /// rear axle; a clock offset alone reaches 3.09 m at -1 s).
