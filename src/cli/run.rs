@@ -112,10 +112,16 @@ pub(crate) fn write_outputs(dir: &Path, log: &Log, estimate: &Estimate) -> Resul
     json::write_json(&dir.join("estimate.json"), estimate).map_err(err)?;
     csv::write_poses_csv(&dir.join("estimate.csv"), &estimate.poses).map_err(err)?;
     csv::write_landmarks_csv(&dir.join("landmarks.csv"), &estimate.landmarks).map_err(err)?;
-    tum::write_tum(&dir.join("estimate.tum"), &tum::estimate_trajectory(estimate)).map_err(err)?;
+    // The TUM pair is for external scoring (evo): the estimate goes at the point the
+    // reference records (the GPS antenna on Victoria Park), as `evaluate` compares it.
+    let mut trajectory = tum::estimate_trajectory(estimate);
     if let Some(truth) = log.truth.as_ref().filter(|t| !t.poses.is_empty()) {
+        for (_, pose) in &mut trajectory {
+            *pose = truth.reference_pose_of(pose, None).0;
+        }
         tum::write_tum(&dir.join("reference.tum"), &tum::reference_trajectory(truth)).map_err(err)?;
     }
+    tum::write_tum(&dir.join("estimate.tum"), &trajectory).map_err(err)?;
     let title = format!("{} on {}", estimate.backend, log.metadata.name);
     svg::estimate_plot(&title, log.truth.as_ref(), estimate)
         .write(&dir.join("plot.svg"), 900.0)
