@@ -91,6 +91,8 @@ fn victoria_park_raw_counts_match_the_readme() {
     assert_eq!(truth.poses.len(), 4465);
     assert!(!truth.poses.iter().any(|p| (p.time - 1223.284).abs() < 1e-6));
     assert!(truth.poses.iter().all(|p| p.heading.is_none()));
+    // The fixes locate the GPS antenna, at the laser mount (3.78 m ahead, 0.50 m left).
+    assert_eq!((truth.reference_point.x, truth.reference_point.y), (3.78, 0.50));
     assert_eq!(observations(&log), 52974);
     assert!(log.steps.iter().flat_map(|s| &s.observations).all(|o| o.id.is_none()));
     // Every encoder row but the last opens a control interval; the first steps (laser scans
