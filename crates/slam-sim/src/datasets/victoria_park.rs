@@ -9,8 +9,8 @@
 //! the laser sits a = 3.78 m forward and b = 0.50 m left of the rear axle centre
 //! ([`RangeBearing::with_offset`]), and bearings are shifted by -pi/2 so 0 is forward.
 //! Association is unknown (observations carry no id). GPS fixes are the reference
-//! positions, without heading, of the laser's mount ([`GPS_ANTENNA`]). The dataset's readme warns that the GPS unit failed at
-//! times (jumps and gaps); isolated jumps, fixes that leave a mutually consistent pair of
+//! positions, without heading, of the laser's mount ([`GPS_ANTENNA`]). The dataset's
+//! readme warns that the GPS unit failed at times (jumps and gaps); isolated jumps, fixes that leave a mutually consistent pair of
 //! neighbours by more than the vehicle can drive ([`gps_jumps`]), are not a reference and
 //! are dropped, their count kept in the metadata (`gps_jumps_dropped`).
 
