@@ -76,6 +76,88 @@ fn every_robot_loads_and_reports_its_unknown_barcodes() {
     assert!(!ok && err.contains("robots 1 to 5"), "{err}");
 }
 
+#[test]
+fn the_barcode_erratum_puts_every_known_id_map_on_the_survey() {
+    if robot_folders().is_none() {
+        return;
+    }
+    // With Barcodes.dat as published, subjects 11 and 17 alone are 6.0-6.3 m off, so the
+    // RMSE over the 15 landmarks is at least sqrt(2 * 36 / 15) = 2.19 m (2.21-2.51 m measured).
+    for (n, bound) in (1..=UTIAS_ROBOTS).zip([0.3, 0.3, 0.3, 0.3, 1.2]) {
+        let (s, _) = run("ekf", &format!("utias:robot{n}"));
+        let rmse = s["landmark_rmse"].as_f64().unwrap();
+        assert_eq!(s["matched_landmarks"], 15, "robot {n}");
+        assert!(rmse < bound, "robot {n}: landmark RMSE {rmse:.3} m");
+    }
+}
+
+#[test]
+fn decisions_are_judged_against_the_withheld_barcodes() {
+    let Some(folders) = robot_folders() else { return };
+    let csv = std::env::temp_dir().join(format!("slam-utias-decisions-{}.csv", std::process::id()));
+    let csv_arg = csv.to_str().unwrap();
+    let (ok, stdout, stderr) = slam(&[
+        "run",
+        "--backend",
+        "ekf",
+        "--assoc",
+        "mahalanobis",
+        "--dataset",
+        "utias",
+        "--decisions",
+        csv_arg,
+    ]);
+    assert!(ok, "{stderr}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    std::fs::remove_file(&csv).unwrap();
+    let rows: Vec<&str> = text.lines().collect();
+    assert_eq!(rows[0], "step,time,observation,true_id,decision,landmark,label,verdict");
+    // Robot 1's file: 5723 measurements, 952 of them of the other robots.
+    let measurements = std::fs::read_to_string(folders[0].join("Robot1_Measurement.dat")).unwrap();
+    assert_eq!(measurements.lines().count(), 5723);
+    assert_eq!(rows.len() - 1, 5723 - 952);
+    // Every observation has its barcode's subject (6-20) as its true id.
+    let verdict_counts = |name: &str| rows[1..].iter().filter(|r| r.ends_with(&format!(",{name}"))).count();
+    assert!(rows[1..].iter().all(|r| {
+        let id: usize = r.split(',').nth(3).unwrap().parse().unwrap();
+        (6..=20).contains(&id)
+    }));
+    assert_eq!(
+        verdict_counts("new-first"),
+        15,
+        "each of the 15 landmarks is first mapped once"
+    );
+    assert_eq!(verdict_counts("no-truth"), 0);
+    let total: usize = ["correct", "wrong", "new-first", "new-repeat", "rejected"]
+        .iter()
+        .map(|v| verdict_counts(v))
+        .sum();
+    assert_eq!(total, rows.len() - 1);
+    // The printed table agrees with the file.
+    let line = format!(
+        "| all ({}) | {} | {} | 15 |",
+        rows.len() - 1,
+        verdict_counts("correct"),
+        verdict_counts("wrong")
+    );
+    assert!(stdout.contains(&line), "{line} not in\n{stdout}");
+    // A back end that does not report decisions is told so.
+    let (ok, _, err) = slam(&[
+        "run",
+        "--backend",
+        "graph",
+        "--assoc",
+        "mahalanobis",
+        "--dataset",
+        "utias",
+        "--until",
+        "20",
+        "--decisions",
+        csv_arg,
+    ]);
+    assert!(!ok && err.contains("does not report its decisions"), "{err}");
+}
+
 /// Every back end of `slam run`, dead reckoning first.
 const BACKENDS: [&str; 6] = ["odometry", "ekf", "fastslam1", "fastslam2", "graph", "ekf-graph"];
 

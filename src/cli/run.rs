@@ -1,13 +1,19 @@
 //! `slam run --backend NAME (--scenario NAME | --dataset KIND[:PATH]) [--seed N] [--out DIR]
-//! [--solve-every K] [--json]`: run a back end over a log, print its metrics, optionally write the estimate
-//! (JSON, CSV), the TUM trajectories and an SVG plot.
+//! [--solve-every K] [--decisions FILE] [--json]`: run a back end over a log, print its
+//! metrics, optionally write the estimate (JSON, CSV), the TUM trajectories and an SVG plot.
+//!
+//! With an association strategy other than `known`, the observations' ids are withheld
+//! from the back end ([`slam::sim::withhold_ids`]), the map is scored by position
+//! ([`LandmarkMatching::Assigned`]), and `--decisions` judges every decision against the
+//! withheld ids ([`slam::sim::DecisionLog`]).
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use slam::core::{DynOnlineSlam, Estimate, Log};
+use slam::sim::evaluation::DEFAULT_MATCH_CUTOFF;
 use slam::sim::export::{csv, json, svg, tum};
-use slam::sim::{Evaluation, evaluate};
+use slam::sim::{DecisionLog, Evaluation, LandmarkMatching, evaluate_with, withhold_ids};
 
 use crate::cli::backends::{self, BackendOptions};
 use crate::cli::input::Input;
@@ -36,30 +42,95 @@ pub struct Args {
     /// (when the log has a reference path) and plot.svg.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// With an unknown association: write every decision, judged against the withheld
+    /// ids, to FILE (CSV), and print the verdicts over time and per true id.
+    #[arg(long, value_name = "FILE")]
+    pub decisions: Option<PathBuf>,
     /// Print one JSON object with the metrics as the last line.
     #[arg(long)]
     pub json: bool,
 }
 
-/// Run the command.
-pub fn execute(args: &Args) -> Result<(), String> {
-    let log = args.input.load()?;
+/// Time windows of the printed decision table.
+const DECISION_WINDOWS: usize = 5;
+
+/// What one run produced.
+struct Outcome {
+    estimate: Estimate,
+    metrics: Evaluation,
+    /// With an unknown association: the decisions against the withheld ids.
+    decisions: Option<DecisionLog>,
+    seconds: f64,
+}
+
+/// Build the back end and run it over `log`: with an unknown association on a log without
+/// ids withheld, every decision is recorded against the ids.
+fn run(args: &Args, log: &Log) -> Result<Outcome, String> {
     let options = BackendOptions {
         assoc: args.assoc.clone(),
         seed: args.input.seed,
         particles: args.particles,
         solve_every: args.solve_every,
     };
-    let mut slam = backends::build(&args.backend, &log, &options)?;
+    let unknown = options.assoc.as_deref().is_some_and(|a| a != "known");
+    let (input, withheld) = if unknown {
+        let (input, ids) = withhold_ids(log);
+        (std::borrow::Cow::Owned(input), Some(ids))
+    } else {
+        (std::borrow::Cow::Borrowed(log), None)
+    };
+    let mut slam = backends::build(&args.backend, &input, &options)?;
+    let mut decisions = withheld.as_ref().map(|_| DecisionLog::new());
     let started = Instant::now();
-    let estimate = run_with_progress(slam.as_mut(), &log, !args.json)?;
+    let estimate = run_steps(slam.as_mut(), &input, !args.json, |i, slam| {
+        let (Some(ids), Some(log)) = (&withheld, decisions.as_mut()) else {
+            return Ok(());
+        };
+        let Some(d) = slam.dyn_decisions() else { return Ok(()) };
+        log.record(i, input.steps[i].time, &ids[i], &d)
+            .map_err(|e| e.to_string())
+    })?;
     let seconds = started.elapsed().as_secs_f64();
-    let metrics = evaluate(&log, &estimate);
+    let matching = if unknown {
+        LandmarkMatching::Assigned {
+            cutoff: DEFAULT_MATCH_CUTOFF,
+        }
+    } else {
+        LandmarkMatching::ById
+    };
+    let reports = slam.dyn_decisions().is_some();
+    Ok(Outcome {
+        metrics: evaluate_with(log, &estimate, matching),
+        estimate,
+        decisions: decisions.filter(|_| reports),
+        seconds,
+    })
+}
+
+/// Run the command.
+pub fn execute(args: &Args) -> Result<(), String> {
+    let log = args.input.load()?;
+    let Outcome {
+        estimate,
+        metrics,
+        decisions,
+        seconds,
+    } = run(args, &log)?;
     if let Some(dir) = &args.out {
         write_outputs(dir, &log, &estimate)?;
     }
+    let summary = decisions.as_ref().map(|d| d.summary(DECISION_WINDOWS));
+    if let Some(path) = &args.decisions {
+        let log = decisions.as_ref().ok_or_else(|| {
+            format!(
+                "--decisions: back end `{}` does not report its decisions, or the association is known ids",
+                args.backend
+            )
+        })?;
+        log.write_csv(path).map_err(|e| e.to_string())?;
+    }
     if args.json {
-        println!("{}", summary_json(&log, &metrics, seconds)?);
+        println!("{}", summary_json(&log, &metrics, seconds, summary.as_ref())?);
     } else {
         println!(
             "{} on {} ({} steps, {seconds:.3} s)",
@@ -68,6 +139,12 @@ pub fn execute(args: &Args) -> Result<(), String> {
             log.steps.len()
         );
         println!("{metrics}");
+        if let (Some(path), Some(summary)) = (&args.decisions, &summary) {
+            println!(
+                "\ndecisions against the withheld ids (all of them in {}):\n{summary}",
+                path.display()
+            );
+        }
         if let Some(dir) = &args.out {
             println!(
                 "wrote {}/{{estimate.json,estimate.csv,landmarks.csv,estimate.tum,plot.svg}}",
@@ -80,6 +157,16 @@ pub fn execute(args: &Args) -> Result<(), String> {
 
 /// Step through the log, with a progress bar on a terminal.
 pub(crate) fn run_with_progress(slam: &mut dyn DynOnlineSlam, log: &Log, show: bool) -> Result<Estimate, String> {
+    run_steps(slam, log, show, |_, _| Ok(()))
+}
+
+/// [`run_with_progress`], calling `after(i, slam)` after step `i`.
+fn run_steps(
+    slam: &mut dyn DynOnlineSlam,
+    log: &Log,
+    show: bool,
+    mut after: impl FnMut(usize, &dyn DynOnlineSlam) -> Result<(), String>,
+) -> Result<Estimate, String> {
     let bar = if show {
         indicatif::ProgressBar::new(log.steps.len() as u64)
     } else {
@@ -88,6 +175,7 @@ pub(crate) fn run_with_progress(slam: &mut dyn DynOnlineSlam, log: &Log, show: b
     for (i, step) in log.steps.iter().enumerate() {
         slam.dyn_step(step)
             .map_err(|e| format!("{}: step {i} (t = {}): {e}", slam.dyn_name(), step.time))?;
+        after(i, slam)?;
         if i % 1024 == 0 {
             bar.set_position(i as u64);
         }
@@ -96,9 +184,20 @@ pub(crate) fn run_with_progress(slam: &mut dyn DynOnlineSlam, log: &Log, show: b
     Ok(slam.dyn_estimate())
 }
 
-fn summary_json(log: &Log, metrics: &Evaluation, seconds: f64) -> Result<String, String> {
+fn summary_json(
+    log: &Log,
+    metrics: &Evaluation,
+    seconds: f64,
+    decisions: Option<&slam::sim::DecisionSummary>,
+) -> Result<String, String> {
     let mut value = serde_json::to_value(metrics).map_err(|e| e.to_string())?;
     if let Some(object) = value.as_object_mut() {
+        if let Some(d) = decisions {
+            object.insert(
+                "decisions".into(),
+                serde_json::to_value(d.total).map_err(|e| e.to_string())?,
+            );
+        }
         object.insert("input".into(), log.metadata.name.clone().into());
         object.insert("steps".into(), log.steps.len().into());
         object.insert("seconds".into(), seconds.into());
@@ -127,4 +226,84 @@ pub(crate) fn write_outputs(dir: &Path, log: &Log, estimate: &Estimate) -> Resul
     svg::estimate_plot(&title, log.truth.as_ref(), estimate)
         .write(&dir.join("plot.svg"), 900.0)
         .map_err(err)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cli::input::Input;
+    use slam::core::LandmarkId;
+
+    fn args(backend: &str, assoc: &str) -> Args {
+        Args {
+            backend: backend.into(),
+            assoc: Some(assoc.into()),
+            particles: 20,
+            solve_every: None,
+            input: Input {
+                scenario: Some("loop".into()),
+                dataset: None,
+                seed: 3,
+                until: None,
+            },
+            out: None,
+            decisions: None,
+            json: true,
+        }
+    }
+
+    /// The same log with every id `i` renamed `(7 i + 3) mod 101` (a permutation of
+    /// 0..101), in the observations and in the truth.
+    fn scrambled(log: &Log) -> Log {
+        let rename = |id: LandmarkId| LandmarkId((7 * id.0 + 3) % 101);
+        let mut out = log.clone();
+        for o in out.steps.iter_mut().flat_map(|s| s.observations.iter_mut()) {
+            o.id = o.id.map(rename);
+        }
+        for l in out.truth.iter_mut().flat_map(|t| t.landmarks.iter_mut()) {
+            l.id = rename(l.id);
+        }
+        out
+    }
+
+    #[test]
+    fn an_unknown_association_does_not_use_the_ids_of_the_log() {
+        let log = args("ekf", "known").input.load().unwrap();
+        assert!(log.truth.as_ref().unwrap().landmarks.len() < 101);
+        let observations: usize = log.steps.iter().map(|s| s.observations.len()).sum();
+        let with_ids = log
+            .steps
+            .iter()
+            .flat_map(|s| &s.observations)
+            .filter(|o| o.id.is_some())
+            .count();
+        assert!(with_ids > observations / 2, "the loop scenario carries ids");
+        for (backend, assoc) in [("ekf", "mahalanobis"), ("ekf", "jcbb"), ("fastslam2", "ml")] {
+            let a = run(&args(backend, assoc), &log).unwrap();
+            let b = run(&args(backend, assoc), &scrambled(&log)).unwrap();
+            assert_eq!(
+                a.estimate, b.estimate,
+                "{backend}/{assoc}: the estimate changed with the ids"
+            );
+            assert_eq!(a.metrics, b.metrics, "{backend}/{assoc}");
+            let (da, db) = (a.decisions.unwrap(), b.decisions.unwrap());
+            assert_eq!(da.records.len(), observations);
+            // The verdicts depend only on which observations share an id.
+            let verdicts = |d: &DecisionLog| d.records.iter().map(|r| r.verdict).collect::<Vec<_>>();
+            assert_eq!(verdicts(&da), verdicts(&db), "{backend}/{assoc}");
+            let total = da.summary(1).total;
+            assert!(
+                total.correct > 10 * total.wrong,
+                "{backend}/{assoc} on the loop: {total:?}"
+            );
+        }
+        // Known ids do use them: the landmarks carry the scrambled ids.
+        let renamed = scrambled(&log);
+        let known = run(&args("ekf", "known"), &renamed).unwrap();
+        assert!(known.decisions.is_none());
+        let truth: Vec<LandmarkId> = renamed.truth.unwrap().landmarks.iter().map(|l| l.id).collect();
+        assert!(!known.estimate.landmarks.is_empty());
+        assert!(known.estimate.landmarks.iter().all(|l| truth.contains(&l.id)));
+        assert_eq!(known.metrics.matched_landmarks, known.estimate.landmarks.len());
+    }
 }

@@ -51,6 +51,6 @@ pub use motion::{
     AckermannMotion, MotionLinearization, MotionModel, MotionModelKind, OdometryIncrement, RotTransRotOdometry,
     VelocityMotion, WorldTranslation,
 };
-pub use online::{BoxError, Checkpoint, DynCheckpoint, DynOnlineSlam, OnlineSlam, run_log};
+pub use online::{BoxError, Checkpoint, Decision, DynCheckpoint, DynOnlineSlam, OnlineSlam, run_log};
 pub use pose::{Point2, Pose2};
 pub use pose3::{Point3, Pose3};

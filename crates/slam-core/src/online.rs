@@ -22,6 +22,25 @@ pub trait OnlineSlam {
 
     /// The current estimate: the path so far and the map.
     fn estimate(&self) -> Estimate;
+
+    /// What the last step decided for each of its observations, in their order, for back
+    /// ends that associate observations themselves; `None` for those that do not report
+    /// it. The landmark keys are the back end's own (the ids of [`Estimate::landmarks`]
+    /// when association is unknown).
+    fn decisions(&self) -> Option<Vec<Decision>> {
+        None
+    }
+}
+
+/// The data-association decision a back end took for one observation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+pub enum Decision {
+    /// The observation updated the landmark with this key.
+    Matched(usize),
+    /// The observation started the landmark with this key.
+    New(usize),
+    /// The observation was not used (ambiguous, an outlier, or outside the map's mode).
+    Rejected,
 }
 
 /// Object-safe form of [`OnlineSlam`] with boxed errors, implemented for every
@@ -35,6 +54,8 @@ pub trait DynOnlineSlam {
     fn dyn_step(&mut self, step: &Step) -> Result<(), BoxError>;
     /// See [`OnlineSlam::estimate`].
     fn dyn_estimate(&self) -> Estimate;
+    /// See [`OnlineSlam::decisions`].
+    fn dyn_decisions(&self) -> Option<Vec<Decision>>;
 }
 
 impl<T: OnlineSlam> DynOnlineSlam for T {
@@ -46,6 +67,9 @@ impl<T: OnlineSlam> DynOnlineSlam for T {
     }
     fn dyn_estimate(&self) -> Estimate {
         OnlineSlam::estimate(self)
+    }
+    fn dyn_decisions(&self) -> Option<Vec<Decision>> {
+        OnlineSlam::decisions(self)
     }
 }
 

@@ -5,9 +5,9 @@ use nalgebra::{DMatrix, DVector, Matrix2, Matrix3};
 use serde::{Deserialize, Serialize};
 use slam_assoc::{Association, AssociationProblem, Associator, Candidate, CandidateTracker, Pairing, TrackStatus};
 use slam_core::{
-    Control, Estimate, EstimatedLandmark, EstimatedPose, InverseMeasurement, LandmarkId, LandmarkPosition, Log,
-    MeasurementLinearization, MeasurementModel, MeasurementModelKind, MotionModel, MotionModelKind, OnlineSlam, Point2,
-    Pose2, Step, wrap_angle,
+    Control, Decision, Estimate, EstimatedLandmark, EstimatedPose, InverseMeasurement, LandmarkId, LandmarkPosition,
+    Log, MeasurementLinearization, MeasurementModel, MeasurementModelKind, MotionModel, MotionModelKind, OnlineSlam,
+    Point2, Pose2, Step, wrap_angle,
 };
 
 use crate::config::{EkfConfig, Linearization, Mode, UpdateMode};
@@ -583,7 +583,7 @@ impl EkfSlam {
             joint_nis,
             dof: plan.nu.len(),
         };
-        self.track_candidates(k, &plan.seen);
+        self.track_candidates(k, &plan.seen, !step.observations.is_empty());
         let st = &mut self.state;
         st.path.push(EstimatedPose {
             time: step.time,
@@ -592,14 +592,17 @@ impl EkfSlam {
         });
     }
 
-    /// Candidate bookkeeping after an update: count sightings and misses in view, remove
-    /// dropped landmarks (the last landmark is swapped into the freed slot).
-    fn track_candidates(&mut self, k: usize, seen: &[usize]) {
+    /// Candidate bookkeeping after an update: count sightings, and misses in view at a step
+    /// whose sensor reported (`sensed`: the step has observations; a log does not tell an
+    /// empty scan from no scan, and a camera at a lower rate than the odometry would
+    /// otherwise miss every landmark at every step in between); remove dropped landmarks (the
+    /// last landmark is swapped into the freed slot).
+    fn track_candidates(&mut self, k: usize, seen: &[usize], sensed: bool) {
         let Some(mut tracker) = self.state.tracker.take() else {
             return;
         };
         let pose = self.pose();
-        let in_view: Vec<usize> = match self.config.view {
+        let in_view: Vec<usize> = match self.config.view.filter(|_| sensed) {
             Some(view) => (0..self.state.landmarks.len())
                 .filter(|&s| {
                     let q = pose.transform_to(&self.landmark_point(s));
@@ -728,5 +731,21 @@ impl OnlineSlam for EkfSlam {
             poses: self.state.path.clone(),
             landmarks,
         }
+    }
+
+    /// The last update's outcomes ([`EkfSlam::last_report`]) as decisions.
+    fn decisions(&self) -> Option<Vec<Decision>> {
+        Some(
+            self.state
+                .report
+                .outcomes
+                .iter()
+                .map(|o| match (o.association, o.landmark) {
+                    (Association::Landmark(key), _) => Decision::Matched(key),
+                    (Association::New, Some(key)) => Decision::New(key),
+                    _ => Decision::Rejected,
+                })
+                .collect(),
+        )
     }
 }

@@ -163,6 +163,7 @@ impl Checkpoint for FastSlam {
             })
             .collect::<Result<Vec<_>>>()?;
         Ok(FastSlam {
+            last_decisions: Vec::new(),
             config: saved.config,
             motion: saved.motion,
             measurement: saved.measurement,

@@ -217,6 +217,8 @@ struct ParticlePlan {
     /// Keys of the landmarks observed (negative evidence spares them).
     seen: Vec<u64>,
     next_key: u64,
+    /// What the particle decided for each observation, with the keys it used or created.
+    decisions: Vec<slam_core::Decision>,
 }
 
 impl ParticlePlan {
@@ -326,6 +328,9 @@ pub struct FastSlam {
     pub(crate) last_time: f64,
     pub(crate) mean_path: Vec<EstimatedPose>,
     pub(crate) resample_count: usize,
+    /// The last step's decisions of the particle that weighed most after it (not saved by
+    /// a checkpoint: empty after a restore until the next step).
+    pub(crate) last_decisions: Vec<slam_core::Decision>,
 }
 
 impl std::fmt::Debug for FastSlam {
@@ -413,6 +418,7 @@ impl FastSlam {
                 covariance: Some(initial_covariance),
             }],
             resample_count: 0,
+            last_decisions: Vec::new(),
         })
     }
 
@@ -686,6 +692,7 @@ impl FastSlam {
             writes: Vec::new(),
             seen: Vec::with_capacity(observations.len()),
             next_key: old.next_key,
+            decisions: Vec::with_capacity(observations.len()),
         };
         let mut log_w = proposal_log_w.unwrap_or(0.0);
         for (o, d) in observations.iter().zip(&decisions) {
@@ -700,17 +707,22 @@ impl FastSlam {
                         plan.writes.push((key, updated));
                     }
                     plan.seen.push(key);
+                    plan.decisions.push(slam_core::Decision::Matched(key as usize));
                 }
                 Association::New => {
                     log_w += self.config.new_landmark_likelihood.ln();
                     let (key, lm) = self.new_landmark(&pose, &mut plan.next_key, o)?;
                     plan.writes.push((key, lm));
                     plan.seen.push(key);
+                    plan.decisions.push(slam_core::Decision::New(key as usize));
                 }
                 // An observation the particle's map does not explain costs p0 whether it
                 // starts a landmark or is dropped: a particle must not gain weight by
                 // rejecting what fits it badly.
-                Association::Rejected => log_w += self.config.new_landmark_likelihood.ln(),
+                Association::Rejected => {
+                    log_w += self.config.new_landmark_likelihood.ln();
+                    plan.decisions.push(slam_core::Decision::Rejected);
+                }
             }
         }
         plan.log_weight = old.log_weight + log_w;
@@ -720,7 +732,7 @@ impl FastSlam {
     /// Write `plan` into `particle` (the one it was planned from), in place: tree nodes are
     /// copied only where another particle still shares them. Then negative evidence and
     /// the path. Cannot fail.
-    fn apply_plan(&self, particle: &mut Particle, plan: ParticlePlan, time: f64) {
+    fn apply_plan(&self, particle: &mut Particle, plan: ParticlePlan, time: f64) -> Vec<slam_core::Decision> {
         particle.pose = plan.pose;
         particle.pose_covariance = plan.pose_covariance;
         particle.log_weight = plan.log_weight;
@@ -751,6 +763,7 @@ impl FastSlam {
             self.apply_negative_evidence(particle, &plan.seen, &existence);
         }
         particle.path.push(time, particle.pose);
+        plan.decisions
     }
 
     /// The 2x2 EKF update of landmark `key` (filter `lm`) by `z` from `pose`, Joseph form;
@@ -948,12 +961,15 @@ impl OnlineSlam for FastSlam {
             .collect::<Result<_>>()?;
         // Every particle planned its step: only now is anything written.
         let mut particles = std::mem::take(&mut self.particles);
-        particles
+        let mut decisions: Vec<Vec<slam_core::Decision>> = particles
             .par_iter_mut()
             .zip(plans)
-            .for_each(|(p, plan)| self.apply_plan(p, plan, step.time));
+            .map(|(p, plan)| self.apply_plan(p, plan, step.time))
+            .collect();
         let mut log_w: Vec<f64> = particles.iter().map(|p| p.log_weight).collect();
         normalize_log_weights(&mut log_w);
+        let heaviest = (0..log_w.len()).fold(0, |b, i| if log_w[i] > log_w[b] { i } else { b });
+        self.last_decisions = decisions.swap_remove(heaviest);
         for (p, w) in particles.iter_mut().zip(&log_w) {
             p.log_weight = *w;
         }
@@ -989,6 +1005,13 @@ impl OnlineSlam for FastSlam {
         self.last_time = step.time;
         self.step_index += 1;
         Ok(())
+    }
+
+    /// The decisions of the particle that weighed most after the last step. Particles keep
+    /// their own landmark keys, so when the heaviest particle changes from one step to the
+    /// next, equal keys of two steps may name landmarks of different particles.
+    fn decisions(&self) -> Option<Vec<slam_core::Decision>> {
+        Some(self.last_decisions.clone())
     }
 
     /// The weighted mean path (with the particle spread as covariance) and the map of the

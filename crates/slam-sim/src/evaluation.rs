@@ -3,7 +3,7 @@
 use serde::{Deserialize, Serialize};
 use slam_core::{Estimate, EstimatedPose, Log, Pose2};
 
-use crate::metrics::{PosePair, ate, landmark_rmse, match_by_time, pose_nees, rpe};
+use crate::metrics::{PosePair, ate, landmark_rmse, landmark_rmse_assigned, match_by_time, pose_nees, rpe};
 
 /// Largest time difference, seconds, at which an estimated pose is paired with a reference
 /// pose (GPS fixes fall between the estimate's steps).
@@ -40,22 +40,44 @@ pub struct Evaluation {
     pub rpe_rotation: Option<f64>,
     /// Position error of the last matched pose, unaligned, metres.
     pub final_position_error: Option<f64>,
-    /// Landmark RMSE (matched by id, in the ATE-aligned frame), metres.
+    /// Landmark RMSE (matched by [`LandmarkMatching`], in the ATE-aligned frame), metres.
     pub landmark_rmse: Option<f64>,
     /// Number of estimated landmarks.
     pub landmarks: usize,
-    /// Estimated landmarks matched to true ones by id.
+    /// Estimated landmarks matched to true ones.
     pub matched_landmarks: usize,
     /// Mean pose NEES over the matched poses with a reference heading and a covariance that
     /// is not numerically singular (see [`NEES_MIN_CONDITION`]); 3 for a consistent estimator.
     pub nees_mean: Option<f64>,
 }
 
-/// Evaluate `estimate` against the reference of `log` (its ground truth or GPS). Poses are
-/// compared at the reference's point of the robot frame
+/// How estimated landmarks are paired with the true ones for the map error.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum LandmarkMatching {
+    /// By id: the estimate's ids are the observations' ids (known association).
+    ById,
+    /// One to one by position within `cutoff` metres ([`landmark_rmse_assigned`]): the
+    /// estimate's ids are the back end's own (unknown association).
+    Assigned {
+        /// Largest distance of a matched pair, metres.
+        cutoff: f64,
+    },
+}
+
+/// Cutoff of [`LandmarkMatching::Assigned`] that `slam run` uses with an unknown
+/// association, metres.
+pub const DEFAULT_MATCH_CUTOFF: f64 = 1.0;
+
+/// Evaluate `estimate` against the reference of `log` (its ground truth or GPS), landmarks
+/// matched by id. Poses are compared at the reference's point of the robot frame
 /// ([`slam_core::GroundTruth::reference_point`], e.g. a GPS antenna), so a lever arm does
 /// not count as error.
 pub fn evaluate(log: &Log, estimate: &Estimate) -> Evaluation {
+    evaluate_with(log, estimate, LandmarkMatching::ById)
+}
+
+/// [`evaluate`] with landmarks paired by `matching`.
+pub fn evaluate_with(log: &Log, estimate: &Estimate, matching: LandmarkMatching) -> Evaluation {
     let pairs: Vec<PosePair> = log
         .truth
         .as_ref()
@@ -73,10 +95,12 @@ pub fn evaluate(log: &Log, estimate: &Estimate) -> Evaluation {
         .unwrap_or_default();
     let aligned = ate(&pairs, true).ok();
     let alignment = aligned.map_or_else(Pose2::identity, |a| a.alignment);
-    let landmarks = log
-        .truth
-        .as_ref()
-        .and_then(|t| landmark_rmse(&estimate.landmarks, &t.landmarks, &alignment).ok());
+    let landmarks = log.truth.as_ref().and_then(|t| match matching {
+        LandmarkMatching::ById => landmark_rmse(&estimate.landmarks, &t.landmarks, &alignment).ok(),
+        LandmarkMatching::Assigned { cutoff } => {
+            landmark_rmse_assigned(&estimate.landmarks, &t.landmarks, &alignment, cutoff).ok()
+        }
+    });
     let rpe = rpe(&pairs, DEFAULT_RPE_DELTA).ok();
     Evaluation {
         backend: estimate.backend.clone(),

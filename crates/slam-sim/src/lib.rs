@@ -11,7 +11,10 @@
 //!   iSAM, City Trees) loaded into `Log`s;
 //! - [`dead_reckoning`]: the odometry-only baseline ([`DeadReckoning`], an
 //!   [`slam_core::OnlineSlam`]);
-//! - [`metrics`] and [`evaluation`]: ATE, RPE, landmark RMSE, NEES/NIS with chi-square bounds;
+//! - [`metrics`] and [`evaluation`]: ATE, RPE, landmark RMSE (by id, or by one-to-one
+//!   assignment when the ids are the back end's own), NEES/NIS with chi-square bounds;
+//! - [`decisions`]: a log's ids withheld from the back end, and every association decision
+//!   judged against them (correct, wrong, new, rejected; over time and per id);
 //! - [`export`]: TUM, CSV, JSON and SVG output;
 //! - `test_support` (cargo feature `test-support`): helpers shared by the back ends'
 //!   state-file tests.
@@ -27,6 +30,7 @@
 
 pub mod datasets;
 pub mod dead_reckoning;
+pub mod decisions;
 pub mod error;
 pub mod evaluation;
 pub mod export;
@@ -43,8 +47,9 @@ pub mod test_support;
 
 pub use datasets::Dataset;
 pub use dead_reckoning::DeadReckoning;
+pub use decisions::{DecisionLog, DecisionSummary, Verdict, withhold_ids};
 pub use error::{Result, SimError};
-pub use evaluation::{Evaluation, evaluate};
+pub use evaluation::{Evaluation, LandmarkMatching, evaluate, evaluate_with};
 pub use montecarlo::monte_carlo;
 pub use noise::Noise;
 pub use scenarios::Scenario;

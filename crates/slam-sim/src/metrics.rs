@@ -209,6 +209,62 @@ pub fn landmark_rmse(
     })
 }
 
+/// Map error when the estimate's landmark ids are the back end's own (unknown
+/// association): estimated landmarks (after `alignment`) and true ones are paired one to
+/// one by the minimum-cost assignment of the costs `min(d, cutoff)^2`, and a pair at least
+/// `cutoff` apart counts as unmatched. This is the assignment of the GOSPA metric
+/// (Rahmathullah, Garcia-Fernandez & Svensson, *Generalized optimal sub-pattern assignment
+/// metric*, FUSION 2017) with exponent 2; the RMSE is over the matched pairs, and an
+/// estimated landmark left unmatched is spurious ([`LandmarkError::unmatched`]).
+pub fn landmark_rmse_assigned(
+    estimated: &[EstimatedLandmark],
+    truth: &[LandmarkPosition],
+    alignment: &Pose2,
+    cutoff: f64,
+) -> Result<LandmarkError> {
+    if !(cutoff.is_finite() && cutoff > 0.0) {
+        return Err(SimError::invalid("landmark assignment", format!("cutoff {cutoff} m")));
+    }
+    let positions: Vec<Point2> = estimated
+        .iter()
+        .map(|l| alignment.transform_from(&l.position))
+        .collect();
+    let capped = cutoff * cutoff;
+    // Rows are the smaller side, as the assignment requires.
+    let (rows, cols) = if positions.len() <= truth.len() {
+        (positions.len(), truth.len())
+    } else {
+        (truth.len(), positions.len())
+    };
+    let distance2 = |r: usize, c: usize| {
+        let (e, t) = if positions.len() <= truth.len() { (r, c) } else { (c, r) };
+        (positions[e] - truth[t].position).norm_squared()
+    };
+    let cost: Vec<f64> = (0..rows * cols)
+        .map(|i| distance2(i / cols, i % cols).min(capped))
+        .collect();
+    let errors: Vec<f64> = slam_assoc::min_cost_assignment(&cost, rows, cols)
+        .into_iter()
+        .enumerate()
+        .map(|(r, c)| distance2(r, c))
+        .filter(|d2| *d2 < capped)
+        .collect();
+    if errors.is_empty() {
+        return Err(SimError::Undefined {
+            metric: "landmark RMSE",
+            reason: format!(
+                "none of the {} estimated landmarks is within {cutoff} m of a true landmark",
+                estimated.len()
+            ),
+        });
+    }
+    Ok(LandmarkError {
+        rmse: (errors.iter().sum::<f64>() / errors.len() as f64).sqrt(),
+        matched: errors.len(),
+        unmatched: estimated.len() - errors.len(),
+    })
+}
+
 /// Normalized squared error `e^T P^-1 e` (Bar-Shalom, Li & Kirubarajan, *Estimation with
 /// Applications to Tracking and Navigation*, 2001, section 5.4.2): the NEES when `e` is the
 /// estimation error and `P` the estimated covariance, the NIS when `e` is an innovation and

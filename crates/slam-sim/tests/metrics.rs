@@ -7,7 +7,8 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use slam_core::{Estimate, EstimatedLandmark, EstimatedPose, LandmarkId, Point2, Pose2, ReferencePose};
 use slam_sim::metrics::{
-    ChiSquareBounds, align_se2, ate, consistency, landmark_rmse, match_by_time, normalized_squared_error, rpe,
+    ChiSquareBounds, align_se2, ate, consistency, landmark_rmse, landmark_rmse_assigned, match_by_time,
+    normalized_squared_error, rpe,
 };
 use slam_sim::{DeadReckoning, Scenario, evaluate, monte_carlo};
 
@@ -212,6 +213,36 @@ fn landmark_rmse_matches_by_id() {
     assert!((e.rmse - 5f64.sqrt()).abs() < 1e-12, "sqrt((9 + 1) / 2)");
     assert_eq!((e.matched, e.unmatched), (2, 1));
     assert!(landmark_rmse(&est[2..], &truth, &Pose2::identity()).is_err());
+}
+
+#[test]
+fn assigned_landmark_rmse_pairs_one_to_one_within_the_cutoff() {
+    let at = |id, x, y| slam_core::LandmarkPosition {
+        id: LandmarkId(id),
+        position: Point2::new(x, y),
+    };
+    let truth = [at(6, 0.0, 0.0), at(7, 2.0, 0.0), at(8, 20.0, 0.0)];
+    let est = |x, y| EstimatedLandmark {
+        id: LandmarkId(0),
+        position: Point2::new(x, y),
+        covariance: None,
+    };
+    // 0.1 m from 6, 0.2 m from 7, a duplicate of 6 at 0.3 m (one to one: unmatched),
+    // and a spurious one 5 m from everything.
+    let estimated = [est(0.1, 0.0), est(2.0, 0.2), est(-0.3, 0.0), est(10.0, 5.0)];
+    let e = landmark_rmse_assigned(&estimated, &truth, &Pose2::identity(), 1.0).unwrap();
+    assert!(
+        (e.rmse - (0.05f64 / 2.0).sqrt()).abs() < 1e-12,
+        "sqrt((0.01 + 0.04) / 2)"
+    );
+    assert_eq!((e.matched, e.unmatched), (2, 2));
+    // The alignment is applied first: shifted by (-5, 0), the estimate at 25 m matches 8.
+    let shifted = [est(25.0, 0.5)];
+    let e = landmark_rmse_assigned(&shifted, &truth, &Pose2::new(-5.0, 0.0, 0.0), 1.0).unwrap();
+    assert!((e.rmse - 0.5).abs() < 1e-12);
+    // More true landmarks than estimates, and none within the cutoff.
+    assert!(landmark_rmse_assigned(&estimated[3..], &truth, &Pose2::identity(), 1.0).is_err());
+    assert!(landmark_rmse_assigned(&estimated, &truth, &Pose2::identity(), f64::NAN).is_err());
 }
 
 #[test]

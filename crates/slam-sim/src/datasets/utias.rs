@@ -18,6 +18,15 @@
 //! ([`slam_core::Metadata::warnings`]). A file in which more than
 //! [`UTIAS_MAX_UNKNOWN_SHARE`] of the measurements have unknown barcodes is refused: it does
 //! not belong to that `Barcodes.dat`.
+//!
+//! **Erratum: barcodes 18 and 61.** The published `Barcodes.dat` gives subject 11 barcode 18
+//! and subject 17 barcode 61, but the measurements say the reverse: every back end with
+//! known ids, on each of the five robots of Dataset 1 independently, maps barcode 18 within
+//! 0.02-0.24 m of subject 17's surveyed position and barcode 61 within 0.02-0.18 m of subject
+//! 11's, and each 6.0-6.3 m from the position the table assigns (EKF, best rigid fit of the
+//! map to the survey). The loader therefore exchanges the two barcodes
+//! ([`MRCLAM_BARCODE_ERRATUM`]) when `Barcodes.dat` holds the published assignment, and
+//! records it in the log's metadata (`barcode_erratum`).
 
 use std::collections::{BTreeMap, HashMap};
 use std::io::BufRead;
@@ -31,6 +40,10 @@ use slam_core::{
 
 use crate::datasets::parse::{Line, Lines, empty, open, rows};
 use crate::error::{ParseErrorKind, Result, SimError};
+
+/// The two barcodes of the published `Barcodes.dat` whose subjects are exchanged (module
+/// documentation): `(subject, published barcode)` pairs; each subject takes the other's barcode.
+pub const MRCLAM_BARCODE_ERRATUM: [(usize, usize); 2] = [(11, 18), (17, 61)];
 
 /// Sampling period of the resampled files, seconds.
 pub const UTIAS_DT: f64 = 0.02;
@@ -167,9 +180,15 @@ fn numeric_rows<const N: usize>(reader: impl BufRead, path: &Path) -> Result<Vec
 /// more than [`UTIAS_MAX_UNKNOWN_SHARE`] of them are, which is an error at the first.
 pub fn utias_from_readers<R: BufRead>(dir: &Path, robot: &str, files: UtiasReaders<R>) -> Result<Log> {
     let names = file_names(dir, robot);
-    let barcodes: HashMap<usize, usize> = unique(files.barcodes, &names.barcodes, 1, |l| l.id(0))?
+    let mut barcodes: HashMap<usize, usize> = unique(files.barcodes, &names.barcodes, 1, |l| l.id(0))?
         .into_iter()
         .collect();
+    let [(subject_a, barcode_a), (subject_b, barcode_b)] = MRCLAM_BARCODE_ERRATUM;
+    let erratum = barcodes.get(&barcode_a) == Some(&subject_a) && barcodes.get(&barcode_b) == Some(&subject_b);
+    if erratum {
+        barcodes.insert(barcode_a, subject_b);
+        barcodes.insert(barcode_b, subject_a);
+    }
     let landmarks = unique(files.landmarks, &names.landmarks, 0, |l| l.numbers::<4>(1))?
         .into_iter()
         .map(|(id, [x, y, _, _])| LandmarkPosition {
@@ -248,6 +267,12 @@ pub fn utias_from_readers<R: BufRead>(dir: &Path, robot: &str, files: UtiasReade
     let mut extra = BTreeMap::new();
     extra.insert("dropped_robot_observations".into(), dropped.to_string());
     extra.insert("skipped_unknown_barcodes".into(), skipped.to_string());
+    if erratum {
+        extra.insert(
+            "barcode_erratum".into(),
+            format!("barcode {barcode_a} read as subject {subject_b}, barcode {barcode_b} as subject {subject_a}"),
+        );
+    }
     for (barcode, count) in &unknown {
         extra.insert(format!("skipped_unknown_barcode_{barcode}"), count.to_string());
     }
