@@ -14,6 +14,11 @@
 //! index (cells within 5 m of the observation's inverse-model position), which is what
 //! keeps the unknown-association step independent of the map size. The step time is
 //! reported over the whole run and over its last tenth, when the map is (nearly) complete.
+//!
+//! The example asserts the growth target: it exits non-zero when, for either variant, the
+//! step time at the largest size exceeds `G` times that at the smallest (`--max-growth G`,
+//! default [`MAX_GROWTH`]). With `--repeat 3` the 10^3 and 10^4 figures varied by under 10%
+//! between runs on the project's 2-core machine.
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -21,6 +26,9 @@ use std::time::Instant;
 use slam::core::OnlineSlam;
 use slam::fastslam::{AssociatorFactory, CandidateSearch, FastSlam, FastSlamConfig, Variant};
 use slam::sim::Scenario;
+
+/// The growth target of the step time from the smallest to the largest map.
+const MAX_GROWTH: f64 = 2.0;
 
 fn list(text: &str) -> Result<Vec<usize>, String> {
     text.split(',')
@@ -33,6 +41,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut particles = 100;
     let mut unknown = false;
     let mut repeat = 1usize;
+    let mut max_growth = MAX_GROWTH;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -40,7 +49,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "--repeat" => repeat = args.next().ok_or("--repeat needs a value")?.parse::<usize>()?.max(1),
             "--sizes" => sizes = list(&args.next().ok_or("--sizes needs a value")?)?,
             "--particles" => particles = args.next().ok_or("--particles needs a value")?.parse()?,
-            _ => return Err(format!("unknown option {a} (--sizes, --particles, --unknown, --repeat)").into()),
+            "--max-growth" => max_growth = args.next().ok_or("--max-growth needs a value")?.parse()?,
+            _ => {
+                return Err(
+                    format!("unknown option {a} (--sizes, --particles, --unknown, --repeat, --max-growth)").into(),
+                );
+            }
         }
     }
     let association = if unknown { "ml" } else { "known" };
@@ -51,7 +65,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "| variant | landmarks | steps | us/step (all) | us/step (last 10%) | map MiB | M full copies MiB | ratio |"
     );
     println!("|---|---:|---:|---:|---:|---:|---:|---:|");
+    let mut missed = Vec::new();
     for variant in [Variant::V1, Variant::V2] {
+        let mut times = Vec::new();
         for &n in &sizes {
             let mut best: Option<Run> = None;
             for _ in 0..repeat {
@@ -61,6 +77,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 }
             }
             let Some(r) = best else { continue };
+            times.push((n, r.all));
             let mib = |b: usize| b as f64 / (1024.0 * 1024.0);
             println!(
                 "| {variant:?} {association} | {n} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.0}x |",
@@ -72,8 +89,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 r.full as f64 / r.used.max(1) as f64
             );
         }
+        let smallest = times.iter().min_by_key(|t| t.0);
+        let largest = times.iter().max_by_key(|t| t.0);
+        if let (Some(&(a, ta)), Some(&(b, tb))) = (smallest, largest)
+            && b > a
+        {
+            let growth = tb / ta;
+            println!("{variant:?}: step time x{growth:.2} from {a} to {b} landmarks (target <= x{max_growth})");
+            if growth > max_growth {
+                missed.push(format!("{variant:?} x{growth:.2}"));
+            }
+        }
     }
-    Ok(())
+    if missed.is_empty() {
+        Ok(())
+    } else {
+        Err(format!("growth target x{max_growth} missed: {}", missed.join(", ")).into())
+    }
 }
 
 /// One timed run: seconds per step over the run and over its last tenth, and the map
@@ -105,9 +137,8 @@ fn run(
             cell_size: 5.0,
         };
     }
-    let factory: AssociatorFactory = Arc::new(move |seed| {
-        slam::assoc::by_name(association, seed).unwrap_or_else(|_| Box::new(slam::assoc::KnownIds))
-    });
+    let strategy = slam::assoc::Strategy::parse(association)?;
+    let factory: AssociatorFactory = Arc::new(move |seed| strategy.build(seed));
     let mut filter = FastSlam::for_log(&log, config, factory)?;
     let steps = log.steps.len();
     let tail_from = steps - steps / 10;

@@ -101,18 +101,16 @@ fn fastslam(
     options: &BackendOptions,
 ) -> Result<Box<dyn DynOnlineSlam>, String> {
     use slam::fastslam::{AssociatorFactory, CandidateSearch, FastSlam, FastSlamConfig};
-    let name = options.assoc.clone().unwrap_or_else(|| "known".into());
-    options.associator()?; // reject an unknown strategy name before the run
+    let strategy =
+        slam::assoc::Strategy::parse(options.assoc.as_deref().unwrap_or("known")).map_err(|e| e.to_string())?;
     let mut config = FastSlamConfig::new(variant, options.particles, options.seed);
-    if name != "known" {
+    if strategy != slam::assoc::Strategy::Known {
         config.candidates = CandidateSearch::Spatial {
             radius: SPATIAL_SEARCH.0,
             cell_size: SPATIAL_SEARCH.1,
         };
     }
-    let factory: AssociatorFactory = std::sync::Arc::new(move |seed| {
-        slam::assoc::by_name(&name, seed).unwrap_or_else(|_| Box::new(slam::assoc::KnownIds))
-    });
+    let factory: AssociatorFactory = std::sync::Arc::new(move |seed| strategy.build(seed));
     FastSlam::for_log(log, config, factory)
         .map(|f| Box::new(f) as Box<dyn DynOnlineSlam>)
         .map_err(|e| e.to_string())

@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use slam::assoc::KnownIds;
 use slam::core::{BoxError, DynOnlineSlam, Estimate, Log, OnlineSlam, run_log};
-use slam::ekf::{EkfConfig, EkfSlam};
+use slam::ekf::{EkfConfig, EkfSlam, Linearization};
 use slam::fastslam::{AssociatorFactory, FastSlam, FastSlamConfig, Variant};
 use slam::graph::linear::OmegaXi2d;
 use slam::graph::online::{GraphSlam, GraphSlamConfig};
@@ -182,40 +182,55 @@ pub fn fastslam_linear_mean(particles: usize, runs: u64) -> CheckResult {
     }
 }
 
-/// Check 4 (consistency): the EKF's average pose NEES over `runs` Monte Carlo runs of `loop`
-/// (known ids) lies inside the two-sided 95% chi-square band of a 3-dof NEES averaged over
-/// `runs` runs (Bar-Shalom, Li & Kirubarajan 2001, sec. 5.4); the first step is left out (its
-/// covariance is rank 2).
-pub fn ekf_loop_nees(runs: u64) -> CheckResult {
-    let name = format!("EKF on loop: average pose NEES ({runs} runs)");
-    let result = (|| -> Result<slam::sim::metrics::Consistency, BoxError> {
-        let mut values = Vec::new();
-        for seed in 0..runs {
-            let log = Scenario::Loop.generate(5000 + seed)?;
-            let mut ekf = EkfSlam::from_log(&log, Box::new(KnownIds), EkfConfig::default())?;
-            let estimate = run_log(&mut ekf, &log)?;
-            let truth = &log.truth.as_ref().ok_or("loop has no truth")?.poses;
-            let mut run = Vec::new();
-            for (e, t) in estimate.poses.iter().zip(truth).skip(2) {
-                let heading = t.heading.ok_or("loop truth has no heading")?;
-                let covariance = e.covariance.ok_or("EKF pose without covariance")?;
-                let truth = slam::core::Pose2::new(t.position.x, t.position.y, heading);
-                run.push(pose_nees(&e.pose, &covariance, &truth)?);
-            }
-            values.push(run);
+/// Share of the steps whose Monte Carlo average NEES must lie inside its band
+/// ([`ekf_loop_nees`]): a consistent filter has about 95% inside; 90% leaves room for the
+/// sampling of a finite number of runs.
+pub const NEES_MIN_INSIDE: f64 = 0.9;
+
+/// The average NEES at every step of `loop` (known ids) over `runs` Monte Carlo runs of the
+/// EKF with `linearization` (the first two steps left out: their covariance is rank 2).
+pub fn loop_nees(runs: u64, linearization: Linearization) -> Result<slam::sim::metrics::Consistency, BoxError> {
+    let mut values = Vec::new();
+    for seed in 0..runs {
+        let log = Scenario::Loop.generate(5000 + seed)?;
+        let config = EkfConfig {
+            linearization,
+            ..EkfConfig::default()
+        };
+        let mut ekf = EkfSlam::from_log(&log, Box::new(KnownIds), config)?;
+        let estimate = run_log(&mut ekf, &log)?;
+        let truth = &log.truth.as_ref().ok_or("loop has no truth")?.poses;
+        let mut run = Vec::new();
+        for (e, t) in estimate.poses.iter().zip(truth).skip(2) {
+            let heading = t.heading.ok_or("loop truth has no heading")?;
+            let covariance = e.covariance.ok_or("EKF pose without covariance")?;
+            let truth = slam::core::Pose2::new(t.position.x, t.position.y, heading);
+            run.push(pose_nees(&e.pose, &covariance, &truth)?);
         }
-        Ok(consistency(&values, 3)?)
-    })();
-    match result {
+        values.push(run);
+    }
+    Ok(consistency(&values, 3)?)
+}
+
+/// Check 4 (consistency): at every step of `loop`, the EKF's pose NEES averaged over `runs`
+/// Monte Carlo runs is tested against the two-sided 95% chi-square band of a 3-dof NEES
+/// averaged over `runs` runs (Bar-Shalom, Li & Kirubarajan 2001, sec. 5.4.2); the filter
+/// passes when at least [`NEES_MIN_INSIDE`] of the steps are inside. The standard EKF
+/// (`Linearization::Current`) grows overconfident and fails this; the default
+/// first-estimates EKF passes (the tests below run both).
+pub fn ekf_loop_nees(runs: u64) -> CheckResult {
+    let name = format!("EKF on loop: pose NEES per step ({runs} runs)");
+    match loop_nees(runs, Linearization::default()) {
         Ok(c) => row(
             name,
-            format!("in [{:.3}, {:.3}]", c.bounds.lower, c.bounds.upper),
             format!(
-                "{:.3} ({:.0}% of steps inside)",
-                c.overall_mean,
-                100.0 * c.fraction_inside
+                ">= {:.0}% of steps in [{:.3}, {:.3}]",
+                100.0 * NEES_MIN_INSIDE,
+                c.bounds.lower,
+                c.bounds.upper
             ),
-            c.bounds.contains(c.overall_mean),
+            format!("{:.1}% inside, mean {:.3}", 100.0 * c.fraction_inside, c.overall_mean),
+            c.fraction_inside >= NEES_MIN_INSIDE,
         ),
         Err(e) => failed(name, e),
     }
@@ -404,27 +419,13 @@ fn clean_measurements(mut log: Log) -> Result<Log, BoxError> {
     Ok(log)
 }
 
-/// Euclidean gate of nearest neighbour on the clean `loop` log, in (metres, radians). The
-/// default [`slam::assoc::named::DEFAULT_NN_GATE`] of 2 pairs landmarks first seen there
-/// with others: a new landmark's observation lies 1.03 or more from every other
-/// landmark's prediction (over EKF and particle predictions), while true pairings stay
-/// within 0.18 (EKF) and 0.47 (the particles' poses); 0.7 sits between.
-const LOOP_NN_GATE: f64 = 0.7;
-
-/// The strategy `name` for check 3: by name, nearest neighbour with [`LOOP_NN_GATE`].
-fn loop_associator(name: &str, seed: u64) -> Result<Box<dyn slam::assoc::Associator>, slam::assoc::AssocError> {
-    match name {
-        "nn" => Ok(Box::new(slam::assoc::NearestNeighbor::new(LOOP_NN_GATE)?)),
-        _ => slam::assoc::by_name(name, seed),
-    }
-}
-
 /// Check 3 (EKF, graph): on `loop` with noise-free measurements (well-separated landmarks)
-/// the associators (nearest neighbour, Mahalanobis, GNN, JCBB) find the associations the
-/// ids give, so the back end builds the same map without ids as with `KnownIds`.
+/// the associators (nearest neighbour, Mahalanobis, GNN, JCBB), at their shipped defaults
+/// ([`slam::assoc::by_name`]), find the associations the ids give, so the back end builds
+/// the same map without ids as with `KnownIds`.
 pub fn association_invariance() -> Vec<CheckResult> {
     let run = |backend: &str, log: &Log, strategy: &str| -> Result<Estimate, BoxError> {
-        let assoc = || loop_associator(strategy, 0);
+        let assoc = || slam::assoc::by_name(strategy, 0);
         Ok(match backend {
             "ekf" => run_log(&mut EkfSlam::from_log(log, assoc()?, EkfConfig::default())?, log)?,
             "graph" => {
@@ -556,6 +557,7 @@ pub fn fastslam_association_invariance() -> Vec<CheckResult> {
                 let mut worst = 0.0f64;
                 let off = Arc::new(AtomicUsize::new(0));
                 for strategy in strategies {
+                    let parsed = slam::assoc::Strategy::parse(strategy)?;
                     let mut config = FastSlamConfig::new(variant, 20, 1);
                     config.candidates = CandidateSearch::Spatial {
                         radius: 5.0,
@@ -564,7 +566,7 @@ pub fn fastslam_association_invariance() -> Vec<CheckResult> {
                     let counter = off.clone();
                     let factory: AssociatorFactory = Arc::new(move |seed| {
                         Box::new(IdAudit {
-                            inner: loop_associator(strategy, seed).unwrap_or_else(|_| Box::new(KnownIds)),
+                            inner: parsed.build(seed),
                             off: counter.clone(),
                         })
                     });
@@ -600,4 +602,31 @@ pub fn fastslam_association_invariance() -> Vec<CheckResult> {
             }
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The NEES check separates the two filters: the standard EKF fails it, FEJ passes.
+    #[test]
+    fn the_nees_check_fails_the_standard_ekf_and_passes_fej() {
+        let runs = 20;
+        let fej = loop_nees(runs, Linearization::FirstEstimates).unwrap();
+        let standard = loop_nees(runs, Linearization::Current).unwrap();
+        println!(
+            "FEJ {:.1}% inside (mean {:.3}), standard {:.1}% inside (mean {:.3})",
+            100.0 * fej.fraction_inside,
+            fej.overall_mean,
+            100.0 * standard.fraction_inside,
+            standard.overall_mean
+        );
+        assert!(fej.fraction_inside >= NEES_MIN_INSIDE, "{}", fej.fraction_inside);
+        assert!(
+            standard.fraction_inside < NEES_MIN_INSIDE,
+            "{}",
+            standard.fraction_inside
+        );
+        assert_eq!(ekf_loop_nees(runs).pass, Some(true));
+    }
 }

@@ -3,8 +3,12 @@
 //! `cargo xtask verify` runs the cross-crate consistency checks ([`checks`]), prints a table
 //! (check, expected, measured, pass/fail) and exits non-zero on any failure. `--full` also
 //! runs every test of the workspace, the `#[ignore]`d heavy ones included, and more seeds.
+//! `cargo xtask results [--fast|--full|--check]` runs the commands behind the README's result
+//! tables and regenerates (or, with `--check`, checks) `results.json` and the tables
+//! ([`results`]).
 
 mod checks;
+mod results;
 
 use std::process::{Command, ExitCode};
 
@@ -94,8 +98,15 @@ fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     match args.first().map(String::as_str) {
         Some("verify") => verify(args.iter().any(|a| a == "--full")),
+        Some("results") => match results::main(&args[1..]) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("xtask results: {e}");
+                ExitCode::FAILURE
+            }
+        },
         _ => {
-            eprintln!("usage: cargo xtask verify [--full]");
+            eprintln!("usage: cargo xtask verify [--full] | cargo xtask results [--fast|--full|--check]");
             ExitCode::from(2)
         }
     }

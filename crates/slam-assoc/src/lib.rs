@@ -46,7 +46,7 @@ pub use jcbb::Jcbb;
 pub use known::KnownIds;
 pub use likelihood::{LikelihoodSelection, MaximumLikelihood};
 pub use mahalanobis::Mahalanobis;
-pub use named::{STRATEGIES, by_name};
+pub use named::{STRATEGIES, Strategy, by_name};
 pub use nearest::NearestNeighbor;
 pub use problem::{
     Association, AssociationProblem, Associator, AssociatorState, Candidate, JointInnovation, MEASUREMENT_DIM, Pairing,

@@ -29,6 +29,18 @@ pub struct MaximumLikelihood {
 }
 
 impl MaximumLikelihood {
+    /// A `p0` the caller has checked (a constant); sampled with `seed` when given.
+    pub(crate) fn with_valid_p0(p0: f64, seed: Option<u64>) -> Self {
+        debug_assert!(p0.is_finite() && p0 > 0.0);
+        Self {
+            new_landmark_likelihood: p0,
+            selection: match seed {
+                Some(seed) => LikelihoodSelection::Sampled(Box::new(ChaCha8Rng::seed_from_u64(seed))),
+                None => LikelihoodSelection::Max,
+            },
+        }
+    }
+
     /// The maximum-likelihood strategy with new-landmark likelihood `p0 > 0`.
     pub fn new(p0: f64) -> Result<Self> {
         if !(p0.is_finite() && p0 > 0.0) {
@@ -38,18 +50,14 @@ impl MaximumLikelihood {
                 reason: "must be finite and > 0",
             });
         }
-        Ok(Self {
-            new_landmark_likelihood: p0,
-            selection: LikelihoodSelection::Max,
-        })
+        Ok(Self::with_valid_p0(p0, None))
     }
 
     /// The sampled variant with new-landmark weight `p0`, drawing from a generator seeded
     /// with `seed`.
     pub fn sampled(p0: f64, seed: u64) -> Result<Self> {
-        let mut s = Self::new(p0)?;
-        s.selection = LikelihoodSelection::Sampled(Box::new(ChaCha8Rng::seed_from_u64(seed)));
-        Ok(s)
+        Self::new(p0)?;
+        Ok(Self::with_valid_p0(p0, Some(seed)))
     }
 
     /// `ln(1 / (2 pi sqrt(det S_j)))` of every candidate: `ln p_j = -d_j^2 / 2` plus it.

@@ -7,8 +7,13 @@ use crate::{Associator, Gnn, Jcbb, KnownIds, Mahalanobis, MaximumLikelihood, Nea
 /// The names [`by_name`] accepts.
 pub const STRATEGIES: &[&str] = &["known", "nn", "mahalanobis", "gnn", "jcbb", "ml", "ml-sampled"];
 
-/// Euclidean gate of `nn` built by name, in measurement units.
-pub const DEFAULT_NN_GATE: f64 = 2.0;
+/// Euclidean gate of `nn` built by name, in measurement units (metres and radians for
+/// range-bearing). Chosen on simulation: on the `loop` scenario with noise-free
+/// measurements, a new landmark's first observation lies 1.03 or more from every other
+/// landmark's prediction (over EKF and particle predictions), while true pairings stay
+/// within 0.18 (EKF) and 0.47 (the particles' poses); 0.7 sits between. The earlier default
+/// of 2.0 paired new landmarks with old ones there.
+pub const DEFAULT_NN_GATE: f64 = 0.7;
 
 /// New-landmark likelihood `p0` of `ml` and `ml-sampled` built by name. It is also the
 /// `p0` FastSLAM charges a particle's weight for a new landmark by default, so that a
@@ -19,24 +24,64 @@ pub const DEFAULT_NN_GATE: f64 = 2.0;
 /// here) to 3.05 / 3.09 m.
 pub const DEFAULT_P0: f64 = 1e-3;
 
+/// A strategy by name, parsed once ([`Strategy::parse`]) and built any number of times
+/// ([`Strategy::build`], which cannot fail), e.g. once per particle and step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Strategy {
+    /// [`KnownIds`].
+    Known,
+    /// [`NearestNeighbor`] with [`DEFAULT_NN_GATE`].
+    Nearest,
+    /// [`Mahalanobis`] with [`Gate::default`].
+    Mahalanobis,
+    /// [`Gnn`] with [`Gate::default`].
+    Gnn,
+    /// [`Jcbb::default`].
+    Jcbb,
+    /// [`MaximumLikelihood`] with [`DEFAULT_P0`].
+    MaximumLikelihood,
+    /// [`MaximumLikelihood::sampled`] with [`DEFAULT_P0`].
+    MaximumLikelihoodSampled,
+}
+
+impl Strategy {
+    /// The strategy named `name` (one of [`STRATEGIES`]).
+    pub fn parse(name: &str) -> Result<Self> {
+        Ok(match name {
+            "known" => Self::Known,
+            "nn" => Self::Nearest,
+            "mahalanobis" => Self::Mahalanobis,
+            "gnn" => Self::Gnn,
+            "jcbb" => Self::Jcbb,
+            "ml" => Self::MaximumLikelihood,
+            "ml-sampled" => Self::MaximumLikelihoodSampled,
+            _ => {
+                return Err(AssocError::UnknownStrategy {
+                    name: name.to_string(),
+                    known: STRATEGIES.join(", "),
+                });
+            }
+        })
+    }
+
+    /// The strategy with its default parameters; `seed` seeds `ml-sampled`.
+    pub fn build(self, seed: u64) -> Box<dyn Associator> {
+        match self {
+            Self::Known => Box::new(KnownIds),
+            Self::Nearest => Box::new(NearestNeighbor::with_valid_gate(DEFAULT_NN_GATE)),
+            Self::Mahalanobis => Box::new(Mahalanobis::new(Gate::default())),
+            Self::Gnn => Box::new(Gnn::new(Gate::default())),
+            Self::Jcbb => Box::new(Jcbb::default()),
+            Self::MaximumLikelihood => Box::new(MaximumLikelihood::with_valid_p0(DEFAULT_P0, None)),
+            Self::MaximumLikelihoodSampled => Box::new(MaximumLikelihood::with_valid_p0(DEFAULT_P0, Some(seed))),
+        }
+    }
+}
+
 /// The strategy `name` with default parameters ([`Gate::default`], 99% joint
 /// compatibility ([`crate::jcbb::DEFAULT_JOINT_PROBABILITY`]), [`DEFAULT_NN_GATE`], [`DEFAULT_P0`]); `seed` seeds `ml-sampled`.
 pub fn by_name(name: &str, seed: u64) -> Result<Box<dyn Associator>> {
-    Ok(match name {
-        "known" => Box::new(KnownIds),
-        "nn" => Box::new(NearestNeighbor::new(DEFAULT_NN_GATE)?),
-        "mahalanobis" => Box::new(Mahalanobis::new(Gate::default())),
-        "gnn" => Box::new(Gnn::new(Gate::default())),
-        "jcbb" => Box::new(Jcbb::default()),
-        "ml" => Box::new(MaximumLikelihood::new(DEFAULT_P0)?),
-        "ml-sampled" => Box::new(MaximumLikelihood::sampled(DEFAULT_P0, seed)?),
-        _ => {
-            return Err(AssocError::UnknownStrategy {
-                name: name.to_string(),
-                known: STRATEGIES.join(", "),
-            });
-        }
-    })
+    Ok(Strategy::parse(name)?.build(seed))
 }
 
 #[cfg(test)]

@@ -14,6 +14,12 @@ pub struct NearestNeighbor {
 }
 
 impl NearestNeighbor {
+    /// A gate the caller has checked (a constant).
+    pub(crate) fn with_valid_gate(gate: f64) -> Self {
+        debug_assert!(gate.is_finite() && gate > 0.0);
+        Self { gate }
+    }
+
     /// A strategy with Euclidean gate `gate` (> 0, in measurement units).
     pub fn new(gate: f64) -> Result<Self> {
         if gate.is_finite() && gate > 0.0 {

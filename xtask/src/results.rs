@@ -1,0 +1,658 @@
+//! `cargo xtask results [--fast | --full | --check]`: every `slam` command behind the
+//! README's result tables, run, stored and rendered.
+//!
+//! Each run is a [`Run`]: a key, the `slam` arguments, and the data folder it needs. Its
+//! `--json` summary goes into `results.json` (accuracy metrics at full precision, the run
+//! time beside them) and the tables are rendered from that file into the README between
+//! `<!-- results:NAME -->` and `<!-- /results:NAME -->`.
+//!
+//! - `--fast` (the default) re-runs the [`Tier::Fast`] runs (a few minutes), `--full` all of
+//!   them, and both rewrite `results.json` and the README tables (times included: they are
+//!   regenerated, never asserted).
+//! - `--check` (CI) re-runs the fast runs with the development build and fails when an
+//!   accuracy figure differs from `results.json` by more than [`TOLERANCE`] relative, or when
+//!   a README table is not the rendering of `results.json`: a figure cannot move without
+//!   both files being regenerated in the same commit. Runs whose data folder is absent are
+//!   skipped with the reason printed.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use serde_json::{Map, Value};
+
+/// Largest relative difference of an accuracy figure that `--check` accepts.
+pub const TOLERANCE: f64 = 1e-9;
+
+/// The file the results are stored in, at the workspace root.
+pub const RESULTS_FILE: &str = "results.json";
+
+/// Which runs a mode re-runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Tier {
+    /// Part of `--fast` and `--check`.
+    Fast,
+    /// Only `--full` (Victoria Park raw: minutes).
+    Full,
+}
+
+/// One `slam` command behind a table cell.
+#[derive(Debug, Clone)]
+pub struct Run {
+    /// Unique key in `results.json`.
+    pub key: String,
+    /// Arguments of `slam`.
+    pub args: Vec<String>,
+    /// The data folder it reads (relative to the data folder), if any.
+    pub data: Option<String>,
+    /// When it is re-run.
+    pub tier: Tier,
+    /// Whether the stored record is the printed decision table (`--decisions`) rather than
+    /// the `--json` summary.
+    pub decisions: bool,
+}
+
+fn run(key: String, args: &[&str], data: Option<&str>, tier: Tier) -> Run {
+    Run {
+        key,
+        args: args.iter().map(|s| s.to_string()).collect(),
+        data: data.map(str::to_string),
+        tier,
+        decisions: false,
+    }
+}
+
+/// Every back end of `slam run`, in table order.
+const BACKENDS: [&str; 6] = ["odometry", "ekf", "fastslam1", "fastslam2", "graph", "ekf-graph"];
+
+/// The unknown-association configurations of the UTIAS table: (back end, strategy).
+const UTIAS_UNKNOWN: [(&str, &str); 5] = [
+    ("ekf", "known"),
+    ("ekf", "mahalanobis"),
+    ("ekf", "jcbb"),
+    ("fastslam2", "known"),
+    ("fastslam2", "ml"),
+];
+
+/// The decision tables of UTIAS robot 1: (back end, strategy).
+const UTIAS_DECISIONS: [(&str, &str); 3] = [("ekf", "mahalanobis"), ("ekf", "jcbb"), ("fastslam2", "ml")];
+
+/// Victoria Park raw rows: (back end, strategy).
+const VICTORIA_PARK: [(&str, Option<&str>); 7] = [
+    ("odometry", None),
+    ("ekf", Some("mahalanobis")),
+    ("ekf", Some("jcbb")),
+    ("fastslam1", Some("ml")),
+    ("fastslam2", Some("ml")),
+    ("ekf-graph", Some("mahalanobis")),
+    ("ekf-graph", Some("jcbb")),
+];
+
+/// Seeds of the FastSLAM table on Victoria Park raw.
+const SEEDS: std::ops::Range<u64> = 0..10;
+
+/// Loaded datasets with known ids, after UTIAS: (label, `--dataset` spec, data folder).
+const OTHER_DATASETS: [(&str, &str, &str); 3] = [
+    (
+        "Freiburg course (331 steps, ids, no reference path)",
+        "freiburg",
+        "landmark_2d/freiburg_course",
+    ),
+    (
+        "City Trees 10000 (10,000 steps, ids)",
+        "city-trees",
+        "landmark_2d/city_trees",
+    ),
+    (
+        "Victoria Park iSAM (6,969 steps, ids, no reference path)",
+        "victoria-park-isam",
+        "landmark_2d/victoria_park",
+    ),
+];
+
+fn utias_folder(robot: usize) -> String {
+    format!("landmark_2d/utias_mrclam/MRCLAM_Dataset1_Robot{robot}")
+}
+
+/// Every run behind the README tables.
+pub fn runs() -> Vec<Run> {
+    let mut out = Vec::new();
+    for b in BACKENDS {
+        out.push(run(
+            format!("default-job/{b}"),
+            &["run", "--backend", b, "--scenario", "loop", "--seed", "7", "--json"],
+            None,
+            Tier::Fast,
+        ));
+    }
+    for robot in 1..=5 {
+        let spec = format!("utias:robot{robot}");
+        let folder = utias_folder(robot);
+        for b in BACKENDS {
+            out.push(run(
+                format!("utias/robot{robot}/{b}"),
+                &["run", "--backend", b, "--dataset", &spec, "--json"],
+                Some(&folder),
+                Tier::Fast,
+            ));
+        }
+        for (b, a) in UTIAS_UNKNOWN {
+            out.push(run(
+                format!("utias-unknown/robot{robot}/{b}/{a}"),
+                &["run", "--backend", b, "--assoc", a, "--dataset", &spec, "--json"],
+                Some(&folder),
+                Tier::Fast,
+            ));
+        }
+    }
+    for (b, a) in UTIAS_DECISIONS {
+        let mut r = run(
+            format!("utias-decisions/{b}/{a}"),
+            &["run", "--backend", b, "--assoc", a, "--dataset", "utias", "--decisions"],
+            Some(&utias_folder(1)),
+            Tier::Fast,
+        );
+        r.decisions = true;
+        out.push(r);
+    }
+    for (_, spec, folder) in OTHER_DATASETS {
+        for b in BACKENDS {
+            out.push(run(
+                format!("{spec}/{b}"),
+                &["run", "--backend", b, "--dataset", spec, "--json"],
+                Some(folder),
+                Tier::Fast,
+            ));
+        }
+    }
+    let vp = "landmark_2d/victoria_park";
+    for (b, a) in VICTORIA_PARK {
+        let mut args = vec!["run", "--backend", b, "--dataset", "victoria-park", "--json"];
+        if let Some(a) = a {
+            args.extend(["--assoc", a]);
+        }
+        out.push(run(victoria_park_key(b, a), &args, Some(vp), Tier::Full));
+    }
+    for b in ["fastslam1", "fastslam2"] {
+        for seed in SEEDS {
+            let seed = seed.to_string();
+            out.push(run(
+                format!("victoria-park-seeds/{b}/{seed}"),
+                &[
+                    "run",
+                    "--backend",
+                    b,
+                    "--assoc",
+                    "ml",
+                    "--dataset",
+                    "victoria-park",
+                    "--seed",
+                    &seed,
+                    "--json",
+                ],
+                Some(vp),
+                Tier::Full,
+            ));
+        }
+    }
+    out
+}
+
+fn victoria_park_key(backend: &str, assoc: Option<&str>) -> String {
+    format!("victoria-park/{backend}/{}", assoc.unwrap_or("-"))
+}
+
+/// What `results.json` holds.
+#[derive(Debug, Clone, Default)]
+pub struct Results {
+    /// Where and when the times were measured.
+    pub machine: String,
+    /// Date of the last regeneration (UTC).
+    pub date: String,
+    /// Each run's record: the `--json` summary, or `{"text": ...}` for a decision table.
+    pub records: BTreeMap<String, Value>,
+}
+
+impl Results {
+    fn read(path: &Path) -> Result<Self, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let v: Value = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+        let field = |name: &str| v.get(name).and_then(Value::as_str).unwrap_or_default().to_string();
+        let records = v
+            .get("records")
+            .and_then(Value::as_object)
+            .map(|m| m.iter().map(|(k, v)| (k.clone(), v.clone())).collect())
+            .unwrap_or_default();
+        Ok(Self {
+            machine: field("machine"),
+            date: field("date"),
+            records,
+        })
+    }
+
+    fn write(&self, path: &Path) -> Result<(), String> {
+        let mut top = Map::new();
+        top.insert("machine".into(), self.machine.clone().into());
+        top.insert("date".into(), self.date.clone().into());
+        top.insert(
+            "records".into(),
+            Value::Object(self.records.iter().map(|(k, v)| (k.clone(), v.clone())).collect()),
+        );
+        let text = serde_json::to_string_pretty(&Value::Object(top)).map_err(|e| e.to_string())?;
+        std::fs::write(path, text + "\n").map_err(|e| format!("{}: {e}", path.display()))
+    }
+
+    fn get(&self, key: &str) -> Option<&Value> {
+        self.records.get(key)
+    }
+
+    fn num(&self, key: &str, field: &str) -> Option<f64> {
+        self.get(key)?.get(field)?.as_f64()
+    }
+}
+
+/// Fields of a summary that are not accuracy figures: never compared.
+const UNCOMPARED: [&str; 2] = ["seconds", "warnings"];
+
+/// Differences between a stored record and a fresh one, one line each.
+fn compare(key: &str, stored: &Value, fresh: &Value) -> Vec<String> {
+    let mut out = Vec::new();
+    let (Some(a), Some(b)) = (stored.as_object(), fresh.as_object()) else {
+        if stored != fresh {
+            out.push(format!("{key}: stored {stored}, now {fresh}"));
+        }
+        return out;
+    };
+    let names: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
+    for name in names {
+        if UNCOMPARED.contains(&name.as_str()) {
+            continue;
+        }
+        let (x, y) = (a.get(name).unwrap_or(&Value::Null), b.get(name).unwrap_or(&Value::Null));
+        let same = match (x.as_f64(), y.as_f64()) {
+            (Some(p), Some(q)) => (p - q).abs() <= TOLERANCE * p.abs().max(q.abs()),
+            _ => x == y,
+        };
+        if !same {
+            out.push(format!("{key}: {name} stored {x}, now {y}"));
+        }
+    }
+    out
+}
+
+/// Run `slam` with `run.args`: the `--json` summary (its last line), or the decision table
+/// it prints for `--decisions`.
+fn execute(slam: &Path, run: &Run) -> Result<Value, String> {
+    let mut args = run.args.clone();
+    let scratch = std::env::temp_dir().join(format!("xtask-decisions-{}.csv", std::process::id()));
+    if run.decisions {
+        args.push(scratch.display().to_string());
+    }
+    let out = Command::new(slam)
+        .args(&args)
+        .output()
+        .map_err(|e| format!("{}: {e}", slam.display()))?;
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    if !out.status.success() {
+        return Err(format!(
+            "slam {} failed: {}",
+            args.join(" "),
+            String::from_utf8_lossy(&out.stderr)
+        ));
+    }
+    if run.decisions {
+        let _ = std::fs::remove_file(&scratch);
+        let table = stdout
+            .split_once("decisions against the withheld ids")
+            .and_then(|(_, rest)| rest.split_once('\n'))
+            .map(|(_, table)| table.trim().to_string())
+            .ok_or_else(|| format!("slam {}: no decision table in its output", args.join(" ")))?;
+        let mut m = Map::new();
+        m.insert("text".into(), table.into());
+        return Ok(Value::Object(m));
+    }
+    let last = stdout.lines().last().unwrap_or_default();
+    serde_json::from_str(last).map_err(|e| format!("slam {}: {e} in {last:?}", args.join(" ")))
+}
+
+/// Build `slam` (release, or the development profile) and return its path.
+fn build_slam(release: bool) -> Result<PathBuf, String> {
+    let mut args = vec!["build", "--quiet", "--bin", "slam"];
+    if release {
+        args.push("--release");
+    }
+    let status = crate::cargo().args(&args).status().map_err(|e| format!("cargo: {e}"))?;
+    if !status.success() {
+        return Err("cargo build --bin slam failed".into());
+    }
+    let target = std::env::var_os("CARGO_TARGET_DIR").map_or_else(|| PathBuf::from("target"), PathBuf::from);
+    Ok(target.join(if release { "release" } else { "debug" }).join("slam"))
+}
+
+/// Whether `run`'s data folder is there; prints the reason when not.
+fn has_data(run: &Run) -> bool {
+    match run.data.as_deref().map(slam::core::datasets::dataset_path) {
+        Some(Err(reason)) => {
+            println!("skipping {}: {reason}", run.key);
+            false
+        }
+        _ => true,
+    }
+}
+
+/// The machine, for the tables' notes: CPU model and cores.
+fn machine() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    format!("{cpu}, {cores} cores")
+}
+
+/// Today's UTC date, `YYYY-MM-DD` (the civil-from-days algorithm of H. Hinnant,
+/// *chrono-Compatible Low-Level Date Algorithms*).
+fn today() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let z = (secs / 86_400) as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!("{year:04}-{month:02}-{day:02}")
+}
+
+fn fmt(v: Option<f64>, digits: usize) -> String {
+    v.map_or_else(|| "-".into(), |x| format!("{x:.digits$}"))
+}
+
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    Some(if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    })
+}
+
+/// The README tables, by marker name, rendered from `r`. A table whose runs are missing
+/// from `r` is left out (its README section is then left as it is).
+pub fn render(r: &Results) -> BTreeMap<&'static str, String> {
+    let mut out = BTreeMap::new();
+    let have = |keys: &[String]| keys.iter().all(|k| r.get(k).is_some());
+    // The default job.
+    let keys: Vec<String> = BACKENDS.iter().map(|b| format!("default-job/{b}")).collect();
+    if have(&keys) {
+        let mut t = String::from(
+            "| back end  | ATE RMSE m | landmark RMSE m | landmarks | NEES mean | time |\n|-----------|-----------:|----------------:|----------:|----------:|-----:|\n",
+        );
+        for (b, k) in BACKENDS.iter().zip(&keys) {
+            let seconds = r.num(k, "seconds").unwrap_or(f64::NAN);
+            let per_step = seconds / r.num(k, "steps").unwrap_or(1.0) * 1e6;
+            let per_step = if per_step < 100.0 {
+                format!("{per_step:.1} us/step")
+            } else {
+                format!("{per_step:.0} us/step")
+            };
+            let time = match *b {
+                "fastslam1" | "fastslam2" => format!("{per_step} (100 particles)"),
+                "graph" => format!("{:.1} ms for the whole batch", seconds * 1e3),
+                "ekf-graph" => format!("{:.1} ms (EKF association, then the batch)", seconds * 1e3),
+                _ => per_step,
+            };
+            t += &format!(
+                "| {b:<9} | {} | {} | {} | {} | {time} |\n",
+                fmt(r.num(k, "ate_rmse"), 3),
+                fmt(r.num(k, "landmark_rmse"), 3),
+                r.num(k, "landmarks").unwrap_or(0.0),
+                fmt(r.num(k, "nees_mean"), 2),
+            );
+        }
+        out.insert("default-job", t);
+    }
+    // Every back end on every dataset.
+    let row = |label: &str, backend: &str, k: &str| {
+        format!(
+            "| {label} | {backend} | {} | {} | {} | {} |\n",
+            fmt(r.num(k, "ate_rmse"), 3),
+            fmt(r.num(k, "landmark_rmse"), 3),
+            r.num(k, "landmarks").unwrap_or(0.0),
+            fmt(r.num(k, "seconds"), 2)
+        )
+    };
+    let mut keys: Vec<String> = Vec::new();
+    let mut t = String::from(
+        "| dataset | back end | ATE m | landmark RMSE m | landmarks | run time s |\n|---|---|---:|---:|---:|---:|\n",
+    );
+    for robot in 1..=5 {
+        let skipped = match robot {
+            3 => "; 2 unknown barcodes skipped",
+            5 => "; 1 unknown barcode skipped",
+            _ => "",
+        };
+        for (i, b) in BACKENDS.iter().enumerate() {
+            let k = format!("utias/robot{robot}/{b}");
+            let label = if i == 0 {
+                format!("UTIAS MRCLAM 1, robot {robot} (75,000 steps, ids{skipped})")
+            } else {
+                String::new()
+            };
+            t += &row(&label, b, &k);
+            keys.push(k);
+        }
+    }
+    for (i, b) in BACKENDS.iter().enumerate() {
+        let of = |field: &str| {
+            median(
+                (1..=5)
+                    .filter_map(|n| r.num(&format!("utias/robot{n}/{b}"), field))
+                    .collect(),
+            )
+        };
+        let label = if i == 0 {
+            "UTIAS MRCLAM 1, median over robots 1-5"
+        } else {
+            ""
+        };
+        t += &format!(
+            "| {label} | {b} | {} | {} | {} | {} |\n",
+            fmt(of("ate_rmse"), 3),
+            fmt(of("landmark_rmse"), 3),
+            of("landmarks").unwrap_or(0.0),
+            fmt(of("seconds"), 2)
+        );
+    }
+    for (label, spec, _) in OTHER_DATASETS {
+        for (i, b) in BACKENDS.iter().enumerate() {
+            let k = format!("{spec}/{b}");
+            t += &row(if i == 0 { label } else { "" }, b, &k);
+            keys.push(k);
+        }
+    }
+    for (i, (b, a)) in VICTORIA_PARK.iter().enumerate() {
+        let k = victoria_park_key(b, *a);
+        let label = if i == 0 {
+            "Victoria Park raw vs GPS (68,890 steps, unknown ids)"
+        } else {
+            ""
+        };
+        let backend = a.map_or_else(|| b.to_string(), |a| format!("{b} `--assoc {a}`"));
+        t += &row(label, &backend, &k);
+        keys.push(k);
+    }
+    if have(&keys) {
+        out.insert("datasets", t);
+    }
+    // UTIAS with the ids withheld.
+    let keys: Vec<String> = (1..=5)
+        .flat_map(|n| {
+            UTIAS_UNKNOWN
+                .iter()
+                .map(move |(b, a)| format!("utias-unknown/robot{n}/{b}/{a}"))
+        })
+        .collect();
+    if have(&keys) {
+        let mut t = String::from(
+            "| robot | ekf known | ekf `mahalanobis` | ekf `jcbb` | fastslam2 known | fastslam2 `ml` |\n|---|---|---|---|---|---|\n",
+        );
+        for n in 1..=5 {
+            t += &format!("| {n} |");
+            for (b, a) in UTIAS_UNKNOWN {
+                let k = format!("utias-unknown/robot{n}/{b}/{a}");
+                t += &format!(
+                    " {} m, {} lm ({} matched), map {} m |",
+                    fmt(r.num(&k, "ate_rmse"), 3),
+                    r.num(&k, "landmarks").unwrap_or(0.0),
+                    r.num(&k, "matched_landmarks").unwrap_or(0.0),
+                    fmt(r.num(&k, "landmark_rmse"), 3)
+                );
+            }
+            t += "\n";
+        }
+        out.insert("utias-unknown", t);
+    }
+    for (name, (b, a)) in [
+        "decisions-ekf-mahalanobis",
+        "decisions-ekf-jcbb",
+        "decisions-fastslam2-ml",
+    ]
+    .into_iter()
+    .zip(UTIAS_DECISIONS)
+    {
+        if let Some(text) = r.get(&format!("utias-decisions/{b}/{a}")).and_then(|v| v.get("text")) {
+            out.insert(name, format!("{}\n", text.as_str().unwrap_or_default()));
+        }
+    }
+    if !r.date.is_empty() {
+        out.insert(
+            "measured",
+            format!(
+                "Tables between `results` markers: measured on {}, {}, by `cargo xtask results`\n(accuracy pinned by `cargo xtask results --check` in CI; times regenerated, never asserted).\n",
+                r.date, r.machine
+            ),
+        );
+    }
+    // FastSLAM over seeds on Victoria Park raw.
+    let keys: Vec<String> = ["fastslam1", "fastslam2"]
+        .iter()
+        .flat_map(|b| SEEDS.map(move |s| format!("victoria-park-seeds/{b}/{s}")))
+        .collect();
+    if have(&keys) {
+        let mut t = String::from("| seed |");
+        for s in SEEDS {
+            t += &format!(" {s} |");
+        }
+        t += " median |\n|---|";
+        t += &"---:|".repeat(SEEDS.count() + 1);
+        t += "\n";
+        for b in ["fastslam1", "fastslam2"] {
+            let v: Vec<f64> = SEEDS
+                .filter_map(|s| r.num(&format!("victoria-park-seeds/{b}/{s}"), "ate_rmse"))
+                .collect();
+            t += &format!("| {b} (m) |");
+            for x in &v {
+                t += &format!(" {x:.2} |");
+            }
+            t += &format!(" {} |\n", fmt(median(v), 2));
+        }
+        out.insert("victoria-park-seeds", t);
+    }
+    out
+}
+
+/// The README with every rendered table put between its markers. Errors name a marker
+/// that is missing or unclosed.
+fn splice(readme: &str, tables: &BTreeMap<&str, String>) -> Result<String, String> {
+    let mut text = readme.to_string();
+    for (name, table) in tables {
+        let (open, close) = (
+            format!("<!-- results:{name} -->\n"),
+            format!("<!-- /results:{name} -->"),
+        );
+        let start = text
+            .find(&open)
+            .ok_or_else(|| format!("README.md has no `{}` marker", open.trim()))?
+            + open.len();
+        let end = text[start..]
+            .find(&close)
+            .ok_or_else(|| format!("README.md: `{}` is not closed", open.trim()))?
+            + start;
+        text.replace_range(start..end, table);
+    }
+    Ok(text)
+}
+
+/// `cargo xtask results`: see the module documentation.
+pub fn main(args: &[String]) -> Result<(), String> {
+    let check = args.iter().any(|a| a == "--check");
+    let full = args.iter().any(|a| a == "--full");
+    let results_path = Path::new(RESULTS_FILE);
+    let mut stored = if results_path.exists() {
+        Results::read(results_path)?
+    } else {
+        Results::default()
+    };
+    let slam = build_slam(!check)?;
+    let mut differences = Vec::new();
+    let mut fresh = stored.clone();
+    for run in runs() {
+        if !(run.tier == Tier::Fast || (full && !check)) || !has_data(&run) {
+            continue;
+        }
+        eprintln!("xtask results: slam {}", run.args.join(" "));
+        let value = execute(&slam, &run)?;
+        match stored.get(&run.key) {
+            Some(old) => differences.extend(compare(&run.key, old, &value)),
+            None => differences.push(format!("{}: not in {RESULTS_FILE}", run.key)),
+        }
+        fresh.records.insert(run.key.clone(), value);
+    }
+    let readme = std::fs::read_to_string("README.md").map_err(|e| format!("README.md: {e}"))?;
+    if check {
+        let expected = splice(&readme, &render(&stored))?;
+        if expected != readme {
+            differences.push(format!(
+                "README.md: its result tables are not the rendering of {RESULTS_FILE} (run `cargo xtask results`)"
+            ));
+        }
+        if differences.is_empty() {
+            println!("results: every figure as in {RESULTS_FILE}, README tables in step");
+            return Ok(());
+        }
+        for d in &differences {
+            println!("changed: {d}");
+        }
+        return Err(format!(
+            "{} figures differ from {RESULTS_FILE}; regenerate it and the README with `cargo xtask results` in the same commit",
+            differences.len()
+        ));
+    }
+    for d in &differences {
+        println!("changed: {d}");
+    }
+    fresh.machine = machine();
+    fresh.date = today();
+    stored = fresh;
+    stored.write(results_path)?;
+    std::fs::write("README.md", splice(&readme, &render(&stored))?).map_err(|e| format!("README.md: {e}"))?;
+    println!(
+        "results: wrote {RESULTS_FILE} and the README tables ({} changed figures)",
+        differences.len()
+    );
+    Ok(())
+}
