@@ -6,9 +6,9 @@
 //! Runs the EKF (`mahalanobis`, the README's row) once over Victoria Park raw, then scores its
 //! path against the GPS fixes with the reference point of the vehicle frame
 //! ([`slam::core::GroundTruth::reference_point`]) on a grid of lever arms, at zero clock
-//! offset, and with the rear axle as the reference point over a range of clock offsets (the
-//! GPS times shifted). Prints the aligned position RMSE at the laser mount, at the rear
-//! axle, the best lever arm of the grid and the best clock offset at the rear axle. Skips,
+//! offset, and at the laser mount and the rear axle over a range of clock offsets (the GPS
+//! times shifted). Prints the aligned position RMSE at the laser mount, at the rear axle,
+//! the best lever arm of the grid, and the best clock offset at each of the two points. Skips,
 //! saying why, without the data folder.
 
 use slam::core::{GroundTruth, Log};
@@ -81,16 +81,18 @@ fn main() -> Result<(), slam::core::BoxError> {
         best.1,
         (bx - GPS_ANTENNA.0).hypot(by - GPS_ANTENNA.1)
     );
-    let mut best_offset = (0.0, f64::INFINITY);
-    for offset in grid(OFFSETS) {
-        let e = ate((0.0, 0.0), offset);
-        if e < best_offset.1 {
-            best_offset = (offset, e);
+    for (name, point) in [("laser mount", GPS_ANTENNA), ("rear axle", (0.0, 0.0))] {
+        let mut best = (0.0, f64::INFINITY);
+        for offset in grid(OFFSETS) {
+            let e = ate(point, offset);
+            if e < best.1 {
+                best = (offset, e);
+            }
         }
+        println!(
+            "{name}, best clock offset (GPS times shifted): {:+.2} s, {:.2} m",
+            best.0, best.1
+        );
     }
-    println!(
-        "rear axle, best clock offset: {:+.2} s, {:.2} m",
-        best_offset.0, best_offset.1
-    );
     Ok(())
 }

@@ -9,6 +9,8 @@
 //! - `--fast` (the default) re-runs the [`Tier::Fast`] runs (a few minutes), `--full` all of
 //!   them, and both rewrite `results.json` and the README tables (times included: they are
 //!   regenerated, never asserted).
+//! - `--only PREFIX[,PREFIX...]` with `--fast` or `--full` re-runs only the runs whose key
+//!   starts with one of the prefixes (e.g. `victoria-park`), keeping the other records.
 //! - `--check` (CI) re-runs the fast runs with the development build and fails when an
 //!   accuracy figure differs from `results.json` by more than [`TOLERANCE`] relative, or when
 //!   a README table is not the rendering of `results.json`: a figure cannot move without
@@ -601,6 +603,16 @@ fn splice(readme: &str, tables: &BTreeMap<&str, String>) -> Result<String, Strin
 pub fn main(args: &[String]) -> Result<(), String> {
     let check = args.iter().any(|a| a == "--check");
     let full = args.iter().any(|a| a == "--full");
+    let only: Vec<String> = match args.iter().position(|a| a == "--only") {
+        Some(i) if !check => args
+            .get(i + 1)
+            .ok_or("--only needs a comma-separated list of key prefixes")?
+            .split(',')
+            .map(str::to_string)
+            .collect(),
+        Some(_) => return Err("--only re-runs part of the tables; --check checks all of them".into()),
+        None => Vec::new(),
+    };
     let results_path = Path::new(RESULTS_FILE);
     let mut stored = if results_path.exists() {
         Results::read(results_path)?
@@ -611,7 +623,8 @@ pub fn main(args: &[String]) -> Result<(), String> {
     let mut differences = Vec::new();
     let mut fresh = stored.clone();
     for run in runs() {
-        if !(run.tier == Tier::Fast || (full && !check)) || !has_data(&run) {
+        let selected = only.is_empty() || only.iter().any(|p| run.key.starts_with(p.as_str()));
+        if !selected || !(run.tier == Tier::Fast || (full && !check)) || !has_data(&run) {
             continue;
         }
         eprintln!("xtask results: slam {}", run.args.join(" "));

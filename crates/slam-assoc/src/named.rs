@@ -19,9 +19,12 @@ pub const DEFAULT_NN_GATE: f64 = 0.7;
 /// `p0` FastSLAM charges a particle's weight for a new landmark by default, so that a
 /// particle picks the hypothesis that maximizes its own weight: the most likely landmark,
 /// or a new one when no landmark explains the observation better than `p0` (Montemerlo et
-/// al., *FastSLAM*, AAAI 2002, section 4.3). On Victoria Park raw over seeds 0-9 this
-/// lowered the mean position RMSE of FastSLAM 1.0 / 2.0 from 3.29 / 3.31 m (with `1e-4`
-/// here) to 3.05 / 3.09 m.
+/// al., *FastSLAM*, AAAI 2002, section 4.3). Chosen on simulation, not on the datasets it
+/// is reported on: of 1e-5 ... 1e-1, the largest `p0` at which the EKF, FastSLAM 1.0 and
+/// 2.0 and the graph front end, with `ml` and the ids withheld, all map exactly the true
+/// landmarks of the `loop` scenario (median over seeds); a larger `p0` starts landmarks
+/// more readily, which guards against merging two into one, until it starts spurious ones
+/// (`cargo run --release --example p0_sweep`).
 pub const DEFAULT_P0: f64 = 1e-3;
 
 /// A strategy by name, parsed once ([`Strategy::parse`]) and built any number of times
