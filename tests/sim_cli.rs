@@ -199,3 +199,73 @@ fn graph_solve_every_reaches_the_library_result() {
     assert_eq!(cli(&["--solve-every", "10"]), every_10);
     assert_eq!(cli(&[]), library(Some(ONLINE_SOLVE_EVERY)));
 }
+
+#[test]
+fn a_users_log_runs_with_the_default_association_and_out_writes_metrics_and_errors() {
+    let dir = scratch("own-log");
+    let log = dir.join("log.json");
+    let (ok, _, err) = slam(&[
+        "simulate",
+        "--scenario",
+        "loop",
+        "--seed",
+        "4",
+        "--out",
+        log.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    // The same log without its ids, as a user's own data would come.
+    let mut value: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&log).unwrap()).unwrap();
+    for step in value["steps"].as_array_mut().unwrap() {
+        for o in step["observations"].as_array_mut().unwrap() {
+            o["id"] = serde_json::Value::Null;
+        }
+    }
+    let anonymous = dir.join("anonymous.json");
+    std::fs::write(&anonymous, serde_json::to_string(&value).unwrap()).unwrap();
+    for (file, backend, expected) in [
+        (&log, "ekf", "known"),
+        (&anonymous, "ekf", "jcbb"),
+        (&anonymous, "fastslam2", "ml"),
+    ] {
+        let out = dir.join(format!("out-{backend}-{expected}"));
+        let (ok, stdout, err) = slam(&[
+            "run",
+            "--backend",
+            backend,
+            "--log",
+            file.to_str().unwrap(),
+            "--particles",
+            "20",
+            "--out",
+            out.to_str().unwrap(),
+            "--json",
+        ]);
+        assert!(ok, "{backend} on {}: {err}", file.display());
+        let summary = last_json(&stdout);
+        let metrics: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+        assert_eq!(metrics["run"]["assoc"], expected, "{backend}");
+        assert_eq!(metrics["run"]["backend"], backend);
+        assert_eq!(metrics["run"]["log"]["path"], file.to_str().unwrap());
+        assert_eq!(metrics["ate_rmse"], summary["ate_rmse"]);
+        assert!(
+            summary["ate_rmse"].as_f64().unwrap() < 0.2,
+            "{backend}/{expected}: {summary}"
+        );
+        // errors.csv: the RMS of its columns is the ATE, aligned and not.
+        let errors = std::fs::read_to_string(out.join("errors.csv")).unwrap();
+        let rows: Vec<Vec<f64>> = errors
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').take(3).map(|v| v.parse().unwrap()).collect())
+            .collect();
+        assert_eq!(rows.len(), summary["matched_poses"].as_u64().unwrap() as usize);
+        let rms = |c: usize| (rows.iter().map(|r| r[c] * r[c]).sum::<f64>() / rows.len() as f64).sqrt();
+        assert!((rms(1) - summary["ate_rmse"].as_f64().unwrap()).abs() < 1e-12);
+        assert!((rms(2) - summary["ate_rmse_unaligned"].as_f64().unwrap()).abs() < 1e-12);
+    }
+    let (ok, _, err) = slam(&["run", "--backend", "ekf", "--log", "/nonexistent/log.json"]);
+    assert!(!ok && err.contains("/nonexistent/log.json"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

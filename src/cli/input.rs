@@ -1,6 +1,8 @@
-//! Where a command's log comes from: `--scenario NAME [--seed N]` or `--dataset KIND[:PATH]`.
+//! Where a command's log comes from: `--scenario NAME [--seed N]`, `--dataset KIND[:PATH]` or
+//! `--log FILE` (a log written by `slam simulate`, or any JSON log in that format).
 
 use slam::core::Log;
+use slam::sim::datasets::read_log_json;
 use slam::sim::{Dataset, Scenario};
 
 /// The log to process, simulated or loaded.
@@ -10,15 +12,20 @@ pub struct Input {
     #[arg(
         long,
         value_name = "NAME",
-        required_unless_present = "dataset",
-        conflicts_with = "dataset"
+        required_unless_present_any = ["dataset", "log"],
+        conflicts_with_all = ["dataset", "log"]
     )]
     pub scenario: Option<String>,
     /// Load a dataset: KIND[:PATH], KIND one of victoria-park, victoria-park-isam, utias,
     /// freiburg, city-trees; PATH defaults to the kind's folder under $SLAM_DATA_DIR
     /// (for utias: robot 1 of MRCLAM Dataset 1; utias:robot2 ... utias:robot5 pick another).
-    #[arg(long, value_name = "KIND[:PATH]")]
+    #[arg(long, value_name = "KIND[:PATH]", conflicts_with = "log")]
     pub dataset: Option<String>,
+    /// Read a log from a JSON file in the format `slam simulate --out` writes (`slam::core::Log`:
+    /// the motion and measurement models with their noise, the start, the steps with their
+    /// controls and observations, and optionally the ground truth).
+    #[arg(long, value_name = "FILE")]
+    pub log: Option<std::path::PathBuf>,
     /// Seed of the simulation (and of any random back end).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -30,16 +37,17 @@ pub struct Input {
 impl Input {
     /// Simulate or load the log, validated.
     pub fn load(&self) -> Result<Log, String> {
-        let mut log = match (&self.scenario, &self.dataset) {
-            (Some(name), _) => name
+        let mut log = match (&self.scenario, &self.dataset, &self.log) {
+            (Some(name), _, _) => name
                 .parse::<Scenario>()
                 .and_then(|s| s.generate(self.seed))
                 .map_err(|e| e.to_string())?,
-            (None, Some(spec)) => spec
+            (None, Some(spec), _) => spec
                 .parse::<Dataset>()
                 .and_then(|d| d.load())
                 .map_err(|e| e.to_string())?,
-            (None, None) => return Err("give --scenario NAME or --dataset KIND[:PATH]".into()),
+            (None, None, Some(path)) => read_log_json(path).map_err(|e| e.to_string())?,
+            (None, None, None) => return Err("give --scenario NAME, --dataset KIND[:PATH] or --log FILE".into()),
         };
         for w in &log.metadata.warnings {
             eprintln!("warning: {w}");

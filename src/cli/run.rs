@@ -25,7 +25,9 @@ pub struct Args {
     /// ekf-graph (graph SLAM on the EKF's associations).
     #[arg(long, default_value = "odometry")]
     pub backend: String,
-    /// Data association: known, nn, mahalanobis, gnn, jcbb, ml, ml-sampled (default: known ids).
+    /// Data association: known, nn, mahalanobis, gnn, jcbb, ml, ml-sampled. Default: known
+    /// ids when every observation of the log has one; otherwise ml for fastslam1/fastslam2
+    /// and jcbb for the other back ends.
     #[arg(long, value_name = "STRATEGY")]
     pub assoc: Option<String>,
     /// Particles of the FastSLAM back ends.
@@ -67,7 +69,7 @@ struct Outcome {
 /// ids withheld, every decision is recorded against the ids.
 fn run(args: &Args, log: &Log) -> Result<Outcome, String> {
     let options = BackendOptions {
-        assoc: args.assoc.clone(),
+        assoc: Some(assoc_of(args, log)),
         seed: args.input.seed,
         particles: args.particles,
         solve_every: args.solve_every,
@@ -107,6 +109,46 @@ fn run(args: &Args, log: &Log) -> Result<Outcome, String> {
     })
 }
 
+/// The association strategy of the run: `--assoc`, else the log's default for the back end
+/// ([`slam::assoc::Strategy::default_for`]).
+fn assoc_of(args: &Args, log: &Log) -> String {
+    match &args.assoc {
+        Some(name) => name.clone(),
+        None => slam::assoc::Strategy::default_for(log, args.backend.starts_with("fastslam"))
+            .name()
+            .to_string(),
+    }
+}
+
+/// What was run, for `metrics.json`: back end, association, parameters, seed, input (with
+/// the FNV-1a hash of a file's bytes) and the tool's version.
+fn run_description(args: &Args, assoc: &str) -> serde_json::Value {
+    let input = &args.input;
+    let file = input.log.as_ref().map(|p| {
+        let hash = std::fs::read(p).map(|bytes| format!("{:016x}", fnv1a(&bytes))).ok();
+        serde_json::json!({ "path": p.display().to_string(), "fnv1a64": hash })
+    });
+    serde_json::json!({
+        "backend": args.backend,
+        "assoc": assoc,
+        "particles": args.particles,
+        "solve_every": args.solve_every,
+        "seed": input.seed,
+        "scenario": input.scenario,
+        "dataset": input.dataset,
+        "log": file,
+        "until": input.until,
+        "version": env!("CARGO_PKG_VERSION"),
+    })
+}
+
+/// FNV-1a, 64 bits (Fowler, Noll & Vo): a fingerprint of an input file, not a cryptographic hash.
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
 /// Run the command.
 pub fn execute(args: &Args) -> Result<(), String> {
     let log = args.input.load()?;
@@ -116,10 +158,24 @@ pub fn execute(args: &Args) -> Result<(), String> {
         decisions,
         seconds,
     } = run(args, &log)?;
+    let summary = decisions.as_ref().map(|d| d.summary(DECISION_WINDOWS));
+    let report = summary_json(&log, &metrics, seconds, summary.as_ref())?;
     if let Some(dir) = &args.out {
         write_outputs(dir, &log, &estimate)?;
+        let err = |e: slam::sim::SimError| e.to_string();
+        csv::write_errors_csv(
+            &dir.join("errors.csv"),
+            &slam::sim::evaluation::errors_over_time(&log, &estimate),
+        )
+        .map_err(err)?;
+        let mut record: serde_json::Value = serde_json::from_str(&report).map_err(|e| e.to_string())?;
+        if let Some(object) = record.as_object_mut() {
+            object.insert("run".into(), run_description(args, &assoc_of(args, &log)));
+        }
+        let text = serde_json::to_string_pretty(&record).map_err(|e| e.to_string())?;
+        slam::core::persist::write_atomic(&dir.join("metrics.json"), text.as_bytes())
+            .map_err(|e| format!("{}: {e}", dir.join("metrics.json").display()))?;
     }
-    let summary = decisions.as_ref().map(|d| d.summary(DECISION_WINDOWS));
     if let Some(path) = &args.decisions {
         let log = decisions.as_ref().ok_or_else(|| {
             format!(
@@ -130,7 +186,7 @@ pub fn execute(args: &Args) -> Result<(), String> {
         log.write_csv(path).map_err(|e| e.to_string())?;
     }
     if args.json {
-        println!("{}", summary_json(&log, &metrics, seconds, summary.as_ref())?);
+        println!("{report}");
     } else {
         println!(
             "{} on {} ({} steps, {seconds:.3} s)",
@@ -147,7 +203,7 @@ pub fn execute(args: &Args) -> Result<(), String> {
         }
         if let Some(dir) = &args.out {
             println!(
-                "wrote {}/{{estimate.json,estimate.csv,landmarks.csv,estimate.tum,plot.svg}}",
+                "wrote {}/{{estimate.json,estimate.csv,landmarks.csv,estimate.tum,plot.svg,errors.csv,metrics.json}}",
                 dir.display()
             );
         }
@@ -243,6 +299,7 @@ mod tests {
             input: Input {
                 scenario: Some("loop".into()),
                 dataset: None,
+                log: None,
                 seed: 3,
                 until: None,
             },

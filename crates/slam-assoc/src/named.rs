@@ -81,6 +81,49 @@ impl Strategy {
     }
 }
 
+impl Strategy {
+    /// Its command-line name, one of [`STRATEGIES`].
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Known => "known",
+            Self::Nearest => "nn",
+            Self::Mahalanobis => "mahalanobis",
+            Self::Gnn => "gnn",
+            Self::Jcbb => "jcbb",
+            Self::MaximumLikelihood => "ml",
+            Self::MaximumLikelihoodSampled => "ml-sampled",
+        }
+    }
+
+    /// The strategy for `log` when none is asked for: known ids when every observation has
+    /// one; otherwise maximum likelihood for a back end that associates per particle
+    /// (`per_particle`, FastSLAM: each particle's own most likely hypothesis, Montemerlo et
+    /// al., AAAI 2002, section 4.3), and joint compatibility for one that keeps one joint
+    /// Gaussian or a graph (JCBB, Neira & Tardos 2001: it tests the pairings of a step
+    /// together, through their correlations).
+    pub fn default_for(log: &slam_core::Log, per_particle: bool) -> Self {
+        let every_id = log.steps.iter().flat_map(|s| &s.observations).all(|o| o.id.is_some());
+        match (every_id, per_particle) {
+            (true, _) => Self::Known,
+            (false, true) => Self::MaximumLikelihood,
+            (false, false) => Self::Jcbb,
+        }
+    }
+}
+
+impl std::str::FromStr for Strategy {
+    type Err = AssocError;
+    fn from_str(name: &str) -> Result<Self> {
+        Self::parse(name)
+    }
+}
+
+impl std::fmt::Display for Strategy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// The strategy `name` with default parameters ([`Gate::default`], 99% joint
 /// compatibility ([`crate::jcbb::DEFAULT_JOINT_PROBABILITY`]), [`DEFAULT_NN_GATE`], [`DEFAULT_P0`]); `seed` seeds `ml-sampled`.
 pub fn by_name(name: &str, seed: u64) -> Result<Box<dyn Associator>> {
@@ -94,6 +137,8 @@ mod tests {
     #[test]
     fn every_listed_name_builds_and_others_are_named_errors() {
         for name in STRATEGIES {
+            let parsed: Strategy = name.parse().unwrap();
+            assert_eq!(parsed.to_string(), *name);
             let a = by_name(name, 1).unwrap();
             assert!(
                 name.starts_with(a.name()) || a.name().starts_with(name),

@@ -76,10 +76,10 @@ pub fn evaluate(log: &Log, estimate: &Estimate) -> Evaluation {
     evaluate_with(log, estimate, LandmarkMatching::ById)
 }
 
-/// [`evaluate`] with landmarks paired by `matching`.
-pub fn evaluate_with(log: &Log, estimate: &Estimate, matching: LandmarkMatching) -> Evaluation {
-    let pairs: Vec<PosePair> = log
-        .truth
+/// The estimated poses matched by time to the reference poses of `log`, each estimate
+/// moved to the reference's point of the robot frame.
+fn reference_pairs(log: &Log, estimate: &Estimate) -> Vec<PosePair> {
+    log.truth
         .as_ref()
         .map(|t| {
             let at_reference: Vec<EstimatedPose> = estimate
@@ -92,7 +92,47 @@ pub fn evaluate_with(log: &Log, estimate: &Estimate, matching: LandmarkMatching)
                 .collect();
             match_by_time(&at_reference, &t.poses, DEFAULT_MAX_DT)
         })
-        .unwrap_or_default();
+        .unwrap_or_default()
+}
+
+/// The position error of one matched pose.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PoseError {
+    /// Time of the reference pose, seconds.
+    pub time: f64,
+    /// Position error after the ATE alignment of the whole path, metres.
+    pub aligned: f64,
+    /// Position error without alignment, metres.
+    pub unaligned: f64,
+    /// The pose NEES, where the reference has a heading and the estimate a covariance that
+    /// is not numerically singular (the terms of [`Evaluation::nees_mean`]).
+    pub nees: Option<f64>,
+}
+
+/// The error of every estimated pose matched to the reference of `log`, in time order: the
+/// terms whose RMS is [`Evaluation::ate_rmse`] (aligned) and
+/// [`Evaluation::ate_rmse_unaligned`]. Empty without a reference.
+pub fn errors_over_time(log: &Log, estimate: &Estimate) -> Vec<PoseError> {
+    let pairs = reference_pairs(log, estimate);
+    let alignment = ate(&pairs, true).map_or_else(|_| Pose2::identity(), |a| a.alignment);
+    pairs
+        .iter()
+        .map(|p| {
+            let reference = p.reference.position;
+            let position = p.estimate.pose.position();
+            PoseError {
+                time: p.reference.time,
+                aligned: (reference - alignment.transform_from(&position)).norm(),
+                unaligned: (reference - position).norm(),
+                nees: conditioned_nees(p),
+            }
+        })
+        .collect()
+}
+
+/// [`evaluate`] with landmarks paired by `matching`.
+pub fn evaluate_with(log: &Log, estimate: &Estimate, matching: LandmarkMatching) -> Evaluation {
+    let pairs = reference_pairs(log, estimate);
     let aligned = ate(&pairs, true).ok();
     let alignment = aligned.map_or_else(Pose2::identity, |a| a.alignment);
     let landmarks = log.truth.as_ref().and_then(|t| match matching {
@@ -121,18 +161,19 @@ pub fn evaluate_with(log: &Log, estimate: &Estimate, matching: LandmarkMatching)
     }
 }
 
+/// The pose NEES of a pair with a reference heading and a covariance that is not
+/// numerically singular ([`NEES_MIN_CONDITION`]).
+fn conditioned_nees(p: &PosePair) -> Option<f64> {
+    let heading = p.reference.heading?;
+    let cov = p.estimate.covariance?;
+    let eig = cov.symmetric_eigenvalues();
+    (eig.min() > NEES_MIN_CONDITION * eig.max()).then_some(())?;
+    let truth = Pose2::new(p.reference.position.x, p.reference.position.y, heading);
+    pose_nees(&p.estimate.pose, &cov, &truth).ok()
+}
+
 fn nees_mean(pairs: &[PosePair]) -> Option<f64> {
-    let values: Vec<f64> = pairs
-        .iter()
-        .filter_map(|p| {
-            let heading = p.reference.heading?;
-            let cov = p.estimate.covariance?;
-            let eig = cov.symmetric_eigenvalues();
-            (eig.min() > NEES_MIN_CONDITION * eig.max()).then_some(())?;
-            let truth = Pose2::new(p.reference.position.x, p.reference.position.y, heading);
-            pose_nees(&p.estimate.pose, &cov, &truth).ok()
-        })
-        .collect();
+    let values: Vec<f64> = pairs.iter().filter_map(conditioned_nees).collect();
     (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
 }
 

@@ -1,4 +1,4 @@
-//! CSV tables of an estimate: one for the path, one for the map.
+//! CSV tables of an estimate: one for the path, one for the map, one for its error over time.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -6,6 +6,7 @@ use std::path::Path;
 use slam_core::{EstimatedLandmark, EstimatedPose};
 
 use crate::error::Result;
+use crate::evaluation::PoseError;
 use crate::export::write_text;
 
 fn optional<const N: usize>(values: Option<[f64; N]>) -> String {
@@ -44,6 +45,25 @@ pub fn landmarks_csv(landmarks: &[EstimatedLandmark]) -> String {
         let _ = writeln!(out, "{},{},{},{}", l.id.0, l.position.x, l.position.y, optional(cov));
     }
     out
+}
+
+/// `time,aligned_error,unaligned_error,nees`: the position error of every matched pose
+/// ([`crate::evaluation::errors_over_time`]); `nees` is empty where undefined.
+pub fn errors_csv(errors: &[PoseError]) -> String {
+    let mut out = String::from(
+        "time,aligned_error,unaligned_error,nees
+",
+    );
+    for e in errors {
+        let nees = e.nees.map(|v| v.to_string()).unwrap_or_default();
+        let _ = writeln!(out, "{},{},{},{nees}", e.time, e.aligned, e.unaligned);
+    }
+    out
+}
+
+/// Write [`errors_csv`] to `path`.
+pub fn write_errors_csv(path: &Path, errors: &[PoseError]) -> Result<()> {
+    write_text(path, &errors_csv(errors))
 }
 
 /// Write [`poses_csv`] to `path`.
