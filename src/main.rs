@@ -10,6 +10,7 @@ mod cli {
     pub mod input;
     pub mod optimize;
     pub mod outliers;
+    pub mod ranges;
     pub mod run;
     pub mod simulate;
 }

@@ -12,16 +12,16 @@ pub struct Args {
     /// The input g2o file.
     pub file: PathBuf,
     /// Outliers as a fraction of the file's loop closures (0.3: 30%).
-    #[arg(long, conflicts_with = "count", required_unless_present = "count")]
+    #[arg(long, conflicts_with = "count", required_unless_present = "count", value_parser = crate::cli::ranges::outlier_fraction)]
     pub fraction: Option<f64>,
     /// Exactly this many outliers.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::ranges::outlier_count)]
     pub count: Option<usize>,
     /// Seed (ChaCha8); the same seed gives the same file.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// The measured translation of an outlier is uniform in [-T, T]^2 (m).
-    #[arg(long, default_value_t = 10.0, value_name = "T")]
+    #[arg(long, default_value_t = 10.0, value_name = "T", value_parser = crate::cli::ranges::translation)]
     pub max_translation: f64,
     /// Output g2o file: the input's vertices and edges, then the outlier edges.
     #[arg(long, value_name = "OUT.g2o")]
@@ -67,7 +67,7 @@ pub fn execute(args: &Args) -> Result<(), String> {
     );
     if let Some(path) = &args.indices {
         let text: String = injected.outliers.iter().map(|i| format!("{i}\n")).collect();
-        std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))?;
+        slam::core::persist::write_file(path, text.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
         println!("wrote {}", path.display());
     }
     Ok(())

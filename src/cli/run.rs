@@ -31,7 +31,7 @@ pub struct Args {
     #[arg(long, value_name = "STRATEGY")]
     pub assoc: Option<String>,
     /// Particles of the FastSLAM back ends.
-    #[arg(long, default_value_t = backends::DEFAULT_PARTICLES)]
+    #[arg(long, default_value_t = backends::DEFAULT_PARTICLES, value_parser = crate::cli::ranges::particles)]
     pub particles: usize,
     /// Graph back end: re-solve the whole graph every K steps (default: 1000 with an
     /// unknown association, once at the end with known ids).
@@ -173,7 +173,7 @@ pub fn execute(args: &Args) -> Result<(), String> {
             object.insert("run".into(), run_description(args, &assoc_of(args, &log)));
         }
         let text = serde_json::to_string_pretty(&record).map_err(|e| e.to_string())?;
-        slam::core::persist::write_atomic(&dir.join("metrics.json"), text.as_bytes())
+        slam::core::persist::write_file(&dir.join("metrics.json"), text.as_bytes())
             .map_err(|e| format!("{}: {e}", dir.join("metrics.json").display()))?;
     }
     if let Some(path) = &args.decisions {

@@ -190,14 +190,27 @@ fn temporary_path(path: &Path) -> Result<PathBuf> {
 /// temporary file in the same directory, which is flushed to disk (`fsync`) and renamed over
 /// `path`; then the directory is flushed so the rename itself is durable. When anything
 /// fails, the temporary file is removed and `path` is untouched (it is never opened for
-/// writing).
+/// writing). Errors are the state-file kind ([`CoreError::StateFile`]); [`replace_file`] is
+/// the same for any output file, with I/O errors.
 pub fn write_atomic_with(path: &Path, write: impl FnOnce(&mut File) -> std::io::Result<()>) -> Result<()> {
-    let shown = path.display().to_string();
-    let temp = temporary_path(path)?;
+    replace_file(path, write).map_err(|e| state_error(&path.display().to_string(), e.to_string()))
+}
+
+/// Replace the output file `path` by `bytes` atomically ([`replace_file`]).
+pub fn write_file(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    replace_file(path, |file| file.write_all(bytes))
+}
+
+/// [`write_atomic_with`] for any output file: the error is the I/O error of the stage that
+/// failed (creating the temporary file, writing, `fsync`, renaming), its message prefixed with
+/// the stage.
+pub fn replace_file(path: &Path, write: impl FnOnce(&mut File) -> std::io::Result<()>) -> std::io::Result<()> {
+    let temp =
+        temporary_path(path).map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidInput, e.to_string()))?;
     let fail = |stage: &str, e: std::io::Error| {
         // Best effort: the temporary file may not exist yet.
         let _ = std::fs::remove_file(&temp);
-        state_error(&shown, format!("{stage}: {e}"))
+        std::io::Error::new(e.kind(), format!("{stage}: {e}"))
     };
     let mut file = File::options()
         .write(true)
@@ -208,7 +221,7 @@ pub fn write_atomic_with(path: &Path, write: impl FnOnce(&mut File) -> std::io::
     file.sync_all().map_err(|e| fail("fsync", e))?;
     drop(file);
     std::fs::rename(&temp, path).map_err(|e| fail("rename", e))?;
-    sync_directory(path).map_err(|e| state_error(&shown, format!("fsync directory: {e}")))
+    sync_directory(path).map_err(|e| std::io::Error::new(e.kind(), format!("fsync directory: {e}")))
 }
 
 /// Flush the directory entry of `path` (the rename) to disk. Only Unix can open a directory

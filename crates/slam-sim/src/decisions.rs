@@ -214,8 +214,10 @@ impl DecisionLog {
                 r.verdict.name()
             );
         }
-        slam_core::persist::write_atomic(path, out.as_bytes())
-            .map_err(|e| SimError::invalid("decision log", format!("{}: {e}", path.display())))
+        slam_core::persist::write_file(path, out.as_bytes()).map_err(|source| SimError::Io {
+            path: path.to_path_buf(),
+            source,
+        })
     }
 
     /// The counts over the run, over `windows` equal time windows, and per true id.

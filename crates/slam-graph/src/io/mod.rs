@@ -169,11 +169,11 @@ pub(crate) fn read_file(
     parse(BufReader::new(file), &name)
 }
 
-/// Write a whole file atomically ([`slam_core::persist::write_atomic`]: a temporary file in
+/// Write a whole file atomically ([`slam_core::persist::write_file`]: a temporary file in
 /// the same folder, fsync, rename), so a failed or interrupted write leaves the old file
 /// as it was; the error is [`crate::GraphError::Io`].
 pub(crate) fn write_text(path: &Path, text: &str) -> crate::Result<()> {
-    slam_core::persist::write_atomic(path, text.as_bytes()).map_err(|e| crate::GraphError::Io {
+    slam_core::persist::write_file(path, text.as_bytes()).map_err(|e| crate::GraphError::Io {
         path: path.display().to_string(),
         reason: e.to_string(),
     })

@@ -9,9 +9,10 @@ use std::path::Path;
 
 use crate::error::{Result, SimError};
 
-/// Write `text` to `path`, the error naming the file.
+/// Replace `path` by `text` atomically ([`slam_core::persist::write_file`]: a killed or
+/// failed write leaves the old file, never a partial one), the error naming the file.
 pub(crate) fn write_text(path: &Path, text: &str) -> Result<()> {
-    std::fs::write(path, text).map_err(|source| SimError::Io {
+    slam_core::persist::write_file(path, text.as_bytes()).map_err(|source| SimError::Io {
         path: path.to_path_buf(),
         source,
     })
