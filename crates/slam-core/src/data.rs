@@ -306,7 +306,7 @@ impl Log {
         check_initial_covariance(&self.initial_covariance)?;
         let mut previous = self.start_time;
         for (i, step) in self.steps.iter().enumerate() {
-            step.validate_with(&self.motion, previous)
+            step.validate_with(&self.motion, &self.measurement, previous)
                 .map_err(|e| e.at(format!("step {i}")))?;
             previous = step.time;
         }
@@ -315,9 +315,17 @@ impl Log {
 }
 
 impl Step {
-    /// Check this step against a motion model: finite time not before `previous_time`, a
-    /// finite control of the model's kind, finite measurements.
-    pub fn validate_with(&self, motion: &dyn MotionModel, previous_time: f64) -> Result<()> {
+    /// Check this step against its models: finite time not before `previous_time`; a finite
+    /// control of the motion model's kind whose motion and motion noise (from the origin) are
+    /// finite, so a control like `v = 1e200` is refused here, by name, rather than turning a
+    /// back end's state into infinities; finite measurements the sensor can have produced
+    /// ([`MeasurementModel::check_measurement`]).
+    pub fn validate_with(
+        &self,
+        motion: &dyn MotionModel,
+        measurement: &dyn MeasurementModel,
+        previous_time: f64,
+    ) -> Result<()> {
         if !self.time.is_finite() || self.time < previous_time {
             return Err(CoreError::InvalidParameter {
                 name: "time",
@@ -331,9 +339,18 @@ impl Step {
             if let Control::Velocity { dt, .. } | Control::Ackermann { dt, .. } = *control {
                 crate::error::ensure_non_negative("dt", dt)?;
             }
+            let origin = Pose2::identity();
+            let moved = motion.predict(&origin, control)?;
+            ensure_finite("motion of the control", moved.to_vector().iter())?;
+            ensure_finite(
+                "motion noise of the control",
+                motion.state_noise(&origin, control)?.iter(),
+            )?;
         }
         for (k, obs) in self.observations.iter().enumerate() {
-            ensure_finite("measurement", obs.z.iter()).map_err(|e| e.at(format!("observation {k}")))?;
+            ensure_finite("measurement", obs.z.iter())
+                .and_then(|()| measurement.check_measurement(&obs.z))
+                .map_err(|e| e.at(format!("observation {k}")))?;
         }
         Ok(())
     }

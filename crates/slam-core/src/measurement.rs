@@ -64,6 +64,14 @@ pub trait MeasurementModel: std::fmt::Debug + Send + Sync {
     fn predict(&self, pose: &Pose2, landmark: &Point2) -> Result<Vector2<f64>> {
         Ok(self.linearize(pose, landmark)?.z)
     }
+
+    /// Refuse a measurement this sensor cannot have produced (beyond being finite, which
+    /// every step's validation checks): e.g. a range that is not positive. Every back end
+    /// refuses a step holding one, naming it, before changing anything.
+    fn check_measurement(&self, z: &Vector2<f64>) -> Result<()> {
+        let _ = z;
+        Ok(())
+    }
 }
 
 fn ensure_inputs_finite(pose: &Pose2, second: &Vector2<f64>, what: &str) -> Result<()> {
@@ -112,6 +120,20 @@ impl MeasurementModel for RangeBearing {
         ensure_positive("sigma_range", self.sigma_range)?;
         ensure_positive("sigma_bearing", self.sigma_bearing)?;
         ensure_finite("sensor_offset", self.sensor_offset.to_vector().iter())
+    }
+    /// A range must be positive: a range-bearing sensor measures a distance, and at zero
+    /// range the bearing (and the inverse model's Jacobian) is undefined. Bearings are
+    /// angles and are wrapped, so none is out of range.
+    fn check_measurement(&self, z: &Vector2<f64>) -> Result<()> {
+        if z[0] > 0.0 {
+            Ok(())
+        } else {
+            Err(CoreError::InvalidParameter {
+                name: "range",
+                value: z[0],
+                reason: "a range-bearing measurement needs a positive range",
+            })
+        }
     }
     fn linearize(&self, pose: &Pose2, landmark: &Point2) -> Result<MeasurementLinearization> {
         ensure_inputs_finite(pose, &landmark.coords, "landmark")?;
@@ -316,5 +338,8 @@ impl MeasurementModel for MeasurementModelKind {
     }
     fn angular_components(&self) -> &'static [usize] {
         self.as_model().angular_components()
+    }
+    fn check_measurement(&self, z: &Vector2<f64>) -> Result<()> {
+        self.as_model().check_measurement(z)
     }
 }

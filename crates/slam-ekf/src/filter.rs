@@ -377,7 +377,7 @@ impl EkfSlam {
     /// measurements, a positive definite measurement noise.
     fn validate(&self, step: &Step) -> Result<()> {
         let k = self.state.steps;
-        step.validate_with(self.motion.as_ref(), self.state.time)
+        step.validate_with(self.motion.as_ref(), self.measurement.as_ref(), self.state.time)
             .map_err(at(format!("step {k}")))?;
         check_definite(|| format!("measurement noise at step {k}"), &self.measurement.noise())
     }

@@ -954,7 +954,7 @@ impl OnlineSlam for FastSlam {
 
     /// One step for every particle in parallel; on any error the filter is unchanged.
     fn step(&mut self, step: &Step) -> Result<()> {
-        step.validate_with(&self.motion, self.last_time)?;
+        step.validate_with(&self.motion, &self.measurement, self.last_time)?;
         let plans: Vec<ParticlePlan> = (0..self.particles.len())
             .into_par_iter()
             .map(|i| self.plan_particle(i, step))

@@ -373,7 +373,7 @@ impl GraphSlam {
     /// Everything one step adds, computed without touching the graph, so that a step that
     /// fails changes nothing.
     fn plan(&mut self, step: &Step) -> Result<Plan> {
-        step.validate_with(&self.motion, self.last_time)
+        step.validate_with(&self.motion, &self.measurement, self.last_time)
             .map_err(|e| invalid("step", e.to_string()))?;
         let mut plan = Plan {
             factors: Vec::new(),

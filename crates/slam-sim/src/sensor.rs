@@ -112,6 +112,12 @@ impl Sensor {
             if rng.random::<f64>() < self.miss_probability {
                 continue;
             }
+            // A real sensor reports no negative range, which additive noise can give next to
+            // a landmark: such a draw is a miss (after the same random draws as any other, so
+            // the rest of the run is unchanged).
+            if self.model.check_measurement(&z).is_err() {
+                continue;
+            }
             detected.push(landmark.id);
             observations.push(Observation {
                 z,

@@ -41,7 +41,16 @@ fn freiburg_counts_match_the_readme() {
     };
     let log = load_freiburg(&dir).unwrap();
     assert_eq!(controls(&log), 331);
-    assert_eq!(observations(&log), 1212);
+    // 1212 SENSOR lines, one of them (line 1541) with range -0.035 m, skipped and reported.
+    assert_eq!(observations(&log), 1211);
+    assert_eq!(log.metadata.extra["skipped_nonpositive_ranges"], "1");
+    assert_eq!(log.metadata.warnings.len(), 1);
+    assert!(
+        log.metadata.warnings[0]
+            .ends_with("sensor_data.dat: skipped 1 measurement with a range <= 0 (first at line 1541)"),
+        "{:?}",
+        log.metadata.warnings
+    );
     let truth = log.truth.as_ref().unwrap();
     assert_eq!(truth.landmarks.len(), 9);
     assert!(

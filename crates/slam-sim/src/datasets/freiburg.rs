@@ -31,10 +31,16 @@ pub fn load_freiburg(dir: &Path) -> Result<Log> {
 /// The course data from the contents of `dir/sensor_data.dat` and `dir/world.dat` (`dir`
 /// only names the files in errors): see [`load_freiburg`]. A `SENSOR` line before the
 /// first `ODOMETRY`, an unknown record, a duplicate landmark in `world.dat` and an input
-/// without rows are errors at their line.
+/// without rows are errors at their line. A `SENSOR` line with a range that is not positive
+/// (the course data is simulated with additive range noise, and holds one, -0.035 m) is
+/// skipped and counted in the log's metadata (`skipped_nonpositive_ranges`) and in one
+/// warning, since no range-bearing back end accepts it
+/// ([`slam_core::MeasurementModel::check_measurement`]).
 pub fn freiburg_from_readers(dir: &Path, sensor: impl BufRead, world: impl BufRead) -> Result<Log> {
     let sensor_path = dir.join("sensor_data.dat");
     let mut steps: Vec<Step> = Vec::new();
+    // Skipped measurements with a range <= 0, and the line of the first.
+    let mut nonpositive: (usize, Option<usize>) = (0, None);
     let mut lines = Lines::new(sensor, &sensor_path);
     for line in lines.by_ref() {
         let line = line?;
@@ -55,6 +61,11 @@ pub fn freiburg_from_readers(dir: &Path, sensor: impl BufRead, world: impl BufRe
                         "SENSOR line before the first ODOMETRY line".into(),
                     ))
                 })?;
+                if range <= 0.0 {
+                    nonpositive.0 += 1;
+                    nonpositive.1.get_or_insert(line.number);
+                    continue;
+                }
                 step.observations.push(Observation {
                     z: Vector2::new(range, bearing),
                     id: Some(LandmarkId(id)),
@@ -91,8 +102,25 @@ pub fn freiburg_from_readers(dir: &Path, sensor: impl BufRead, world: impl BufRe
         metadata: Metadata {
             name: "freiburg".into(),
             source: format!("{} (Freiburg Robot Mapping course, C. Stachniss)", dir.display()),
-            extra: Default::default(),
-            warnings: Vec::new(),
+            extra: [("skipped_nonpositive_ranges".to_string(), nonpositive.0.to_string())].into(),
+            warnings: nonpositive
+                .1
+                .map(|line| {
+                    let (n, noun) = (
+                        nonpositive.0,
+                        if nonpositive.0 == 1 {
+                            "measurement"
+                        } else {
+                            "measurements"
+                        },
+                    );
+                    format!(
+                        "{}: skipped {n} {noun} with a range <= 0 (first at line {line})",
+                        sensor_path.display()
+                    )
+                })
+                .into_iter()
+                .collect(),
         },
         motion: MotionModelKind::RotTransRot(RotTransRotOdometry::new(FREIBURG_ALPHA)?),
         measurement: MeasurementModelKind::RangeBearing(RangeBearing::new(
