@@ -112,7 +112,13 @@ fn bad_arguments_are_clear_errors() {
     let (ok, _, err) = slam(&["run", "--scenario", "nowhere"]);
     assert!(!ok && err.contains("unknown scenario `nowhere`"), "{err}");
     let (ok, _, err) = slam(&["run", "--backend", "magic", "--scenario", "loop"]);
-    assert!(!ok && err.contains("unknown back end `magic`"), "{err}");
+    assert!(
+        !ok && err.contains("invalid value 'magic' for '--backend") && err.contains("possible values: odometry, ekf"),
+        "{err}"
+    );
+    // A near miss is answered with the closest name.
+    let (ok, _, err) = slam(&["run", "--backend", "ekf", "--assoc", "jcb", "--scenario", "loop"]);
+    assert!(!ok && err.contains("a similar value exists: 'jcbb'"), "{err}");
     let (ok, _, err) = slam(&["run", "--dataset", "utias:/no/such/folder"]);
     assert!(!ok && err.contains("/no/such/folder"), "{err}");
     let (ok, _, err) = slam(&["run", "--scenario", "loop", "--dataset", "utias"]);

@@ -23,12 +23,12 @@ use crate::cli::input::Input;
 pub struct Args {
     /// Back end: odometry (dead reckoning, the baseline), ekf, fastslam1, fastslam2, graph,
     /// ekf-graph (graph SLAM on the EKF's associations).
-    #[arg(long, default_value = "odometry")]
+    #[arg(long, default_value = "odometry", value_parser = clap::builder::PossibleValuesParser::new(backends::BACKENDS))]
     pub backend: String,
     /// Data association: known, nn, mahalanobis, gnn, jcbb, ml, ml-sampled. Default: known
     /// ids when every observation of the log has one; otherwise ml for fastslam1/fastslam2
     /// and jcbb for the other back ends.
-    #[arg(long, value_name = "STRATEGY")]
+    #[arg(long, value_name = "STRATEGY", value_parser = clap::builder::PossibleValuesParser::new(slam::assoc::STRATEGIES))]
     pub assoc: Option<String>,
     /// Particles of the FastSLAM back ends.
     #[arg(long, default_value_t = backends::DEFAULT_PARTICLES, value_parser = crate::cli::ranges::particles)]

@@ -347,6 +347,11 @@ fn run<O: Optimizer + ?Sized>(
         if let Err(e) = problem.eq.factorize(damping.lambda, &diagonal) {
             return Err(singular(&problem, e.variable));
         }
+        // A start already at zero cost (within the tolerance) is the optimum: no step can
+        // lower it, and stepping would only end at the damping limit.
+        if cost <= params.absolute_tolerance {
+            termination = Termination::AbsoluteCost { cost };
+        }
     }
     let mut factored_lambda = Some(damping.lambda);
     while termination == Termination::IterationCap && iterations < params.max_iterations && n > 0 {

@@ -275,3 +275,41 @@ fn a_custom_factor_naming_a_variable_twice_is_rejected() {
         "{err}"
     );
 }
+
+#[test]
+fn a_start_at_the_optimum_is_converged_without_a_step() {
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let truth = random_walk(&mut rng, 12);
+    let graph = graph_of(&truth, 3);
+    let mut at_truth = Values::new();
+    for (i, x) in truth.iter().enumerate() {
+        at_truth.insert(PoseKey(i as u64), *x);
+    }
+    let params = OptimizerParams::default();
+    for (name, result) in [
+        (
+            "LM",
+            LevenbergMarquardt::new(params)
+                .optimize(&graph, at_truth.clone())
+                .unwrap(),
+        ),
+        (
+            "GN",
+            GaussNewton::new(params).optimize(&graph, at_truth.clone()).unwrap(),
+        ),
+    ] {
+        assert!(
+            result.initial_cost <= params.absolute_tolerance,
+            "{name}: {}",
+            result.initial_cost
+        );
+        assert!(result.converged, "{name}: {}", result.termination);
+        assert!(
+            matches!(result.termination, slam_graph::Termination::AbsoluteCost { .. }),
+            "{name}: {}",
+            result.termination
+        );
+        assert_eq!(result.iterations, 0, "{name}");
+        assert_eq!(result.values, at_truth, "{name}: the values are returned as given");
+    }
+}
