@@ -33,48 +33,25 @@ fn no_numeric_argument_panics() {
     std::fs::write(&graph, SQUARE).unwrap();
     let graph = graph.to_str().unwrap().to_string();
     let out = |name: &str| dir.join(name).to_str().unwrap().to_string();
+    // `slam run --backend B --scenario classroom`.
+    let run = |backend: &str| -> Vec<String> {
+        ["run", "--backend", backend, "--scenario", "classroom"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect()
+    };
+    // `slam outliers GRAPH --out OUT` with `extra` before the flag under test.
+    let outliers = |extra: &[&str]| {
+        let mut args: Vec<String> = vec!["outliers".into(), graph.clone(), "--out".into(), out("o.g2o")];
+        args.extend(extra.iter().map(|s| s.to_string()));
+        args
+    };
     // (subcommand and its other arguments, the numeric flag)
     let cases: Vec<(Vec<String>, &str)> = vec![
-        (
-            vec![
-                "run".into(),
-                "--backend".into(),
-                "fastslam2".into(),
-                "--scenario".into(),
-                "classroom".into(),
-            ],
-            "--particles",
-        ),
-        (
-            vec![
-                "run".into(),
-                "--backend".into(),
-                "graph".into(),
-                "--scenario".into(),
-                "classroom".into(),
-            ],
-            "--solve-every",
-        ),
-        (
-            vec![
-                "run".into(),
-                "--backend".into(),
-                "ekf".into(),
-                "--scenario".into(),
-                "classroom".into(),
-            ],
-            "--seed",
-        ),
-        (
-            vec![
-                "run".into(),
-                "--backend".into(),
-                "ekf".into(),
-                "--scenario".into(),
-                "classroom".into(),
-            ],
-            "--until",
-        ),
+        (run("fastslam2"), "--particles"),
+        (run("graph"), "--solve-every"),
+        (run("ekf"), "--seed"),
+        (run("ekf"), "--until"),
         (
             vec![
                 "simulate".into(),
@@ -88,36 +65,10 @@ fn no_numeric_argument_panics() {
         (vec!["optimize".into(), graph.clone()], "--max-iterations"),
         (vec!["optimize".into(), graph.clone()], "--relative-tolerance"),
         (vec!["optimize".into(), graph.clone()], "--threads"),
-        (
-            vec![
-                "outliers".into(),
-                graph.clone(),
-                "--count".into(),
-                "1".into(),
-                "--out".into(),
-                out("o.g2o"),
-            ],
-            "--seed",
-        ),
-        (
-            vec!["outliers".into(), graph.clone(), "--out".into(), out("o.g2o")],
-            "--fraction",
-        ),
-        (
-            vec!["outliers".into(), graph.clone(), "--out".into(), out("o.g2o")],
-            "--count",
-        ),
-        (
-            vec![
-                "outliers".into(),
-                graph.clone(),
-                "--count".into(),
-                "1".into(),
-                "--out".into(),
-                out("o.g2o"),
-            ],
-            "--max-translation",
-        ),
+        (outliers(&["--count", "1"]), "--seed"),
+        (outliers(&[]), "--fraction"),
+        (outliers(&[]), "--count"),
+        (outliers(&["--count", "1"]), "--max-translation"),
     ];
     let mut failures = Vec::new();
     for (base, flag) in &cases {

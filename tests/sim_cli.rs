@@ -25,10 +25,8 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
-#[test]
-fn simulate_run_and_eval_agree() {
-    let dir = scratch("loop");
-    let log_path = dir.join("loop.json");
+/// `slam simulate --scenario loop --seed 4 --out PATH`, which must succeed.
+fn simulate_loop(path: &std::path::Path) {
     let (ok, _, err) = slam(&[
         "simulate",
         "--scenario",
@@ -36,9 +34,16 @@ fn simulate_run_and_eval_agree() {
         "--seed",
         "4",
         "--out",
-        log_path.to_str().unwrap(),
+        path.to_str().unwrap(),
     ]);
     assert!(ok, "{err}");
+}
+
+#[test]
+fn simulate_run_and_eval_agree() {
+    let dir = scratch("loop");
+    let log_path = dir.join("loop.json");
+    simulate_loop(&log_path);
     let out = dir.join("run");
     let (ok, stdout, err) = slam(&[
         "run",
@@ -210,16 +215,7 @@ fn graph_solve_every_reaches_the_library_result() {
 fn a_users_log_runs_with_the_default_association_and_out_writes_metrics_and_errors() {
     let dir = scratch("own-log");
     let log = dir.join("log.json");
-    let (ok, _, err) = slam(&[
-        "simulate",
-        "--scenario",
-        "loop",
-        "--seed",
-        "4",
-        "--out",
-        log.to_str().unwrap(),
-    ]);
-    assert!(ok, "{err}");
+    simulate_loop(&log);
     // The same log without its ids, as a user's own data would come.
     let mut value: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&log).unwrap()).unwrap();
     for step in value["steps"].as_array_mut().unwrap() {
