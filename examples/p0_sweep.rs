@@ -113,10 +113,16 @@ fn main() -> Result<(), BoxError> {
         .min_by(|&a, &b| total[a].total_cmp(&total[b]))
         .unwrap_or(0);
     println!(
-        "lowest summed median ATE: p0 = {:.0e} ({:.3} m over the eight pairs; shipped default {:.0e})",
-        P0[best],
-        total[best],
-        slam::assoc::named::DEFAULT_P0
+        "lowest summed median ATE: p0 = {:.0e} ({:.3} m over the eight pairs)",
+        P0[best], total[best]
     );
+    match (0..P0.len()).rev().find(|&i| exact[i]) {
+        Some(i) => println!(
+            "largest p0 at which every back end maps exactly the true landmarks of loop: {:.0e} (shipped default {:.0e})",
+            P0[i],
+            slam::assoc::named::DEFAULT_P0
+        ),
+        None => println!("no p0 maps exactly the true landmarks of loop with every back end"),
+    }
     Ok(())
 }
