@@ -10,6 +10,8 @@
 //! - [`gaussian`]: [`Gaussian`] with checked (symmetric positive definite) covariance;
 //! - [`motion`]: the [`MotionModel`] trait and five models (odometry increment,
 //!   rot-trans-rot odometry, velocity, Ackermann, world translation);
+//! - [`control_noise`]: one control's noise [`ControlNoise`], factored once per step for
+//!   sampling and propagating many particles;
 //! - [`measurement`]: the [`MeasurementModel`] trait and three models (range-bearing,
 //!   world-frame offset, robot-frame offset);
 //! - [`data`]: the types that flow between crates ([`Control`], [`Observation`], [`Step`],
@@ -24,6 +26,7 @@
 //! Jacobians are with respect to the vector coordinates `(x, y, theta)`.
 
 pub mod angle;
+pub mod control_noise;
 pub mod data;
 pub mod datasets;
 pub mod error;
@@ -37,6 +40,7 @@ pub mod pose;
 pub mod pose3;
 
 pub use angle::wrap_angle;
+pub use control_noise::ControlNoise;
 pub use data::{
     Control, Estimate, EstimatedLandmark, EstimatedPose, GroundTruth, LandmarkId, LandmarkPosition, Log, Metadata,
     Observation, ReferencePose, Step,

@@ -17,8 +17,11 @@ use slam_core::{
     Checkpoint, CoreError, EstimatedPose, MeasurementModel, MeasurementModelKind, MotionModel, MotionModelKind, Pose2,
 };
 
+use crate::config::FastSlamConfig;
 use crate::error::{FastSlamError, Result, malformed_state};
-use crate::filter::{AssociatorFactory, FastSlam, FastSlamConfig, LandmarkFilter, Particle};
+use crate::filter::FastSlam;
+use crate::landmark::LandmarkFilter;
+use crate::particle::{AssociatorFactory, Particle};
 use crate::path::{PathRecord, PathTable, PathTableReader, PathTableWriter};
 use crate::tree::{MapRecord, NodeTable, NodeTableReader, NodeTableWriter};
 
@@ -173,6 +176,7 @@ impl Checkpoint for FastSlam {
             last_time: saved.last_time,
             mean_path: saved.mean_path,
             resample_count: saved.resample_count,
+            plans: Vec::new(),
         })
     }
 

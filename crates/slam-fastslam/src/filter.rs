@@ -37,285 +37,26 @@
 //! index, so a run is bit-for-bit repeatable whatever the thread count.
 
 use std::collections::HashSet;
-use std::sync::Arc;
 
-use nalgebra::{DMatrix, DVector, Matrix2, Matrix2x3, Matrix3, Vector2, Vector3};
-use rand::{Rng, SeedableRng};
+use nalgebra::Matrix3;
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
-use slam_assoc::{Association, AssociationProblem, Associator, Candidate, SharedPoseInnovation, SharedPoseTerm};
+use slam_assoc::{Association, AssociationProblem, Candidate, SharedPoseTerm};
 use slam_core::{
-    Estimate, EstimatedLandmark, EstimatedPose, LandmarkId, Log, MeasurementModel, MeasurementModelKind, MotionModel,
-    MotionModelKind, Observation, OnlineSlam, Point2, Pose2, Step, wrap_angle,
+    ControlNoise, Estimate, EstimatedLandmark, EstimatedPose, LandmarkId, Log, MeasurementModel, MeasurementModelKind,
+    MotionModel, MotionModelKind, Observation, OnlineSlam, Pose2, Step,
 };
 
+use crate::config::{CandidateSearch, FastSlamConfig, Variant};
 use crate::error::{FastSlamError, Result};
+use crate::grid::{add_to_cell, cell_of, query_cells, remove_from_cell};
+use crate::landmark::{LandmarkFilter, initial_landmark, log_normal2, symmetrize2, updated_landmark};
+use crate::particle::{AssociatorFactory, CandidateSet, PairedLandmark, Pairing, Particle, ParticlePlan};
 use crate::path::Path;
-use crate::resample::{Resampling, effective_sample_size, normalize_log_weights};
+use crate::resample::{effective_sample_size, normalize_log_weights};
+use crate::sampling::{sample_pose, splitmix64, stream_seed};
 use crate::tree::{PersistentMap, node_bytes};
-
-/// Which FastSLAM.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub enum Variant {
-    /// FastSLAM 1.0: proposal = motion model.
-    V1,
-    /// FastSLAM 2.0: proposal includes the current observations.
-    V2,
-}
-
-/// Where a particle looks for the landmarks an observation may belong to.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub enum CandidateSearch {
-    /// The landmark created for the observation's id (known association). Landmark keys are
-    /// the ids.
-    ById,
-    /// Every landmark in the grid cells within `radius` of the observation's inverse-model
-    /// position; the grid has square cells of side `cell_size` (unknown association).
-    Spatial {
-        /// Search radius, metres.
-        radius: f64,
-        /// Grid cell side, metres.
-        cell_size: f64,
-    },
-}
-
-/// Negative evidence: a landmark inside the sensor's range and field of view that is not
-/// observed loses one count; one that is observed gains one; it is removed below `remove_below`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct ExistenceModel {
-    /// Sensor range, metres.
-    pub max_range: f64,
-    /// Half-angle of the field of view, radians (pi for all around).
-    pub half_fov: f64,
-    /// Count of a new landmark.
-    pub initial: i32,
-    /// Removal threshold.
-    pub remove_below: i32,
-}
-
-/// FastSLAM settings.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct FastSlamConfig {
-    /// 1.0 or 2.0.
-    pub variant: Variant,
-    /// Number of particles M.
-    pub particles: usize,
-    /// Resampling scheme.
-    pub resampling: Resampling,
-    /// Resample when the effective sample size falls below `resample_threshold * M`.
-    pub resample_threshold: f64,
-    /// Likelihood `p0` charged to a particle for starting a new landmark.
-    pub new_landmark_likelihood: f64,
-    /// Candidate landmark search.
-    pub candidates: CandidateSearch,
-    /// Negative evidence, if any.
-    pub existence: Option<ExistenceModel>,
-    /// Lower bound on one observation's log-likelihood in the weight, so one outlier
-    /// detection cannot wipe out an otherwise good particle (`None`: no bound).
-    pub min_log_likelihood: Option<f64>,
-    /// Seed of every random draw.
-    pub seed: u64,
-}
-
-impl FastSlamConfig {
-    /// FastSLAM `variant` with `particles` particles, systematic resampling at ESS < M/2,
-    /// known ids, `p0` = [`slam_assoc::named::DEFAULT_P0`] (the `p0` of the `ml` strategy
-    /// built by name), no negative evidence.
-    pub fn new(variant: Variant, particles: usize, seed: u64) -> Self {
-        Self {
-            variant,
-            particles,
-            resampling: Resampling::Systematic,
-            resample_threshold: 0.5,
-            new_landmark_likelihood: slam_assoc::named::DEFAULT_P0,
-            candidates: CandidateSearch::ById,
-            existence: None,
-            min_log_likelihood: None,
-            seed,
-        }
-    }
-
-    pub(crate) fn validate(&self) -> Result<()> {
-        let bad = |name, value, reason| Err(FastSlamError::InvalidConfig { name, value, reason });
-        if self.particles == 0 {
-            return bad("particles", 0.0, "need at least one particle");
-        }
-        if !(0.0..=1.0).contains(&self.resample_threshold) {
-            return bad("resample_threshold", self.resample_threshold, "must be in [0, 1]");
-        }
-        if !(self.new_landmark_likelihood.is_finite() && self.new_landmark_likelihood > 0.0) {
-            return bad(
-                "new_landmark_likelihood",
-                self.new_landmark_likelihood,
-                "must be finite and > 0",
-            );
-        }
-        if let CandidateSearch::Spatial { radius, cell_size } = self.candidates {
-            if !(radius.is_finite() && radius > 0.0) {
-                return bad("radius", radius, "must be finite and > 0");
-            }
-            if !(cell_size.is_finite() && cell_size > 0.0) {
-                return bad("cell_size", cell_size, "must be finite and > 0");
-            }
-        }
-        if let Some(e) = self.existence
-            && !(e.max_range.is_finite() && e.max_range > 0.0)
-        {
-            return bad("max_range", e.max_range, "must be finite and > 0");
-        }
-        Ok(())
-    }
-}
-
-/// One landmark's EKF inside one particle.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct LandmarkFilter {
-    /// Mean position.
-    pub mean: Point2,
-    /// 2x2 covariance.
-    pub covariance: Matrix2<f64>,
-    /// The observation id it was created for, when known.
-    pub id: Option<LandmarkId>,
-    /// Existence count (negative evidence).
-    pub existence: i32,
-}
-
-/// Builds the association strategy for one particle at one step from a seed (so a sampled
-/// strategy draws from its own stream): `Arc::new(|_| Box::new(KnownIds))`.
-pub type AssociatorFactory = Arc<dyn Fn(u64) -> Box<dyn Associator> + Send + Sync>;
-
-/// One particle.
-#[derive(Debug, Clone)]
-pub struct Particle {
-    /// Current pose sample (2.0: the mean of the pose Gaussian between observations).
-    pub pose: Pose2,
-    /// FastSLAM 2.0: covariance of the motion noise accumulated since the pose was last
-    /// sampled (zero right after a sample, always zero in 1.0). Steps without observations
-    /// propagate the pose Gaussian `(pose, pose_covariance)` instead of sampling, so the
-    /// proposal at the next observation sees all the motion noise since the last one.
-    pub pose_covariance: Matrix3<f64>,
-    /// Normalised log-weight.
-    pub log_weight: f64,
-    /// Landmark filters by key.
-    pub landmarks: PersistentMap<LandmarkFilter>,
-    /// Spatial index: grid cell -> keys of the landmarks whose mean is in it.
-    pub(crate) cells: PersistentMap<Vec<u64>>,
-    /// The path of this particle.
-    pub path: Path,
-    pub(crate) next_key: u64,
-}
-
-/// One particle's step, planned from the particle without changing it.
-struct ParticlePlan {
-    pose: Pose2,
-    pose_covariance: Matrix3<f64>,
-    log_weight: f64,
-    /// Landmark filters to write, in order (updated or new).
-    writes: Vec<(u64, LandmarkFilter)>,
-    /// Keys of the landmarks observed (negative evidence spares them).
-    seen: Vec<u64>,
-    next_key: u64,
-    /// What the particle decided for each observation, with the keys it used or created.
-    decisions: Vec<slam_core::Decision>,
-}
-
-impl ParticlePlan {
-    /// Landmark `key` as this plan leaves it so far: its last write, else `before` (the
-    /// filter the step started from), else `particle`'s.
-    fn landmark(&self, particle: &Particle, key: u64, before: Option<LandmarkFilter>) -> Option<LandmarkFilter> {
-        self.writes
-            .iter()
-            .rev()
-            .find(|(k, _)| *k == key)
-            .map(|(_, lm)| *lm)
-            .or(before)
-            .or_else(|| particle.landmarks.get(key).copied())
-    }
-}
-
-/// SplitMix64 (Steele, Lea & Flood, *Fast splittable pseudorandom number generators*,
-/// OOPSLA 2014): a bijective mixer that turns (seed, step, particle) into independent seeds.
-fn splitmix64(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
-fn stream_seed(seed: u64, step: u64, lane: u64) -> u64 {
-    splitmix64(seed ^ splitmix64(step ^ splitmix64(lane)))
-}
-
-/// Draw from N(mean, cov) for a symmetric positive semi-definite `cov` (singular allowed,
-/// e.g. zero turn noise): `mean + L n` with the Cholesky factor L when `cov` is positive
-/// definite, else `mean + V sqrt(max(lambda, 0)) n` from the eigen decomposition.
-fn sample_psd<R: Rng + ?Sized>(mean: &DVector<f64>, cov: &DMatrix<f64>, rng: &mut R) -> DVector<f64> {
-    let n = DVector::from_fn(mean.len(), |_, _| StandardNormal.sample(rng));
-    if let Some(chol) = cov.clone().cholesky() {
-        return mean + chol.l() * n;
-    }
-    let eig = cov.clone().symmetric_eigen();
-    let scaled = DVector::from_fn(mean.len(), |i, _| n[i] * eig.eigenvalues[i].max(0.0).sqrt());
-    mean + eig.eigenvectors * scaled
-}
-
-/// [`sample_psd`] for a pose: `mean (+) L n` on the stack when the 3x3 covariance is positive
-/// definite (the usual case), the eigen route otherwise.
-fn sample_pose<R: Rng + ?Sized>(mean: &Pose2, cov: &Matrix3<f64>, rng: &mut R) -> Pose2 {
-    let d: Vector3<f64> = match cov.cholesky() {
-        Some(chol) => chol.l() * Vector3::from_fn(|_, _| StandardNormal.sample(rng)),
-        None => {
-            let m = DVector::zeros(3);
-            let s = sample_psd(&m, &DMatrix::from_column_slice(3, 3, cov.as_slice()), rng);
-            Vector3::new(s[0], s[1], s[2])
-        }
-    };
-    Pose2::new(mean.x + d[0], mean.y + d[1], mean.theta + d[2])
-}
-
-/// `ln N(nu; 0, S)` for a 2x2 S, or an error naming S when it is not positive definite.
-fn log_normal2(nu: &Vector2<f64>, s: &Matrix2<f64>) -> Result<f64> {
-    let det = s.determinant();
-    let inv = s
-        .try_inverse()
-        .filter(|_| det > 0.0 && det.is_finite())
-        .ok_or_else(|| {
-            FastSlamError::Core(slam_core::CoreError::NotPositiveDefinite {
-                what: "landmark innovation covariance S".into(),
-            })
-        })?;
-    Ok(-0.5 * nu.dot(&(inv * nu)) - (2.0 * std::f64::consts::PI).ln() - 0.5 * det.ln())
-}
-
-fn symmetrize2(m: &Matrix2<f64>) -> Matrix2<f64> {
-    0.5 * (m + m.transpose())
-}
-
-/// Grid cell index of the coordinate `v` for cells of side `cell` (clamped to +-(2^31 - 1),
-/// which only widens the search that far out).
-fn cell_index(v: f64, cell: f64) -> i64 {
-    const LIMIT: f64 = 2_147_483_647.0;
-    (v / cell).floor().clamp(-LIMIT, LIMIT) as i64
-}
-
-/// Key of grid cell `(ix, iy)`: each index zigzag-encoded (0, -1, 1, -2, .. to 0, 1, 2,
-/// 3, ..) and their bits interleaved (Morton's Z-order, IBM technical report, 1966), so the
-/// key, and with it the depth of the cells' tree, grows with the mapped area around the
-/// origin rather than with the coordinate range, and neighbouring cells share subtrees.
-fn cell_key(ix: i64, iy: i64) -> u64 {
-    fn spread(v: u64) -> u64 {
-        let mut v = v & 0xFFFF_FFFF;
-        v = (v | (v << 16)) & 0x0000_FFFF_0000_FFFF;
-        v = (v | (v << 8)) & 0x00FF_00FF_00FF_00FF;
-        v = (v | (v << 4)) & 0x0F0F_0F0F_0F0F_0F0F;
-        v = (v | (v << 2)) & 0x3333_3333_3333_3333;
-        (v | (v << 1)) & 0x5555_5555_5555_5555
-    }
-    let zigzag = |i: i64| ((i << 1) ^ (i >> 63)) as u64;
-    spread(zigzag(ix)) | (spread(zigzag(iy)) << 1)
-}
 
 /// The FastSLAM filter.
 pub struct FastSlam {
@@ -331,6 +72,8 @@ pub struct FastSlam {
     /// The last step's decisions of the particle that weighed most after it (not saved by
     /// a checkpoint: empty after a restore until the next step).
     pub(crate) last_decisions: Vec<slam_core::Decision>,
+    /// One plan per particle, reused from step to step (working memory, not state).
+    pub(crate) plans: Vec<ParticlePlan>,
 }
 
 impl std::fmt::Debug for FastSlam {
@@ -343,30 +86,20 @@ impl std::fmt::Debug for FastSlam {
     }
 }
 
-/// What a particle decided for its observations at one step, before its map is updated.
-struct Decision {
-    association: Association,
-    /// The landmark it was paired with, as the map held it at association time.
-    paired: Option<PairedLandmark>,
-}
-
-/// A pairing's landmark filter and its innovation, for the update and the weight.
-#[derive(Clone, Copy)]
-struct PairedLandmark {
-    /// The landmark filter before this step.
-    filter: LandmarkFilter,
-    /// Innovation `z - h(x, l)` at association time.
-    innovation: Vector2<f64>,
-    /// `H_l Sigma H_l^T + Q` at association time (the 1.0 weight's covariance).
-    covariance: Matrix2<f64>,
-}
-
-/// One step's candidates for one particle, in one order: what the associator sees, the
-/// joint-covariance terms, and the landmark filters they were linearized from.
-struct CandidateSet {
-    candidates: Vec<Candidate>,
-    joint: SharedPoseInnovation,
-    filters: Vec<LandmarkFilter>,
+/// Run `f` on every item of `items` with its index, in chunks of about `len / threads` on
+/// rayon's pool (one task per thread, no per-item scheduling), or on the calling thread
+/// when the pool has one thread. Stops at the first error.
+fn for_each_particle<T: Send>(items: &mut [T], f: impl Fn(usize, &mut T) -> Result<()> + Sync + Send) -> Result<()> {
+    let threads = rayon::current_num_threads();
+    if threads <= 1 {
+        return items.iter_mut().enumerate().try_for_each(|(i, t)| f(i, t));
+    }
+    let chunk = items.len().div_ceil(threads).max(1);
+    items
+        .par_iter_mut()
+        .enumerate()
+        .with_min_len(chunk)
+        .try_for_each(|(i, t)| f(i, t))
 }
 
 impl FastSlam {
@@ -419,6 +152,7 @@ impl FastSlam {
             }],
             resample_count: 0,
             last_decisions: Vec::new(),
+            plans: Vec::new(),
         })
     }
 
@@ -471,10 +205,10 @@ impl FastSlam {
         (unique.len() * node, full * node)
     }
 
-    /// The candidate landmarks of `observations` in `particle`'s map, linearized at `pose`:
-    /// `S = H_l Sigma H_l^T + Q`, plus `H_x R H_x^T` when `pose_noise` is the proposal's
-    /// `R` (2.0 associates before sampling the pose); and per candidate the terms of the
-    /// joint innovation covariance through the pose.
+    /// Fill `set` with the candidate landmarks of `observations` in `particle`'s map,
+    /// linearized at `pose`: `S = H_l Sigma H_l^T + Q`, plus `H_x R H_x^T` when `pose_noise`
+    /// is the proposal's `R` (2.0 associates before sampling the pose); and per candidate
+    /// the terms of the joint innovation covariance through the pose.
     fn candidates_for(
         &self,
         particle: &Particle,
@@ -482,26 +216,25 @@ impl FastSlam {
         observations: &[Observation],
         pose_noise: Option<&Matrix3<f64>>,
         joint_pose_noise: Option<Matrix3<f64>>,
-    ) -> Result<CandidateSet> {
-        let mut keys: Vec<u64> = Vec::new();
+        set: &mut CandidateSet,
+    ) {
         match self.config.candidates {
-            CandidateSearch::ById => keys.extend(observations.iter().filter_map(|o| o.id).map(|id| id.0 as u64)),
+            CandidateSearch::ById => set
+                .keys
+                .extend(observations.iter().filter_map(|o| o.id).map(|id| id.0 as u64)),
             CandidateSearch::Spatial { radius, cell_size } => {
                 for o in observations {
                     let Ok(inv) = self.measurement.inverse(pose, &o.z) else {
                         continue;
                     };
-                    query_cells(&particle.cells, &inv.landmark, radius, cell_size, &mut keys);
+                    query_cells(&particle.cells, &inv.landmark, radius, cell_size, &mut set.keys);
                 }
             }
         }
-        keys.sort_unstable();
-        keys.dedup();
+        set.keys.sort_unstable();
+        set.keys.dedup();
         let q = self.measurement.noise();
-        let mut out = Vec::with_capacity(keys.len());
-        let mut terms = Vec::with_capacity(keys.len());
-        let mut filters = Vec::with_capacity(keys.len());
-        for key in keys {
+        for &key in &set.keys {
             let Some(lm) = particle.landmarks.get(key) else {
                 continue;
             };
@@ -513,35 +246,28 @@ impl FastSlam {
             if let Some(r) = pose_noise {
                 s += lin.jac_pose * r * lin.jac_pose.transpose();
             }
-            out.push(Candidate {
+            set.candidates.push(Candidate {
                 landmark: key as usize,
                 id: lm.id,
                 predicted: lin.z,
                 innovation_covariance: symmetrize2(&s),
             });
-            terms.push(SharedPoseTerm {
+            set.joint.terms.push(SharedPoseTerm {
                 jac_pose: lin.jac_pose,
                 independent,
             });
-            filters.push(*lm);
+            set.filters.push(*lm);
         }
         // Without a control the pose is known: the joint covariance is block-diagonal.
-        Ok(CandidateSet {
-            candidates: out,
-            joint: SharedPoseInnovation {
-                pose_covariance: joint_pose_noise.unwrap_or_else(Matrix3::zeros),
-                terms,
-            },
-            filters,
-        })
+        set.joint.pose_covariance = joint_pose_noise.unwrap_or_else(Matrix3::zeros);
     }
 
-    /// Associate `observations` for `particle` at `pose`. `pose_noise` enters each
-    /// candidate's `S` (see [`FastSlam::candidates_for`]); `joint_pose_noise` is the pose
-    /// covariance JCBB's joint test shares between pairings. 1.0 passes the motion noise
-    /// `R` only there: its particle conditions on its sampled pose, so each pairing's gate
-    /// and weight use `H_l Sigma H_l^T + Q` (Thrun et al., *Probabilistic Robotics*, table
-    /// 13.2), but a sample off by the motion noise shifts every innovation of the step
+    /// Associate `observations` for `particle` at `pose` into `plan.pairings`. `pose_noise`
+    /// enters each candidate's `S` (see [`FastSlam::candidates_for`]); `joint_pose_noise` is
+    /// the pose covariance JCBB's joint test shares between pairings. 1.0 passes the motion
+    /// noise `R` only there: its particle conditions on its sampled pose, so each pairing's
+    /// gate and weight use `H_l Sigma H_l^T + Q` (Thrun et al., *Probabilistic Robotics*,
+    /// table 13.2), but a sample off by the motion noise shifts every innovation of the step
     /// together, and a joint test blind to that rejects hypotheses the individual gates
     /// accept.
     fn decide(
@@ -549,11 +275,12 @@ impl FastSlam {
         particle: &Particle,
         pose: &Pose2,
         observations: &[Observation],
-        pose_noise: Option<&Matrix3<f64>>,
-        joint_pose_noise: Option<Matrix3<f64>>,
+        (pose_noise, joint_pose_noise): (Option<&Matrix3<f64>>, Option<Matrix3<f64>>),
         seed: u64,
-    ) -> Result<Vec<Decision>> {
-        let set = self.candidates_for(particle, pose, observations, pose_noise, joint_pose_noise)?;
+        plan: &mut ParticlePlan,
+    ) -> Result<()> {
+        let set = &mut plan.candidates;
+        self.candidates_for(particle, pose, observations, pose_noise, joint_pose_noise, set);
         let mut associator = (self.associator)(seed);
         let problem = AssociationProblem {
             observations,
@@ -561,11 +288,9 @@ impl FastSlam {
             model: &self.measurement,
             joint: Some(&set.joint),
         };
-        let decisions = associator.associate(&problem)?;
-        Ok(decisions
-            .into_iter()
-            .zip(observations)
-            .map(|(association, o)| {
+        let associations = associator.associate(&problem)?;
+        plan.pairings
+            .extend(associations.into_iter().zip(observations).map(|(association, o)| {
                 let paired = match association {
                     Association::Landmark(key) => {
                         set.candidates
@@ -579,74 +304,43 @@ impl FastSlam {
                     }
                     _ => None,
                 };
-                Decision { association, paired }
-            })
-            .collect())
-    }
-
-    /// FastSLAM 2.0 proposal: Kalman updates of the pose Gaussian by each associated
-    /// observation, then one sample; also the log importance weight of those observations,
-    /// `sum_j ln N(nu_j; 0, S_j)` with each innovation and its covariance taken before the
-    /// observation's own update (module docs), each term floored like the 1.0 weights.
-    fn sample_proposal(
-        &self,
-        predicted: &Pose2,
-        process_noise: &Matrix3<f64>,
-        observations: &[Observation],
-        decisions: &[Decision],
-        rng: &mut ChaCha8Rng,
-    ) -> Result<(Pose2, f64)> {
-        let mut log_w = 0.0;
-        let q = self.measurement.noise();
-        let mut mu = *predicted;
-        let mut sigma = *process_noise;
-        for (o, d) in observations.iter().zip(decisions) {
-            let (Association::Landmark(_), Some(paired)) = (d.association, d.paired) else {
-                continue;
-            };
-            let lm = paired.filter;
-            let lin = self.measurement.linearize(&mu, &lm.mean)?;
-            let q_j = lin.jac_landmark * lm.covariance * lin.jac_landmark.transpose() + q;
-            let h: Matrix2x3<f64> = lin.jac_pose;
-            let s = symmetrize2(&(h * sigma * h.transpose() + q_j));
-            let Some(s_inv) = s.try_inverse() else { continue };
-            let k = sigma * h.transpose() * s_inv;
-            let nu = self.measurement.innovation(&o.z, &lin.z);
-            log_w += self.floored(log_normal2(&nu, &s)?);
-            let dx: Vector3<f64> = k * nu;
-            mu = Pose2::new(mu.x + dx[0], mu.y + dx[1], mu.theta + dx[2]);
-            let i_kh = Matrix3::identity() - k * h;
-            sigma = i_kh * sigma * i_kh.transpose() + k * q_j * k.transpose();
-            sigma = 0.5 * (sigma + sigma.transpose());
-        }
-        Ok((sample_pose(&mu, &sigma, rng), log_w))
+                Pairing { association, paired }
+            }));
+        Ok(())
     }
 
     /// A log-likelihood term with the configured floor (`min_log_likelihood`).
-    fn floored(&self, log_likelihood: f64) -> f64 {
+    pub(crate) fn floored(&self, log_likelihood: f64) -> f64 {
         self.config
             .min_log_likelihood
             .map_or(log_likelihood, |floor| log_likelihood.max(floor))
     }
 
-    /// Propagate, associate, update and weight one particle, without changing it: what
-    /// [`FastSlam::apply_plan`] then writes.
-    fn plan_particle(&self, index: usize, step: &Step) -> Result<ParticlePlan> {
+    /// Propagate, associate, update and weight particle `index` into `plan`, without
+    /// changing the particle: what [`FastSlam::apply_plan`] then writes. `noise` is the
+    /// step's control noise, factored once for every particle.
+    fn plan_particle(
+        &self,
+        index: usize,
+        step: &Step,
+        noise: Option<&ControlNoise>,
+        plan: &mut ParticlePlan,
+    ) -> Result<()> {
         let seed = stream_seed(self.config.seed, self.step_index, index as u64);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let old = &self.particles[index];
+        plan.reset(old);
         let observations = &step.observations;
         // The 2.0 proposal weighs the associated observations itself (`proposal_log_w`).
-        let mut pose_covariance = Matrix3::zeros();
         let pending = old.pose_covariance.iter().any(|v| *v != 0.0);
-        let (pose, decisions, proposal_log_w) = match (self.config.variant, step.control) {
-            (Variant::V2, control) if control.is_some() || pending => {
+        let proposal_log_w = match (self.config.variant, noise) {
+            (Variant::V2, noise) if noise.is_some() || pending => {
                 // The pose Gaussian: the last one propagated through this step's motion,
                 // `mu = g(mu, u)`, `Sigma = G Sigma G^T + R`.
-                let (predicted, sigma) = match control {
-                    Some(control) => {
-                        let lin = self.motion.linearize(&old.pose, &control)?;
-                        let r = self.motion.state_noise(&old.pose, &control)?;
+                let (predicted, sigma) = match noise {
+                    Some(noise) => {
+                        let lin = self.motion.linearize(&old.pose, noise.control())?;
+                        let r = noise.state_noise(&lin);
                         let g = lin.jac_pose;
                         let sigma = g * old.pose_covariance * g.transpose() + r;
                         (lin.pose, 0.5 * (sigma + sigma.transpose()))
@@ -656,54 +350,43 @@ impl FastSlam {
                 if observations.is_empty() {
                     // Nothing to condition on: keep the Gaussian, sample at the next
                     // observation (its proposal then covers the whole interval).
-                    pose_covariance = sigma;
-                    (predicted, Vec::new(), Some(0.0))
+                    plan.pose = predicted;
+                    plan.pose_covariance = sigma;
+                    Some(0.0)
                 } else {
-                    let decisions = self.decide(
-                        old,
-                        &predicted,
-                        observations,
-                        Some(&sigma),
-                        Some(sigma),
-                        splitmix64(seed),
-                    )?;
-                    let (pose, log_w) = self.sample_proposal(&predicted, &sigma, observations, &decisions, &mut rng)?;
-                    (pose, decisions, Some(log_w))
+                    let noise = (Some(&sigma), Some(sigma));
+                    self.decide(old, &predicted, observations, noise, splitmix64(seed), plan)?;
+                    let (pose, log_w) =
+                        self.sample_proposal(&predicted, &sigma, observations, &plan.pairings, &mut rng)?;
+                    plan.pose = pose;
+                    Some(log_w)
                 }
             }
-            (_, control) => {
-                let mut pose = old.pose;
+            (_, noise) => {
                 let mut motion_noise = None;
-                if let Some(control) = control {
-                    let u = DVector::from_vec(control.values());
-                    let noisy = sample_psd(&u, &self.motion.control_covariance(&control)?, &mut rng);
-                    let noisy = control.with_values(noisy.as_slice()).unwrap_or(control);
-                    pose = self.motion.predict(&old.pose, &noisy)?;
-                    motion_noise = Some(self.motion.state_noise(&old.pose, &control)?);
+                if let Some(noise) = noise {
+                    plan.pose = self.motion.predict(&old.pose, &noise.sample(&mut rng))?;
+                    let lin = self.motion.linearize(&old.pose, noise.control())?;
+                    motion_noise = Some(noise.state_noise(&lin));
                 }
-                let decisions = self.decide(old, &pose, observations, None, motion_noise, splitmix64(seed))?;
-                (pose, decisions, None)
+                let pose = plan.pose;
+                self.decide(old, &pose, observations, (None, motion_noise), splitmix64(seed), plan)?;
+                None
             }
-        };
-        let mut plan = ParticlePlan {
-            pose,
-            pose_covariance,
-            log_weight: 0.0,
-            writes: Vec::new(),
-            seen: Vec::with_capacity(observations.len()),
-            next_key: old.next_key,
-            decisions: Vec::with_capacity(observations.len()),
         };
         let mut log_w = proposal_log_w.unwrap_or(0.0);
-        for (o, d) in observations.iter().zip(&decisions) {
-            match d.association {
+        let pose = plan.pose;
+        for (i, o) in observations.iter().enumerate() {
+            let Some(d) = plan.pairings.get(i) else { break };
+            let (association, paired) = (d.association, d.paired);
+            match association {
                 Association::Landmark(key) => {
-                    if let (None, Some(p)) = (proposal_log_w, d.paired) {
+                    if let (None, Some(p)) = (proposal_log_w, paired) {
                         log_w += self.floored(log_normal2(&p.innovation, &p.covariance)?);
                     }
                     let key = key as u64;
-                    if let Some(lm) = plan.landmark(old, key, d.paired.map(|p| p.filter)) {
-                        let updated = self.updated_landmark(&pose, key, &lm, &o.z)?;
+                    if let Some(lm) = plan.landmark(old, key, paired.map(|p| p.filter)) {
+                        let updated = updated_landmark(&self.measurement, &pose, key, &lm, &o.z)?;
                         plan.writes.push((key, updated));
                     }
                     plan.seen.push(key);
@@ -711,8 +394,16 @@ impl FastSlam {
                 }
                 Association::New => {
                     log_w += self.config.new_landmark_likelihood.ln();
-                    let (key, lm) = self.new_landmark(&pose, &mut plan.next_key, o)?;
-                    plan.writes.push((key, lm));
+                    let key = match (self.config.candidates, o.id) {
+                        (CandidateSearch::ById, Some(id)) => id.0 as u64,
+                        _ => {
+                            plan.next_key += 1;
+                            plan.next_key - 1
+                        }
+                    };
+                    let existence = self.config.existence.map_or(1, |e| e.initial);
+                    plan.writes
+                        .push((key, initial_landmark(&self.measurement, &pose, o, existence)?));
                     plan.seen.push(key);
                     plan.decisions.push(slam_core::Decision::New(key as usize));
                 }
@@ -726,18 +417,18 @@ impl FastSlam {
             }
         }
         plan.log_weight = old.log_weight + log_w;
-        Ok(plan)
+        Ok(())
     }
 
     /// Write `plan` into `particle` (the one it was planned from), in place: tree nodes are
     /// copied only where another particle still shares them. Then negative evidence and
     /// the path. Cannot fail.
-    fn apply_plan(&self, particle: &mut Particle, plan: ParticlePlan, time: f64) -> Vec<slam_core::Decision> {
+    fn apply_plan(&self, particle: &mut Particle, plan: &ParticlePlan, time: f64) {
         particle.pose = plan.pose;
         particle.pose_covariance = plan.pose_covariance;
         particle.log_weight = plan.log_weight;
         particle.next_key = plan.next_key;
-        for (key, lm) in plan.writes {
+        for &(key, lm) in &plan.writes {
             let new_cell = self.cell_of(&lm.mean);
             let old_cell = match particle.landmarks.get_mut(key) {
                 Some(slot) => {
@@ -763,124 +454,14 @@ impl FastSlam {
             self.apply_negative_evidence(particle, &plan.seen, &existence);
         }
         particle.path.push(time, particle.pose);
-        plan.decisions
     }
 
-    /// The 2x2 EKF update of landmark `key` (filter `lm`) by `z` from `pose`, Joseph form;
-    /// its existence count goes up by one.
-    fn updated_landmark(
-        &self,
-        pose: &Pose2,
-        key: u64,
-        lm: &LandmarkFilter,
-        z: &Vector2<f64>,
-    ) -> Result<LandmarkFilter> {
-        let lin = self.measurement.linearize(pose, &lm.mean)?;
-        let h = lin.jac_landmark;
-        let q = self.measurement.noise();
-        let s = symmetrize2(&(h * lm.covariance * h.transpose() + q));
-        let s_inv = s.try_inverse().ok_or_else(|| {
-            FastSlamError::Core(slam_core::CoreError::NotPositiveDefinite {
-                what: format!("innovation covariance of landmark {key}"),
-            })
-        })?;
-        let k = lm.covariance * h.transpose() * s_inv;
-        let nu = self.measurement.innovation(z, &lin.z);
-        let i_kh = Matrix2::identity() - k * h;
-        Ok(LandmarkFilter {
-            mean: lm.mean + k * nu,
-            covariance: symmetrize2(&(i_kh * lm.covariance * i_kh.transpose() + k * q * k.transpose())),
-            existence: lm.existence.saturating_add(1),
-            ..*lm
-        })
-    }
-
-    fn cell_of(&self, p: &Point2) -> Option<u64> {
+    /// The grid cell of a landmark at `p`, when the candidates are searched on a grid.
+    pub(crate) fn cell_of(&self, p: &slam_core::Point2) -> Option<u64> {
         match self.config.candidates {
-            CandidateSearch::Spatial { cell_size, .. } => {
-                Some(cell_key(cell_index(p.x, cell_size), cell_index(p.y, cell_size)))
-            }
+            CandidateSearch::Spatial { cell_size, .. } => Some(cell_of(p, cell_size)),
             CandidateSearch::ById => None,
         }
-    }
-
-    /// A landmark initialised from the inverse measurement model at `pose`: mean `g(x, z)`,
-    /// covariance `G_z Q G_z^T`; its key is the observation's id with known ids, else the
-    /// next free key (`next_key` advances).
-    fn new_landmark(&self, pose: &Pose2, next_key: &mut u64, o: &Observation) -> Result<(u64, LandmarkFilter)> {
-        let inv = self.measurement.inverse(pose, &o.z)?;
-        let q = self.measurement.noise();
-        let covariance = symmetrize2(&(inv.jac_measurement * q * inv.jac_measurement.transpose()));
-        let key = match (self.config.candidates, o.id) {
-            (CandidateSearch::ById, Some(id)) => id.0 as u64,
-            _ => {
-                let k = *next_key;
-                *next_key += 1;
-                k
-            }
-        };
-        let lm = LandmarkFilter {
-            mean: inv.landmark,
-            covariance,
-            id: o.id,
-            existence: self.config.existence.map_or(1, |e| e.initial),
-        };
-        Ok((key, lm))
-    }
-
-    /// Landmarks within range and field of view that were not seen lose one count and are
-    /// removed below the threshold.
-    fn apply_negative_evidence(&self, particle: &mut Particle, seen: &[u64], e: &ExistenceModel) {
-        let pose = particle.pose;
-        let in_view: Vec<u64> = match self.config.candidates {
-            CandidateSearch::Spatial { cell_size, .. } => {
-                let mut keys = Vec::new();
-                query_cells(&particle.cells, &pose.position(), e.max_range, cell_size, &mut keys);
-                keys
-            }
-            CandidateSearch::ById => particle.landmarks.iter().map(|(k, _)| k).collect(),
-        };
-        for key in in_view {
-            if seen.contains(&key) {
-                continue;
-            }
-            let Some(lm) = particle.landmarks.get(key) else {
-                continue;
-            };
-            if !self.in_view(&pose, &lm.mean, e) {
-                continue;
-            }
-            let mean = lm.mean;
-            let remove = match particle.landmarks.get_mut(key) {
-                Some(slot) => {
-                    slot.existence -= 1;
-                    slot.existence < e.remove_below
-                }
-                None => false,
-            };
-            if remove {
-                particle.landmarks.remove(key);
-                if let Some(cell) = self.cell_of(&mean) {
-                    remove_from_cell(&mut particle.cells, cell, key);
-                }
-            }
-        }
-    }
-
-    /// Whether a landmark at `l` is inside the sensor's range and field of view from `pose`,
-    /// in the sensor's own frame (range-bearing sensors may be mounted off the robot origin).
-    fn in_view(&self, pose: &Pose2, l: &Point2, e: &ExistenceModel) -> bool {
-        let (range, bearing) = match &self.measurement {
-            MeasurementModelKind::RangeBearing(rb) => match rb.predict(pose, l) {
-                Ok(z) => (z[0], z[1]),
-                Err(_) => return false,
-            },
-            _ => {
-                let local = pose.transform_to(l);
-                (local.coords.norm(), local.y.atan2(local.x))
-            }
-        };
-        range <= e.max_range && wrap_angle(bearing).abs() <= e.half_fov
     }
 
     /// Weighted mean pose and its weighted sample covariance (heading by circular mean).
@@ -905,40 +486,36 @@ impl FastSlam {
             covariance: Some(cov),
         }
     }
-}
 
-fn add_to_cell(cells: &mut PersistentMap<Vec<u64>>, cell: u64, key: u64) {
-    match cells.get_mut(cell) {
-        Some(list) => list.push(key),
-        None => {
-            cells.insert(cell, vec![key]);
-        }
-    }
-}
-
-fn remove_from_cell(cells: &mut PersistentMap<Vec<u64>>, cell: u64, key: u64) {
-    let empty = match cells.get_mut(cell) {
-        Some(list) => {
-            list.retain(|&k| k != key);
-            list.is_empty()
-        }
-        None => false,
-    };
-    if empty {
-        cells.remove(cell);
-    }
-}
-
-/// Keys of the landmarks in the grid cells overlapping the disc of `radius` around `center`.
-fn query_cells(cells: &PersistentMap<Vec<u64>>, center: &Point2, radius: f64, cell: f64, out: &mut Vec<u64>) {
-    let (x0, x1) = (cell_index(center.x - radius, cell), cell_index(center.x + radius, cell));
-    let (y0, y1) = (cell_index(center.y - radius, cell), cell_index(center.y + radius, cell));
-    for ix in x0..=x1 {
-        for iy in y0..=y1 {
-            if let Some(list) = cells.get(cell_key(ix, iy)) {
-                out.extend_from_slice(list);
-            }
-        }
+    /// Plan every particle's step, then (only when every plan succeeded) write them all.
+    /// With more than one thread both passes run in one region of rayon's pool, so a step
+    /// hands work to the pool once.
+    fn plan_and_apply(&mut self, step: &Step) -> Result<()> {
+        let noise = step
+            .control
+            .map(|c| ControlNoise::new(self.motion.as_model(), &c))
+            .transpose()?;
+        let mut plans = std::mem::take(&mut self.plans);
+        plans.resize_with(self.particles.len(), ParticlePlan::default);
+        let run = |filter: &mut FastSlam, plans: &mut Vec<ParticlePlan>| -> Result<()> {
+            let this = &*filter;
+            for_each_particle(plans, |i, plan| this.plan_particle(i, step, noise.as_ref(), plan))?;
+            let mut particles = std::mem::take(&mut filter.particles);
+            let (this, plans) = (&*filter, &*plans);
+            let applied = for_each_particle(&mut particles, |i, p| {
+                this.apply_plan(p, &plans[i], step.time);
+                Ok(())
+            });
+            filter.particles = particles;
+            applied
+        };
+        let result = if rayon::current_num_threads() > 1 {
+            rayon::scope(|_| run(self, &mut plans))
+        } else {
+            run(self, &mut plans)
+        };
+        self.plans = plans;
+        result
     }
 }
 
@@ -955,25 +532,16 @@ impl OnlineSlam for FastSlam {
     /// One step for every particle in parallel; on any error the filter is unchanged.
     fn step(&mut self, step: &Step) -> Result<()> {
         step.validate_with(&self.motion, &self.measurement, self.last_time)?;
-        let plans: Vec<ParticlePlan> = (0..self.particles.len())
-            .into_par_iter()
-            .map(|i| self.plan_particle(i, step))
-            .collect::<Result<_>>()?;
-        // Every particle planned its step: only now is anything written.
-        let mut particles = std::mem::take(&mut self.particles);
-        let mut decisions: Vec<Vec<slam_core::Decision>> = particles
-            .par_iter_mut()
-            .zip(plans)
-            .map(|(p, plan)| self.apply_plan(p, plan, step.time))
-            .collect();
-        let mut log_w: Vec<f64> = particles.iter().map(|p| p.log_weight).collect();
+        self.plan_and_apply(step)?;
+        let mut log_w: Vec<f64> = self.particles.iter().map(|p| p.log_weight).collect();
         normalize_log_weights(&mut log_w);
         let heaviest = (0..log_w.len()).fold(0, |b, i| if log_w[i] > log_w[b] { i } else { b });
-        self.last_decisions = decisions.swap_remove(heaviest);
-        for (p, w) in particles.iter_mut().zip(&log_w) {
+        if let Some(plan) = self.plans.get(heaviest) {
+            self.last_decisions.clone_from(&plan.decisions);
+        }
+        for (p, w) in self.particles.iter_mut().zip(&log_w) {
             p.log_weight = *w;
         }
-        self.particles = particles;
         self.mean_path.push(self.mean_pose(step.time));
         let m = self.particles.len();
         if effective_sample_size(&log_w) < self.config.resample_threshold * m as f64 {
@@ -1032,30 +600,5 @@ impl OnlineSlam for FastSlam {
             poses: self.mean_path.clone(),
             landmarks,
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn cell_keys_are_distinct_and_grow_with_the_distance_from_the_origin() {
-        let mut seen = HashSet::new();
-        for ix in -64..64 {
-            for iy in -64..64 {
-                let key = cell_key(ix, iy);
-                assert!(seen.insert(key), "({ix}, {iy}) repeats key {key}");
-                // |i| <= 64: zigzag < 2^7 per axis, so the key has at most 14 bits.
-                assert!(key < 1 << 14, "({ix}, {iy}) -> {key}");
-            }
-        }
-        let far = i64::from(i32::MAX);
-        let corners = [(far, far), (-far, -far), (far, -far), (-far, far)];
-        let keys: HashSet<u64> = corners.iter().map(|&(x, y)| cell_key(x, y)).collect();
-        assert_eq!(keys.len(), 4);
-        assert_eq!(cell_index(-0.5, 5.0), -1);
-        assert_eq!(cell_index(1e300, 5.0), far);
-        assert_eq!(cell_index(-1e300, 5.0), -far);
     }
 }

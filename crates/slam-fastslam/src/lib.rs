@@ -14,17 +14,25 @@
 //!   map node and path pose stored once.
 
 pub mod checkpoint;
+pub mod config;
 pub mod error;
+mod evidence;
 pub mod filter;
+mod grid;
+pub mod landmark;
+pub mod particle;
 pub mod path;
+mod proposal;
 pub mod resample;
+mod sampling;
 pub mod tree;
 
 pub use checkpoint::{FastSlamCheckpoint, ParticleRecord};
+pub use config::{CandidateSearch, ExistenceModel, FastSlamConfig, Variant};
 pub use error::{FastSlamError, Result};
-pub use filter::{
-    AssociatorFactory, CandidateSearch, ExistenceModel, FastSlam, FastSlamConfig, LandmarkFilter, Particle, Variant,
-};
+pub use filter::FastSlam;
+pub use landmark::LandmarkFilter;
+pub use particle::{AssociatorFactory, Particle};
 pub use path::Path;
 pub use resample::{Resampling, effective_sample_size, log_sum_exp, normalize_log_weights};
 pub use tree::PersistentMap;

@@ -1,0 +1,120 @@
+//! FastSLAM's settings: the variant, the particle count and resampling, where candidate
+//! landmarks are searched, negative evidence and the weight floor.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{FastSlamError, Result};
+use crate::resample::Resampling;
+
+/// Which FastSLAM.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Variant {
+    /// FastSLAM 1.0: proposal = motion model.
+    V1,
+    /// FastSLAM 2.0: proposal includes the current observations.
+    V2,
+}
+
+/// Where a particle looks for the landmarks an observation may belong to.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum CandidateSearch {
+    /// The landmark created for the observation's id (known association). Landmark keys are
+    /// the ids.
+    ById,
+    /// Every landmark in the grid cells within `radius` of the observation's inverse-model
+    /// position; the grid has square cells of side `cell_size` (unknown association).
+    Spatial {
+        /// Search radius, metres.
+        radius: f64,
+        /// Grid cell side, metres.
+        cell_size: f64,
+    },
+}
+
+/// Negative evidence: a landmark inside the sensor's range and field of view that is not
+/// observed loses one count; one that is observed gains one; it is removed below `remove_below`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ExistenceModel {
+    /// Sensor range, metres.
+    pub max_range: f64,
+    /// Half-angle of the field of view, radians (pi for all around).
+    pub half_fov: f64,
+    /// Count of a new landmark.
+    pub initial: i32,
+    /// Removal threshold.
+    pub remove_below: i32,
+}
+
+/// FastSLAM settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FastSlamConfig {
+    /// 1.0 or 2.0.
+    pub variant: Variant,
+    /// Number of particles M.
+    pub particles: usize,
+    /// Resampling scheme.
+    pub resampling: Resampling,
+    /// Resample when the effective sample size falls below `resample_threshold * M`.
+    pub resample_threshold: f64,
+    /// Likelihood `p0` charged to a particle for starting a new landmark.
+    pub new_landmark_likelihood: f64,
+    /// Candidate landmark search.
+    pub candidates: CandidateSearch,
+    /// Negative evidence, if any.
+    pub existence: Option<ExistenceModel>,
+    /// Lower bound on one observation's log-likelihood in the weight, so one outlier
+    /// detection cannot wipe out an otherwise good particle (`None`: no bound).
+    pub min_log_likelihood: Option<f64>,
+    /// Seed of every random draw.
+    pub seed: u64,
+}
+
+impl FastSlamConfig {
+    /// FastSLAM `variant` with `particles` particles, systematic resampling at ESS < M/2,
+    /// known ids, `p0` = [`slam_assoc::named::DEFAULT_P0`] (the `p0` of the `ml` strategy
+    /// built by name), no negative evidence.
+    pub fn new(variant: Variant, particles: usize, seed: u64) -> Self {
+        Self {
+            variant,
+            particles,
+            resampling: Resampling::Systematic,
+            resample_threshold: 0.5,
+            new_landmark_likelihood: slam_assoc::named::DEFAULT_P0,
+            candidates: CandidateSearch::ById,
+            existence: None,
+            min_log_likelihood: None,
+            seed,
+        }
+    }
+
+    pub(crate) fn validate(&self) -> Result<()> {
+        let bad = |name, value, reason| Err(FastSlamError::InvalidConfig { name, value, reason });
+        if self.particles == 0 {
+            return bad("particles", 0.0, "need at least one particle");
+        }
+        if !(0.0..=1.0).contains(&self.resample_threshold) {
+            return bad("resample_threshold", self.resample_threshold, "must be in [0, 1]");
+        }
+        if !(self.new_landmark_likelihood.is_finite() && self.new_landmark_likelihood > 0.0) {
+            return bad(
+                "new_landmark_likelihood",
+                self.new_landmark_likelihood,
+                "must be finite and > 0",
+            );
+        }
+        if let CandidateSearch::Spatial { radius, cell_size } = self.candidates {
+            if !(radius.is_finite() && radius > 0.0) {
+                return bad("radius", radius, "must be finite and > 0");
+            }
+            if !(cell_size.is_finite() && cell_size > 0.0) {
+                return bad("cell_size", cell_size, "must be finite and > 0");
+            }
+        }
+        if let Some(e) = self.existence
+            && !(e.max_range.is_finite() && e.max_range > 0.0)
+        {
+            return bad("max_range", e.max_range, "must be finite and > 0");
+        }
+        Ok(())
+    }
+}

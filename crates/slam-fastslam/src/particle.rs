@@ -1,0 +1,141 @@
+//! A particle (pose, weight, path and map) and the buffers its step is planned in.
+
+use std::sync::Arc;
+
+use nalgebra::{Matrix2, Matrix3, Vector2};
+use slam_assoc::{Association, Associator, Candidate, SharedPoseInnovation};
+use slam_core::Pose2;
+
+use crate::landmark::LandmarkFilter;
+use crate::path::Path;
+use crate::tree::PersistentMap;
+
+/// Builds the association strategy for one particle at one step from a seed (so a sampled
+/// strategy draws from its own stream): `Arc::new(|_| Box::new(KnownIds))`.
+pub type AssociatorFactory = Arc<dyn Fn(u64) -> Box<dyn Associator> + Send + Sync>;
+
+/// One particle.
+#[derive(Debug, Clone)]
+pub struct Particle {
+    /// Current pose sample (2.0: the mean of the pose Gaussian between observations).
+    pub pose: Pose2,
+    /// FastSLAM 2.0: covariance of the motion noise accumulated since the pose was last
+    /// sampled (zero right after a sample, always zero in 1.0). Steps without observations
+    /// propagate the pose Gaussian `(pose, pose_covariance)` instead of sampling, so the
+    /// proposal at the next observation sees all the motion noise since the last one.
+    pub pose_covariance: Matrix3<f64>,
+    /// Normalised log-weight.
+    pub log_weight: f64,
+    /// Landmark filters by key.
+    pub landmarks: PersistentMap<LandmarkFilter>,
+    /// Spatial index: grid cell -> keys of the landmarks whose mean is in it.
+    pub(crate) cells: PersistentMap<Vec<u64>>,
+    /// The path of this particle.
+    pub path: Path,
+    pub(crate) next_key: u64,
+}
+
+/// A pairing's landmark filter and its innovation, for the update and the weight.
+#[derive(Clone, Copy)]
+pub(crate) struct PairedLandmark {
+    /// The landmark filter before this step.
+    pub(crate) filter: LandmarkFilter,
+    /// Innovation `z - h(x, l)` at association time.
+    pub(crate) innovation: Vector2<f64>,
+    /// `H_l Sigma H_l^T + Q` at association time (the 1.0 weight's covariance).
+    pub(crate) covariance: Matrix2<f64>,
+}
+
+/// What a particle decided for one observation at one step, before its map is updated.
+pub(crate) struct Pairing {
+    pub(crate) association: Association,
+    /// The landmark it was paired with, as the map held it at association time.
+    pub(crate) paired: Option<PairedLandmark>,
+}
+
+/// One particle's step, planned from the particle without changing it, and then written
+/// into it. The filter keeps one plan per particle from step to step and only clears its
+/// buffers, so a warm filter does not allocate them again.
+#[derive(Default)]
+pub(crate) struct ParticlePlan {
+    pub(crate) pose: Pose2,
+    pub(crate) pose_covariance: Matrix3<f64>,
+    pub(crate) log_weight: f64,
+    pub(crate) next_key: u64,
+    /// Landmark filters to write, in order (updated or new).
+    pub(crate) writes: Vec<(u64, LandmarkFilter)>,
+    /// Keys of the landmarks observed (negative evidence spares them).
+    pub(crate) seen: Vec<u64>,
+    /// What the particle decided for each observation, with the keys it used or created.
+    pub(crate) decisions: Vec<slam_core::Decision>,
+    /// This step's candidate landmarks, in one order: what the associator sees, the
+    /// joint-covariance terms (`candidates.joint.terms`) and the filters they were
+    /// linearized from.
+    pub(crate) candidates: CandidateSet,
+    /// The association of each observation.
+    pub(crate) pairings: Vec<Pairing>,
+}
+
+/// See [`ParticlePlan::candidates`].
+pub(crate) struct CandidateSet {
+    pub(crate) keys: Vec<u64>,
+    pub(crate) candidates: Vec<Candidate>,
+    pub(crate) joint: SharedPoseInnovation,
+    pub(crate) filters: Vec<LandmarkFilter>,
+}
+
+impl Default for CandidateSet {
+    fn default() -> Self {
+        Self {
+            keys: Vec::new(),
+            candidates: Vec::new(),
+            joint: SharedPoseInnovation {
+                pose_covariance: Matrix3::zeros(),
+                terms: Vec::new(),
+            },
+            filters: Vec::new(),
+        }
+    }
+}
+
+impl CandidateSet {
+    /// Empty every list, keeping their capacity.
+    pub(crate) fn clear(&mut self) {
+        self.keys.clear();
+        self.candidates.clear();
+        self.joint.terms.clear();
+        self.filters.clear();
+    }
+}
+
+impl ParticlePlan {
+    /// Start planning a step of `particle`: its key counter, empty lists.
+    pub(crate) fn reset(&mut self, particle: &Particle) {
+        self.pose = particle.pose;
+        self.pose_covariance = Matrix3::zeros();
+        self.log_weight = 0.0;
+        self.next_key = particle.next_key;
+        self.writes.clear();
+        self.seen.clear();
+        self.decisions.clear();
+        self.candidates.clear();
+        self.pairings.clear();
+    }
+
+    /// Landmark `key` as this plan leaves it so far: its last write, else `before` (the
+    /// filter the step started from), else `particle`'s.
+    pub(crate) fn landmark(
+        &self,
+        particle: &Particle,
+        key: u64,
+        before: Option<LandmarkFilter>,
+    ) -> Option<LandmarkFilter> {
+        self.writes
+            .iter()
+            .rev()
+            .find(|(k, _)| *k == key)
+            .map(|(_, lm)| *lm)
+            .or(before)
+            .or_else(|| particle.landmarks.get(key).copied())
+    }
+}
