@@ -13,6 +13,9 @@ pub struct BackendOptions {
     pub seed: u64,
     /// Number of particles of the FastSLAM back ends.
     pub particles: usize,
+    /// FastSLAM resamples when the effective sample size falls below this fraction of the
+    /// particles; `None`: the variant's default ([`slam::fastslam::Variant::default_resample_threshold`]).
+    pub resample_threshold: Option<f64>,
     /// Re-solve interval of the graph back end, in steps; `None`: [`slam::graph::online::ONLINE_SOLVE_EVERY`]
     /// when association is unknown, a single solve at the end with known ids.
     pub solve_every: Option<usize>,
@@ -24,6 +27,7 @@ impl Default for BackendOptions {
             assoc: None,
             seed: 0,
             particles: DEFAULT_PARTICLES,
+            resample_threshold: None,
             solve_every: None,
         }
     }
@@ -104,6 +108,9 @@ fn fastslam(
     let strategy =
         slam::assoc::Strategy::parse(options.assoc.as_deref().unwrap_or("known")).map_err(|e| e.to_string())?;
     let mut config = FastSlamConfig::new(variant, options.particles, options.seed);
+    if let Some(threshold) = options.resample_threshold {
+        config.resample_threshold = threshold;
+    }
     if strategy != slam::assoc::Strategy::Known {
         config.candidates = CandidateSearch::Spatial {
             radius: SPATIAL_SEARCH.0,

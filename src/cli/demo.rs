@@ -75,6 +75,9 @@ pub fn execute() -> Result<(), String> {
         "ATE: aligned (best SE(2) fit) position RMSE against the true path. NEES: mean pose NEES (3 dof) where the back end gives covariances."
     );
     println!(
+        "time: wall clock of the back end's one run in this process, first step to estimate, per step (graph back ends: the whole run)."
+    );
+    println!(
         "wrote {OUT_DIR}/<backend>/{{estimate.json,estimate.csv,landmarks.csv,estimate.tum,reference.tum,plot.svg}} and {}",
         overlay.display()
     );

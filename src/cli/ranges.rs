@@ -55,6 +55,11 @@ pub fn particles(text: &str) -> Result<usize, String> {
     })
 }
 
+/// A fraction in `[0, 1]` (`slam run --resample-threshold`).
+pub fn fraction(text: &str) -> Result<f64, String> {
+    number_in(text, 0.0, 1.0)
+}
+
 /// `slam outliers --count`: 0 to [`MAX_OUTLIERS`].
 pub fn outlier_count(text: &str) -> Result<usize, String> {
     count_in(text, 0, MAX_OUTLIERS)

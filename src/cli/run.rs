@@ -33,6 +33,10 @@ pub struct Args {
     /// Particles of the FastSLAM back ends.
     #[arg(long, default_value_t = backends::DEFAULT_PARTICLES, value_parser = crate::cli::ranges::particles)]
     pub particles: usize,
+    /// FastSLAM: resample when the effective sample size falls below this fraction of the
+    /// particles, 0 to 1 (default: 0.5 for fastslam1, 0.1 for fastslam2).
+    #[arg(long, value_name = "FRACTION", value_parser = crate::cli::ranges::fraction)]
+    pub resample_threshold: Option<f64>,
     /// Graph back end: re-solve the whole graph every K steps (default: 1000 with an
     /// unknown association, once at the end with known ids).
     #[arg(long, value_name = "K", value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
@@ -72,6 +76,7 @@ fn run(args: &Args, log: &Log) -> Result<Outcome, String> {
         assoc: Some(assoc_of(args, log)),
         seed: args.input.seed,
         particles: args.particles,
+        resample_threshold: args.resample_threshold,
         solve_every: args.solve_every,
     };
     let unknown = options.assoc.as_deref().is_some_and(|a| a != "known");
@@ -132,6 +137,7 @@ fn run_description(args: &Args, assoc: &str) -> serde_json::Value {
         "backend": args.backend,
         "assoc": assoc,
         "particles": args.particles,
+        "resample_threshold": args.resample_threshold,
         "solve_every": args.solve_every,
         "seed": input.seed,
         "scenario": input.scenario,
@@ -295,6 +301,7 @@ mod tests {
             backend: backend.into(),
             assoc: Some(assoc.into()),
             particles: 20,
+            resample_threshold: None,
             solve_every: None,
             input: Input {
                 scenario: Some("loop".into()),

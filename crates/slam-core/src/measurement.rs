@@ -135,11 +135,24 @@ impl MeasurementModel for RangeBearing {
             })
         }
     }
+    /// In closed form with one `sin_cos` of the heading (two with a rotated sensor): with
+    /// `o = R(theta) (a, b)` the sensor's lever arm and `psi = theta + phi` its heading,
+    /// `q = R(psi)^T (l - p - o)`, `dq/dp = -R(psi)^T`, `dq/dl = R(psi)^T` and
+    /// `dq/dtheta = (q_y, -q_x) - R(psi)^T (-o_y, o_x)`; then `z = (|q|, atan2(q_y, q_x))`
+    /// through `dz/dq = [q^T / r; (-q_y, q_x) / r^2]`.
     fn linearize(&self, pose: &Pose2, landmark: &Point2) -> Result<MeasurementLinearization> {
         ensure_inputs_finite(pose, &landmark.coords, "landmark")?;
-        let (sensor, j_sensor_pose, _) = pose.compose_with_jacobians(&self.sensor_offset);
-        let (q, j_q_sensor, j_q_l) = sensor.transform_to_with_jacobians(landmark);
-        let r2 = q.coords.norm_squared();
+        let offset = &self.sensor_offset;
+        let (s, c) = pose.theta.sin_cos();
+        let (ox, oy) = (c * offset.x - s * offset.y, s * offset.x + c * offset.y);
+        let (sp, cp) = if offset.theta == 0.0 {
+            (s, c)
+        } else {
+            (pose.theta + offset.theta).sin_cos()
+        };
+        let (dx, dy) = (landmark.x - pose.x - ox, landmark.y - pose.y - oy);
+        let q = Vector2::new(cp * dx + sp * dy, -sp * dx + cp * dy);
+        let r2 = q.norm_squared();
         let r = r2.sqrt();
         if r < 1e-9 {
             return Err(CoreError::Degenerate {
@@ -150,10 +163,13 @@ impl MeasurementModel for RangeBearing {
             });
         }
         let dz_dq = Matrix2::new(q.x / r, q.y / r, -q.y / r2, q.x / r2);
+        let rt = Matrix2::new(cp, sp, -sp, cp);
+        let dq_dtheta = Vector2::new(q.y, -q.x) - rt * Vector2::new(-oy, ox);
+        let dq_dpose = Matrix2x3::new(-cp, -sp, dq_dtheta[0], sp, -cp, dq_dtheta[1]);
         Ok(MeasurementLinearization {
             z: Vector2::new(r, q.y.atan2(q.x)),
-            jac_pose: dz_dq * j_q_sensor * j_sensor_pose,
-            jac_landmark: dz_dq * j_q_l,
+            jac_pose: dz_dq * dq_dpose,
+            jac_landmark: dz_dq * rt,
         })
     }
     fn inverse(&self, pose: &Pose2, z: &Vector2<f64>) -> Result<InverseMeasurement> {
@@ -341,5 +357,38 @@ impl MeasurementModel for MeasurementModelKind {
     }
     fn check_measurement(&self, z: &Vector2<f64>) -> Result<()> {
         self.as_model().check_measurement(z)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    /// The closed-form range and bearing equal `|q|` and `atan2(q_y, q_x)` of
+    /// `q = (x * sensor_offset)^-1 l` built from the pose operations, for sensors at the
+    /// origin, shifted, and shifted and rotated.
+    #[test]
+    fn the_closed_form_is_the_composed_transform() {
+        let offsets = [
+            Pose2::identity(),
+            Pose2::new(3.78, 0.5, 0.0),
+            Pose2::new(-0.2, 0.1, 1.2),
+        ];
+        let poses = [
+            Pose2::new(0.0, 0.0, 0.0),
+            Pose2::new(1.5, -2.0, 2.9),
+            Pose2::new(-7.0, 3.0, -1.1),
+        ];
+        let landmark = Point2::new(4.0, 1.0);
+        for offset in offsets {
+            let model = RangeBearing::with_offset(0.1, 0.01, offset).unwrap();
+            for pose in &poses {
+                let q = pose.compose(&offset).transform_to(&landmark);
+                let z = model.linearize(pose, &landmark).unwrap().z;
+                assert!((z[0] - q.coords.norm()).abs() < 1e-12, "{offset:?} {pose:?}");
+                assert!(wrap_angle(z[1] - q.y.atan2(q.x)).abs() < 1e-12, "{offset:?} {pose:?}");
+            }
+        }
     }
 }

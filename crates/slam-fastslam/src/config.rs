@@ -15,6 +15,27 @@ pub enum Variant {
     V2,
 }
 
+impl Variant {
+    /// The fraction of the particle count below which the effective sample size
+    /// `N_eff = 1 / sum w_i^2` triggers resampling (Liu & Chen, JASA 1998): 0.5 for 1.0, 0.1
+    /// for 2.0. 1.0 samples blind of the observations, so an observation leaves few
+    /// particles with weight and they must be copied to stay where the posterior is. 2.0's
+    /// proposal already samples there and its weights stay even (Grisetti, Stachniss &
+    /// Burgard, T-RO 2007, section IV, on the improved proposal); each resampling then only
+    /// drops distinct paths, which a particle filter for SLAM cannot recreate and needs at
+    /// the next loop closure. 2.0's value was chosen on simulation, the median ATE over
+    /// seeds of `loop` and `city` with 20 and 100 particles
+    /// (`examples/resample_threshold_sweep.rs`); 1.0 keeps the customary M/2, which the
+    /// same sweep does not improve on at both particle counts. A threshold below `1 / M`
+    /// never triggers: `N_eff >= 1`.
+    pub fn default_resample_threshold(self) -> f64 {
+        match self {
+            Variant::V1 => 0.5,
+            Variant::V2 => 0.1,
+        }
+    }
+}
+
 /// Where a particle looks for the landmarks an observation may belong to.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum CandidateSearch {
@@ -70,15 +91,15 @@ pub struct FastSlamConfig {
 }
 
 impl FastSlamConfig {
-    /// FastSLAM `variant` with `particles` particles, systematic resampling at ESS < M/2,
-    /// known ids, `p0` = [`slam_assoc::named::DEFAULT_P0`] (the `p0` of the `ml` strategy
+    /// FastSLAM `variant` with `particles` particles, systematic resampling when the ESS
+    /// falls below [`Variant::default_resample_threshold`] `* M`, known ids, `p0` = [`slam_assoc::named::DEFAULT_P0`] (the `p0` of the `ml` strategy
     /// built by name), no negative evidence.
     pub fn new(variant: Variant, particles: usize, seed: u64) -> Self {
         Self {
             variant,
             particles,
             resampling: Resampling::Systematic,
-            resample_threshold: 0.5,
+            resample_threshold: variant.default_resample_threshold(),
             new_landmark_likelihood: slam_assoc::named::DEFAULT_P0,
             candidates: CandidateSearch::ById,
             existence: None,

@@ -51,7 +51,7 @@ use slam_core::{
 use crate::config::{CandidateSearch, FastSlamConfig, Variant};
 use crate::error::{FastSlamError, Result};
 use crate::grid::{add_to_cell, cell_of, query_cells, remove_from_cell};
-use crate::landmark::{LandmarkFilter, initial_landmark, log_normal2, symmetrize2, updated_landmark};
+use crate::landmark::{LandmarkFilter, initial_landmark, kalman_update, log_normal2, symmetrize2, updated_landmark};
 use crate::particle::{AssociatorFactory, CandidateSet, PairedLandmark, Pairing, Particle, ParticlePlan};
 use crate::path::Path;
 use crate::resample::{effective_sample_size, normalize_log_weights};
@@ -86,15 +86,23 @@ impl std::fmt::Debug for FastSlam {
     }
 }
 
-/// Run `f` on every item of `items` with its index, in chunks of about `len / threads` on
-/// rayon's pool (one task per thread, no per-item scheduling), or on the calling thread
-/// when the pool has one thread. Stops at the first error.
-fn for_each_particle<T: Send>(items: &mut [T], f: impl Fn(usize, &mut T) -> Result<()> + Sync + Send) -> Result<()> {
-    let threads = rayon::current_num_threads();
-    if threads <= 1 {
+/// Particle-observation pairs (`M * (1 + observations)`) a step must have before its
+/// particles are planned on rayon's pool: below it, handing the step to the pool and back
+/// costs more than the second thread saves (README, "FastSLAM speed").
+pub const PARALLEL_MIN_WORK: usize = 2048;
+
+/// Run `f` on every item of `items` with its index: on rayon's pool in chunks of about
+/// `len / threads` (one task per thread, no per-item scheduling) when `parallel`, else on
+/// the calling thread. Stops at the first error.
+fn for_each_particle<T: Send>(
+    items: &mut [T],
+    parallel: bool,
+    f: impl Fn(usize, &mut T) -> Result<()> + Sync + Send,
+) -> Result<()> {
+    if !parallel {
         return items.iter_mut().enumerate().try_for_each(|(i, t)| f(i, t));
     }
-    let chunk = items.len().div_ceil(threads).max(1);
+    let chunk = items.len().div_ceil(rayon::current_num_threads()).max(1);
     items
         .par_iter_mut()
         .enumerate()
@@ -257,6 +265,7 @@ impl FastSlam {
                 independent,
             });
             set.filters.push(*lm);
+            set.jac_landmarks.push(lin.jac_landmark);
         }
         // Without a control the pose is known: the joint covariance is block-diagonal.
         set.joint.pose_covariance = joint_pose_noise.unwrap_or_else(Matrix3::zeros);
@@ -300,6 +309,7 @@ impl FastSlam {
                                 filter: set.filters[i],
                                 innovation: self.measurement.innovation(&o.z, &set.candidates[i].predicted),
                                 covariance: symmetrize2(&set.joint.terms[i].independent),
+                                jac_landmark: set.jac_landmarks[i],
                             })
                     }
                     _ => None,
@@ -385,8 +395,24 @@ impl FastSlam {
                         log_w += self.floored(log_normal2(&p.innovation, &p.covariance)?);
                     }
                     let key = key as u64;
-                    if let Some(lm) = plan.landmark(old, key, paired.map(|p| p.filter)) {
-                        let updated = updated_landmark(&self.measurement, &pose, key, &lm, &o.z)?;
+                    let written = plan.writes.iter().any(|(k, _)| *k == key);
+                    let updated = match paired {
+                        // 1.0 updates at the pose it associated at: a landmark not yet
+                        // updated this step reuses that linearization.
+                        Some(p) if proposal_log_w.is_none() && !written => Some(kalman_update(
+                            &p.filter,
+                            key,
+                            &p.jac_landmark,
+                            &p.covariance,
+                            &p.innovation,
+                            &self.measurement.noise(),
+                        )?),
+                        _ => match plan.landmark(old, key, paired.map(|p| p.filter)) {
+                            Some(lm) => Some(updated_landmark(&self.measurement, &pose, key, &lm, &o.z)?),
+                            None => None,
+                        },
+                    };
+                    if let Some(updated) = updated {
                         plan.writes.push((key, updated));
                     }
                     plan.seen.push(key);
@@ -488,8 +514,8 @@ impl FastSlam {
     }
 
     /// Plan every particle's step, then (only when every plan succeeded) write them all.
-    /// With more than one thread both passes run in one region of rayon's pool, so a step
-    /// hands work to the pool once.
+    /// On the pool (more than one thread and at least [`PARALLEL_MIN_WORK`]), both passes
+    /// run in one region of it, so a step hands work to the pool once.
     fn plan_and_apply(&mut self, step: &Step) -> Result<()> {
         let noise = step
             .control
@@ -497,19 +523,23 @@ impl FastSlam {
             .transpose()?;
         let mut plans = std::mem::take(&mut self.plans);
         plans.resize_with(self.particles.len(), ParticlePlan::default);
+        let work = self.particles.len().saturating_mul(1 + step.observations.len());
+        let parallel = rayon::current_num_threads() > 1 && work >= PARALLEL_MIN_WORK;
         let run = |filter: &mut FastSlam, plans: &mut Vec<ParticlePlan>| -> Result<()> {
             let this = &*filter;
-            for_each_particle(plans, |i, plan| this.plan_particle(i, step, noise.as_ref(), plan))?;
+            for_each_particle(plans, parallel, |i, plan| {
+                this.plan_particle(i, step, noise.as_ref(), plan)
+            })?;
             let mut particles = std::mem::take(&mut filter.particles);
             let (this, plans) = (&*filter, &*plans);
-            let applied = for_each_particle(&mut particles, |i, p| {
+            let applied = for_each_particle(&mut particles, parallel, |i, p| {
                 this.apply_plan(p, &plans[i], step.time);
                 Ok(())
             });
             filter.particles = particles;
             applied
         };
-        let result = if rayon::current_num_threads() > 1 {
+        let result = if parallel {
             rayon::scope(|_| run(self, &mut plans))
         } else {
             run(self, &mut plans)

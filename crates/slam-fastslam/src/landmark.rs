@@ -54,13 +54,26 @@ pub(crate) fn updated_landmark(
     let h = lin.jac_landmark;
     let q = measurement.noise();
     let s = symmetrize2(&(h * lm.covariance * h.transpose() + q));
+    kalman_update(lm, key, &h, &s, &measurement.innovation(z, &lin.z), &q)
+}
+
+/// [`updated_landmark`] from a linearization already made at the same pose and landmark
+/// mean: the Jacobian `h = dh/dl`, the innovation covariance `s = H Sigma H^T + Q`
+/// (symmetrized) and the innovation `nu`.
+pub(crate) fn kalman_update(
+    lm: &LandmarkFilter,
+    key: u64,
+    h: &Matrix2<f64>,
+    s: &Matrix2<f64>,
+    nu: &Vector2<f64>,
+    q: &Matrix2<f64>,
+) -> Result<LandmarkFilter> {
     let s_inv = s.try_inverse().ok_or_else(|| {
         FastSlamError::Core(slam_core::CoreError::NotPositiveDefinite {
             what: format!("innovation covariance of landmark {key}"),
         })
     })?;
     let k = lm.covariance * h.transpose() * s_inv;
-    let nu = measurement.innovation(z, &lin.z);
     let i_kh = Matrix2::identity() - k * h;
     Ok(LandmarkFilter {
         mean: lm.mean + k * nu,

@@ -30,7 +30,7 @@ pub mod tree;
 pub use checkpoint::{FastSlamCheckpoint, ParticleRecord};
 pub use config::{CandidateSearch, ExistenceModel, FastSlamConfig, Variant};
 pub use error::{FastSlamError, Result};
-pub use filter::FastSlam;
+pub use filter::{FastSlam, PARALLEL_MIN_WORK};
 pub use landmark::LandmarkFilter;
 pub use particle::{AssociatorFactory, Particle};
 pub use path::Path;

@@ -44,6 +44,8 @@ pub(crate) struct PairedLandmark {
     pub(crate) innovation: Vector2<f64>,
     /// `H_l Sigma H_l^T + Q` at association time (the 1.0 weight's covariance).
     pub(crate) covariance: Matrix2<f64>,
+    /// `H_l = dh/dl` at association time.
+    pub(crate) jac_landmark: Matrix2<f64>,
 }
 
 /// What a particle decided for one observation at one step, before its map is updated.
@@ -82,6 +84,8 @@ pub(crate) struct CandidateSet {
     pub(crate) candidates: Vec<Candidate>,
     pub(crate) joint: SharedPoseInnovation,
     pub(crate) filters: Vec<LandmarkFilter>,
+    /// `H_l` of each candidate.
+    pub(crate) jac_landmarks: Vec<Matrix2<f64>>,
 }
 
 impl Default for CandidateSet {
@@ -94,6 +98,7 @@ impl Default for CandidateSet {
                 terms: Vec::new(),
             },
             filters: Vec::new(),
+            jac_landmarks: Vec::new(),
         }
     }
 }
@@ -105,6 +110,7 @@ impl CandidateSet {
         self.candidates.clear();
         self.joint.terms.clear();
         self.filters.clear();
+        self.jac_landmarks.clear();
     }
 }
 

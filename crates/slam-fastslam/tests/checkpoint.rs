@@ -95,7 +95,10 @@ fn spatial(mut config: FastSlamConfig) -> FastSlamConfig {
 #[test]
 fn fastslam2_with_maximum_likelihood_and_resampling_resumes_bit_identically() {
     let log = loop_log(4, Some(300), false).unwrap();
-    assert_resume_is_lossless(&log, spatial(FastSlamConfig::new(Variant::V2, 20, 2)), "ml", 137);
+    // Resampling at ESS < M/2, so that it happens on both sides of the stop.
+    let mut config = spatial(FastSlamConfig::new(Variant::V2, 20, 2));
+    config.resample_threshold = 0.5;
+    assert_resume_is_lossless(&log, config, "ml", 137);
 }
 
 #[test]
