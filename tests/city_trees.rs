@@ -8,6 +8,8 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic
 
+mod common;
+
 use std::sync::Arc;
 
 use slam::assoc::KnownIds;
@@ -17,18 +19,6 @@ use slam::fastslam::{AssociatorFactory, FastSlam, FastSlamConfig, Variant};
 use slam::sim::datasets::DatasetKind;
 use slam::sim::evaluate;
 use slam::sim::metrics::median;
-
-/// The City Trees log, or `None` (with the reason printed) without the data.
-fn city_trees() -> Option<Log> {
-    let kind = DatasetKind::CityTrees;
-    match slam::core::datasets::dataset_path(kind.default_folder()) {
-        Ok(dir) => Some(kind.load(&dir).unwrap()),
-        Err(reason) => {
-            println!("skipping: {reason}");
-            None
-        }
-    }
-}
 
 /// Median aligned ATE and median landmark RMSE over seeds 0-9, 100 particles.
 fn fastslam_medians(log: &Log, variant: Variant) -> (f64, f64) {
@@ -53,7 +43,9 @@ fn ekf_ate(log: &Log) -> f64 {
 
 #[test]
 fn fastslam2_holds_city_trees_within_1_5x_of_the_ekf_with_a_map_below_two_metres() {
-    let Some(log) = city_trees() else { return };
+    let Some(log) = common::dataset(DatasetKind::CityTrees) else {
+        return;
+    };
     let ((ate, map), ekf) = (fastslam_medians(&log, Variant::V2), ekf_ate(&log));
     println!(
         "FastSLAM 2.0: median ATE {ate:.3} m ({:.2}x the EKF's {ekf:.3} m), median landmark RMSE {map:.3} m",
@@ -70,7 +62,9 @@ fn fastslam2_holds_city_trees_within_1_5x_of_the_ekf_with_a_map_below_two_metres
 
 #[test]
 fn expected_failure_fastslam1_is_not_yet_within_three_times_the_ekf() {
-    let Some(log) = city_trees() else { return };
+    let Some(log) = common::dataset(DatasetKind::CityTrees) else {
+        return;
+    };
     let ((ate, map), ekf) = (fastslam_medians(&log, Variant::V1), ekf_ate(&log));
     println!("FastSLAM 1.0: median ATE {ate:.3} m against the EKF's {ekf:.3} m, median landmark RMSE {map:.3} m");
     // Measured 33.5 m: worse than dead reckoning (28.5 m). When this assertion fails, 1.0

@@ -9,8 +9,10 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic
 
+mod common;
+
 use slam::assoc::by_name;
-use slam::core::{Log, OnlineSlam, run_log};
+use slam::core::{OnlineSlam, run_log};
 use slam::ekf::EkfConfig;
 use slam::fastslam::{AssociatorFactory, CandidateSearch, FastSlam, FastSlamConfig, Variant};
 use slam::graph::online::{Gating, GraphSlam, GraphSlamConfig, ONLINE_SOLVE_EVERY};
@@ -18,22 +20,12 @@ use slam::sim::datasets::DatasetKind;
 use slam::sim::evaluate;
 use slam::smoothing::EkfAssociatedGraph;
 
-/// The raw Victoria Park log, or `None` (with the reason printed) without the data.
-fn victoria_park() -> Option<Log> {
-    let kind = DatasetKind::VictoriaPark;
-    match slam::core::datasets::dataset_path(kind.default_folder()) {
-        Ok(dir) => Some(kind.load(&dir).unwrap()),
-        Err(reason) => {
-            println!("skipping: {reason}");
-            None
-        }
-    }
-}
-
 #[test]
 #[ignore = "minutes in release; run with --include-ignored"]
 fn expected_failure_the_graph_front_end_is_not_yet_below_five_metres() {
-    let Some(log) = victoria_park() else { return };
+    let Some(log) = common::dataset(DatasetKind::VictoriaPark) else {
+        return;
+    };
     let config = GraphSlamConfig {
         solve_every: Some(ONLINE_SOLVE_EVERY),
         solve_on_loop_closure: true,
@@ -63,7 +55,9 @@ fn expected_failure_the_graph_front_end_is_not_yet_below_five_metres() {
 #[test]
 #[ignore = "about half a minute in release; run with --include-ignored"]
 fn victoria_park_smoothed_on_ekf_associations_is_below_five_metres() {
-    let Some(log) = victoria_park() else { return };
+    let Some(log) = common::dataset(DatasetKind::VictoriaPark) else {
+        return;
+    };
     let started = std::time::Instant::now();
     let mut combined = EkfAssociatedGraph::for_log(
         &log,
@@ -92,7 +86,9 @@ fn victoria_park_smoothed_on_ekf_associations_is_below_five_metres() {
 fn fastslam_with_maximum_likelihood_is_below_five_metres_on_every_seed() {
     // Seed 0 is the README's row; the seed changes every particle's draws, so each of
     // seeds 0-4 must hold the bound on its own.
-    let Some(log) = victoria_park() else { return };
+    let Some(log) = common::dataset(DatasetKind::VictoriaPark) else {
+        return;
+    };
     for variant in [Variant::V1, Variant::V2] {
         let mut errors = Vec::new();
         for seed in 0..5 {
