@@ -510,6 +510,10 @@ impl slam::assoc::Associator for IdAudit {
         self.inner.name()
     }
 
+    fn uses_joint_innovation(&self) -> bool {
+        self.inner.uses_joint_innovation()
+    }
+
     fn associate(
         &mut self,
         problem: &slam::assoc::AssociationProblem<'_>,

@@ -120,6 +120,10 @@ impl Associator for Jcbb {
         "jcbb"
     }
 
+    fn uses_joint_innovation(&self) -> bool {
+        true
+    }
+
     fn associate(&mut self, problem: &AssociationProblem<'_>) -> Result<Vec<Association>> {
         let d = problem.distances()?;
         let n = problem.observations.len();

@@ -85,6 +85,13 @@ pub trait Associator: Send {
     /// landmark when the strategy allows it (NN, Mahalanobis, ML do; GNN and JCBB never do).
     fn associate(&mut self, problem: &AssociationProblem<'_>) -> Result<Vec<Association>>;
 
+    /// Whether the strategy tests pairings jointly, through [`AssociationProblem::joint`]
+    /// (JCBB, Neira & Tardos 2001). A back end may leave the joint covariance's shared pose
+    /// term at zero for a strategy that does not, and skip computing it.
+    fn uses_joint_innovation(&self) -> bool {
+        false
+    }
+
     /// The strategy's mutable state (what rebuilding it by name does not restore), for a
     /// back end's checkpoint. Stateless strategies keep the default.
     fn state(&self) -> AssociatorState {

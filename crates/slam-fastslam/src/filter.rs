@@ -42,7 +42,7 @@ use nalgebra::Matrix3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
-use slam_assoc::{Association, AssociationProblem, Candidate, SharedPoseTerm};
+use slam_assoc::{Association, AssociationProblem, Associator, Candidate, SharedPoseTerm};
 use slam_core::{
     ControlNoise, Estimate, EstimatedLandmark, EstimatedPose, LandmarkId, Log, MeasurementModel, MeasurementModelKind,
     MotionModel, MotionModelKind, Observation, OnlineSlam, Pose2, Step,
@@ -278,19 +278,19 @@ impl FastSlam {
     /// gate and weight use `H_l Sigma H_l^T + Q` (Thrun et al., *Probabilistic Robotics*,
     /// table 13.2), but a sample off by the motion noise shifts every innovation of the step
     /// together, and a joint test blind to that rejects hypotheses the individual gates
-    /// accept.
+    /// accept. (1.0 computes `R` only for a strategy that
+    /// [uses it](slam_assoc::Associator::uses_joint_innovation).)
     fn decide(
         &self,
         particle: &Particle,
         pose: &Pose2,
         observations: &[Observation],
         (pose_noise, joint_pose_noise): (Option<&Matrix3<f64>>, Option<Matrix3<f64>>),
-        seed: u64,
+        associator: &mut dyn Associator,
         plan: &mut ParticlePlan,
     ) -> Result<()> {
         let set = &mut plan.candidates;
         self.candidates_for(particle, pose, observations, pose_noise, joint_pose_noise, set);
-        let mut associator = (self.associator)(seed);
         let problem = AssociationProblem {
             observations,
             candidates: &set.candidates,
@@ -340,6 +340,8 @@ impl FastSlam {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let old = &self.particles[index];
         plan.reset(old);
+        // The strategy draws from its own stream (a sampled one), not from `rng`.
+        let mut associator = (self.associator)(splitmix64(seed));
         let observations = &step.observations;
         // The 2.0 proposal weighs the associated observations itself (`proposal_log_w`).
         let pending = old.pose_covariance.iter().any(|v| *v != 0.0);
@@ -365,7 +367,7 @@ impl FastSlam {
                     Some(0.0)
                 } else {
                     let noise = (Some(&sigma), Some(sigma));
-                    self.decide(old, &predicted, observations, noise, splitmix64(seed), plan)?;
+                    self.decide(old, &predicted, observations, noise, associator.as_mut(), plan)?;
                     let (pose, log_w) =
                         self.sample_proposal(&predicted, &sigma, observations, &plan.pairings, &mut rng)?;
                     plan.pose = pose;
@@ -376,11 +378,20 @@ impl FastSlam {
                 let mut motion_noise = None;
                 if let Some(noise) = noise {
                     plan.pose = self.motion.predict(&old.pose, &noise.sample(&mut rng))?;
-                    let lin = self.motion.linearize(&old.pose, noise.control())?;
-                    motion_noise = Some(noise.state_noise(&lin));
+                    if associator.uses_joint_innovation() {
+                        let lin = self.motion.linearize(&old.pose, noise.control())?;
+                        motion_noise = Some(noise.state_noise(&lin));
+                    }
                 }
                 let pose = plan.pose;
-                self.decide(old, &pose, observations, (None, motion_noise), splitmix64(seed), plan)?;
+                self.decide(
+                    old,
+                    &pose,
+                    observations,
+                    (None, motion_noise),
+                    associator.as_mut(),
+                    plan,
+                )?;
                 None
             }
         };
