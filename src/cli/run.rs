@@ -234,16 +234,16 @@ fn run_steps(
     } else {
         indicatif::ProgressBar::hidden()
     };
-    for (i, step) in log.steps.iter().enumerate() {
-        slam.dyn_step(step)
-            .map_err(|e| format!("{}: step {i} (t = {}): {e}", slam.dyn_name(), step.time))?;
+    let estimate = slam::core::run_log_with(slam, log, |i, slam| {
         after(i, slam)?;
         if i % 1024 == 0 {
             bar.set_position(i as u64);
         }
-    }
+        Ok(())
+    })
+    .map_err(|e| e.to_string())?;
     bar.finish_and_clear();
-    Ok(slam.dyn_estimate())
+    Ok(estimate)
 }
 
 fn summary_json(

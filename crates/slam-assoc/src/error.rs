@@ -54,6 +54,14 @@ pub enum AssocError {
         /// The kind of state offered.
         state: &'static str,
     },
+    /// A back end was resumed with another strategy than the one its state was saved with.
+    #[error("saved with association `{saved}`, resumed with `{given}`")]
+    ResumedWithOther {
+        /// The strategy the state was saved with.
+        saved: String,
+        /// The strategy given to resume.
+        given: &'static str,
+    },
     /// No strategy has this name.
     #[error("unknown association strategy `{name}` (known: {known})")]
     UnknownStrategy {

@@ -50,6 +50,6 @@ pub use named::{STRATEGIES, Strategy, by_name};
 pub use nearest::NearestNeighbor;
 pub use problem::{
     Association, AssociationProblem, Associator, AssociatorState, Candidate, JointInnovation, MEASUREMENT_DIM, Pairing,
-    PairwiseDistances,
+    PairwiseDistances, check_resumed_strategy, restore_associator,
 };
 pub use shared_pose::{SharedPoseInnovation, SharedPoseTerm};

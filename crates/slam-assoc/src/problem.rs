@@ -137,6 +137,26 @@ impl AssociatorState {
     }
 }
 
+/// Check that `associator`, rebuilt by name for a resumed back end, is the strategy its
+/// checkpoint was saved with (`saved_name`).
+pub fn check_resumed_strategy(associator: &dyn Associator, saved_name: &str) -> Result<()> {
+    if associator.name() == saved_name {
+        Ok(())
+    } else {
+        Err(AssocError::ResumedWithOther {
+            saved: saved_name.to_string(),
+            given: associator.name(),
+        })
+    }
+}
+
+/// [`check_resumed_strategy`], then put back the strategy's saved `state`: what every back
+/// end's `Checkpoint::restore` does with the associator it is handed.
+pub fn restore_associator(associator: &mut dyn Associator, saved_name: &str, state: &AssociatorState) -> Result<()> {
+    check_resumed_strategy(associator, saved_name)?;
+    associator.restore_state(state)
+}
+
 /// Squared Mahalanobis distances of every observation to every candidate, with the
 /// innovations that produced them (row-major, observation-major).
 #[derive(Debug, Clone)]

@@ -39,7 +39,7 @@ impl JointInnovation for SharedPoseInnovation {
                 let tb = &self.terms[pb.candidate];
                 let mut block = pose_a * tb.jac_pose.transpose();
                 if a == b {
-                    block = 0.5 * (block + block.transpose()) + ta.independent;
+                    block = slam_core::symmetrize(&block) + ta.independent;
                 }
                 s.fixed_view_mut::<2, 2>(2 * a, 2 * b).copy_from(&block);
                 s.fixed_view_mut::<2, 2>(2 * b, 2 * a).copy_from(&block.transpose());

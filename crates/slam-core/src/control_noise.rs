@@ -124,8 +124,7 @@ impl ControlNoise {
     /// [`MotionModel::state_noise`] at the pose `lin` was linearized at.
     pub fn state_noise(&self, lin: &MotionLinearization) -> Matrix3<f64> {
         let v = Matrix3::from_fn(|i, j| if j < self.dim { lin.jac_control[(i, j)] } else { 0.0 });
-        let r = v * self.covariance * v.transpose();
-        Matrix3::from_fn(|i, j| 0.5 * (r[(i, j)] + r[(j, i)]))
+        crate::gaussian::symmetrize(&(v * self.covariance * v.transpose()))
     }
 }
 

@@ -1,6 +1,7 @@
 //! Multivariate Gaussians with checked covariances.
 
-use nalgebra::{Cholesky, DMatrix, DVector, Dyn, SMatrix};
+use nalgebra::allocator::Allocator;
+use nalgebra::{Cholesky, DMatrix, DVector, DefaultAllocator, Dim, Dyn, OMatrix, SMatrix};
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
@@ -9,6 +10,16 @@ use crate::error::{CoreError, Result, ensure_finite};
 
 /// Relative tolerance of the symmetry check: `|A_ij - A_ji| <= tol * max(1, max |A|)`.
 pub const SYMMETRY_TOLERANCE: f64 = 1e-9;
+
+/// The symmetric part `(M + M^T) / 2` of a square matrix. A covariance propagated as
+/// `A P A^T + Q` or updated in Joseph form drifts from symmetry by rounding; every back
+/// end symmetrizes with this one function (fixed-size and heap matrices alike).
+pub fn symmetrize<D: Dim>(m: &OMatrix<f64, D, D>) -> OMatrix<f64, D, D>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    (m + m.transpose()) * 0.5
+}
 
 /// Check that `m` is a valid covariance (finite, symmetric, positive definite) and return
 /// its Cholesky factor. `what` names the matrix in the error.

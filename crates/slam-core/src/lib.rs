@@ -46,7 +46,7 @@ pub use data::{
     Observation, ReferencePose, Step,
 };
 pub use error::{CoreError, Result};
-pub use gaussian::Gaussian;
+pub use gaussian::{Gaussian, symmetrize};
 pub use measurement::{
     InverseMeasurement, MeasurementLinearization, MeasurementModel, MeasurementModelKind, RangeBearing,
     RobotFrameOffset, WorldOffset,
@@ -55,6 +55,6 @@ pub use motion::{
     AckermannMotion, MotionLinearization, MotionModel, MotionModelKind, OdometryIncrement, RotTransRotOdometry,
     VelocityMotion, WorldTranslation,
 };
-pub use online::{BoxError, Checkpoint, Decision, DynCheckpoint, DynOnlineSlam, OnlineSlam, run_log};
+pub use online::{BoxError, Checkpoint, Decision, DynCheckpoint, DynOnlineSlam, OnlineSlam, run_log, run_log_with};
 pub use pose::{Point2, Pose2};
 pub use pose3::{Point3, Pose3};

@@ -64,7 +64,8 @@ pub trait MotionModel: std::fmt::Debug + Send + Sync {
         let lin = self.linearize(pose, control)?;
         let m = self.control_covariance(control)?;
         let r = &lin.jac_control * m * lin.jac_control.transpose();
-        Ok(Matrix3::from_fn(|i, j| 0.5 * (r[(i, j)] + r[(j, i)])))
+        let r = crate::gaussian::symmetrize(&r);
+        Ok(Matrix3::from_fn(|i, j| r[(i, j)]))
     }
 }
 

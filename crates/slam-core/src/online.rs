@@ -76,9 +76,20 @@ impl<T: OnlineSlam> DynOnlineSlam for T {
 /// Run every step of `log` through `slam` and return the final estimate. The first
 /// failing step stops the run; the error says which step it was.
 pub fn run_log<S: DynOnlineSlam + ?Sized>(slam: &mut S, log: &Log) -> Result<Estimate, BoxError> {
+    run_log_with(slam, log, |_, _| Ok(()))
+}
+
+/// [`run_log`], calling `after(i, slam)` once step `i` is done (a progress bar, a decision
+/// log, a checkpoint every k steps); an error from `after` stops the run.
+pub fn run_log_with<S, F>(slam: &mut S, log: &Log, mut after: F) -> Result<Estimate, BoxError>
+where
+    S: DynOnlineSlam + ?Sized,
+    F: FnMut(usize, &S) -> Result<(), BoxError>,
+{
     for (i, step) in log.steps.iter().enumerate() {
         slam.dyn_step(step)
             .map_err(|e| -> BoxError { format!("{}: step {i} (t = {}): {e}", slam.dyn_name(), step.time).into() })?;
+        after(i, slam)?;
     }
     Ok(slam.dyn_estimate())
 }

@@ -166,15 +166,7 @@ impl Checkpoint for EkfSlam {
 
     fn restore(saved: EkfCheckpoint, mut associator: Box<dyn Associator>) -> Result<Self> {
         saved.check()?;
-        if associator.name() != saved.associator {
-            return Err(state_error(format!(
-                "saved with association `{}`, resumed with `{}`",
-                saved.associator,
-                associator.name()
-            )));
-        }
-        associator
-            .restore_state(&saved.associator_state)
+        slam_assoc::restore_associator(associator.as_mut(), &saved.associator, &saved.associator_state)
             .map_err(|e| state_error(e.to_string()))?;
         let cov = covariance_from(&saved.covariance)?;
         Ok(EkfSlam {

@@ -680,7 +680,7 @@ fn sequential_update(
         + hl * pxl.transpose() * hx.transpose()
         + hl * st.cov.block::<2, 2>(l, l) * hl.transpose()
         + noise;
-    let s = (s + s.transpose()) * 0.5;
+    let s = slam_core::symmetrize(&s);
     let chol = nalgebra::Cholesky::new(s)?;
     let nu = model.innovation(z, &lin.z);
     let nis = nu.dot(&chol.solve(&nu));

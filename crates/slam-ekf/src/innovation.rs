@@ -65,8 +65,7 @@ impl PredictedBlocks<'_> {
 
     /// The innovation covariance of one candidate, symmetrized.
     pub fn individual(&self, c: usize) -> Matrix2<f64> {
-        let s = self.block(c, c, true);
-        (s + s.transpose()) * 0.5
+        slam_core::symmetrize(&self.block(c, c, true))
     }
 
     /// The joint innovation covariance of `pairings`, exactly symmetric.
@@ -77,7 +76,7 @@ impl PredictedBlocks<'_> {
             for (j, pb) in pairings.iter().enumerate().skip(i) {
                 let mut block = self.block(pa.candidate, pb.candidate, pa.observation == pb.observation);
                 if i == j {
-                    block = (block + block.transpose()) * 0.5;
+                    block = slam_core::symmetrize(&block);
                 }
                 s.fixed_view_mut::<2, 2>(2 * i, 2 * j).copy_from(&block);
                 s.fixed_view_mut::<2, 2>(2 * j, 2 * i).copy_from(&block.transpose());

@@ -70,7 +70,7 @@ pub(crate) fn predict(
         None => lin.jac_pose,
     };
     let p = g * cov.block::<3, 3>(0, 0) * g.transpose() + Matrix3::from_fn(|i, j| q[(i, j)]);
-    let pxx = (p + p.transpose()) * 0.5;
+    let pxx = slam_core::symmetrize(&p);
     let m = cov.dim() - 3;
     let mut cross = vec![0.0; 3 * m];
     let rows = [&cov.row(0)[3..], &cov.row(1)[3..], &cov.row(2)[3..]];

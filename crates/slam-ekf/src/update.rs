@@ -149,7 +149,7 @@ pub(crate) fn augment(
     }
     let gz = landmark.jac_measurement;
     let pll = gx * cov.block::<3, 3>(0, 0) * gx.transpose() + gz * noise * gz.transpose();
-    let pll = (pll + pll.transpose()) * 0.5;
+    let pll = slam_core::symmetrize(&pll);
     for r in 0..2 {
         for c in 0..2 {
             cov.set(n + r, n + c, pll[(r, c)]);

@@ -129,13 +129,9 @@ impl Checkpoint for FastSlam {
         saved.config.validate()?;
         saved.motion.validate()?;
         saved.measurement.validate()?;
-        let built = strategy_name(&associator);
-        if built != saved.associator {
-            return Err(malformed_state(
-                "state",
-                format!("saved with association `{}`, resumed with `{built}`", saved.associator),
-            ));
-        }
+        // Each particle rebuilds its strategy every step, so only the name is saved.
+        slam_assoc::check_resumed_strategy(associator(0).as_ref(), &saved.associator)
+            .map_err(|e| malformed_state("state", e.to_string()))?;
         if saved.particles.len() != saved.config.particles || saved.mean_path.is_empty() {
             return Err(malformed_state(
                 "state",

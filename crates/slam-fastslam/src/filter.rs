@@ -45,13 +45,13 @@ use rayon::prelude::*;
 use slam_assoc::{Association, AssociationProblem, Associator, Candidate, SharedPoseTerm};
 use slam_core::{
     ControlNoise, Estimate, EstimatedLandmark, EstimatedPose, LandmarkId, Log, MeasurementModel, MeasurementModelKind,
-    MotionModel, MotionModelKind, Observation, OnlineSlam, Pose2, Step,
+    MotionModel, MotionModelKind, Observation, OnlineSlam, Pose2, Step, symmetrize,
 };
 
 use crate::config::{CandidateSearch, FastSlamConfig, Variant};
 use crate::error::{FastSlamError, Result};
 use crate::grid::{add_to_cell, cell_of, query_cells, remove_from_cell};
-use crate::landmark::{LandmarkFilter, initial_landmark, kalman_update, log_normal2, symmetrize2, updated_landmark};
+use crate::landmark::{LandmarkFilter, initial_landmark, kalman_update, log_normal2, updated_landmark};
 use crate::particle::{AssociatorFactory, CandidateSet, PairedLandmark, Pairing, Particle, ParticlePlan};
 use crate::path::Path;
 use crate::resample::{effective_sample_size, normalize_log_weights};
@@ -258,7 +258,7 @@ impl FastSlam {
                 landmark: key as usize,
                 id: lm.id,
                 predicted: lin.z,
-                innovation_covariance: symmetrize2(&s),
+                innovation_covariance: symmetrize(&s),
             });
             set.joint.terms.push(SharedPoseTerm {
                 jac_pose: lin.jac_pose,
@@ -308,7 +308,7 @@ impl FastSlam {
                             .map(|i| PairedLandmark {
                                 filter: set.filters[i],
                                 innovation: self.measurement.innovation(&o.z, &set.candidates[i].predicted),
-                                covariance: symmetrize2(&set.joint.terms[i].independent),
+                                covariance: symmetrize(&set.joint.terms[i].independent),
                                 jac_landmark: set.jac_landmarks[i],
                             })
                     }
@@ -355,7 +355,7 @@ impl FastSlam {
                         let r = noise.state_noise(&lin);
                         let g = lin.jac_pose;
                         let sigma = g * old.pose_covariance * g.transpose() + r;
-                        (lin.pose, 0.5 * (sigma + sigma.transpose()))
+                        (lin.pose, symmetrize(&sigma))
                     }
                     None => (old.pose, old.pose_covariance),
                 };

@@ -4,7 +4,7 @@
 
 use nalgebra::{Matrix2, Vector2};
 use serde::{Deserialize, Serialize};
-use slam_core::{LandmarkId, MeasurementModel, MeasurementModelKind, Observation, Point2, Pose2};
+use slam_core::{LandmarkId, MeasurementModel, MeasurementModelKind, Observation, Point2, Pose2, symmetrize};
 
 use crate::error::{FastSlamError, Result};
 
@@ -35,11 +35,6 @@ pub(crate) fn log_normal2(nu: &Vector2<f64>, s: &Matrix2<f64>) -> Result<f64> {
     Ok(-0.5 * nu.dot(&(inv * nu)) - (2.0 * std::f64::consts::PI).ln() - 0.5 * det.ln())
 }
 
-/// `(m + m^T) / 2`.
-pub(crate) fn symmetrize2(m: &Matrix2<f64>) -> Matrix2<f64> {
-    0.5 * (m + m.transpose())
-}
-
 /// The 2x2 EKF update of landmark `key` (filter `lm`) by `z` from `pose`, Joseph form
 /// `(I - K H) Sigma (I - K H)^T + K Q K^T` (Bucy & Joseph 1968); its existence count goes up
 /// by one.
@@ -53,7 +48,7 @@ pub(crate) fn updated_landmark(
     let lin = measurement.linearize(pose, &lm.mean)?;
     let h = lin.jac_landmark;
     let q = measurement.noise();
-    let s = symmetrize2(&(h * lm.covariance * h.transpose() + q));
+    let s = symmetrize(&(h * lm.covariance * h.transpose() + q));
     kalman_update(lm, key, &h, &s, &measurement.innovation(z, &lin.z), &q)
 }
 
@@ -77,7 +72,7 @@ pub(crate) fn kalman_update(
     let i_kh = Matrix2::identity() - k * h;
     Ok(LandmarkFilter {
         mean: lm.mean + k * nu,
-        covariance: symmetrize2(&(i_kh * lm.covariance * i_kh.transpose() + k * q * k.transpose())),
+        covariance: symmetrize(&(i_kh * lm.covariance * i_kh.transpose() + k * q * k.transpose())),
         existence: lm.existence.saturating_add(1),
         ..*lm
     })
@@ -95,7 +90,7 @@ pub(crate) fn initial_landmark(
     let q = measurement.noise();
     Ok(LandmarkFilter {
         mean: inv.landmark,
-        covariance: symmetrize2(&(inv.jac_measurement * q * inv.jac_measurement.transpose())),
+        covariance: symmetrize(&(inv.jac_measurement * q * inv.jac_measurement.transpose())),
         id: o.id,
         existence,
     })

@@ -6,11 +6,11 @@
 use nalgebra::{Matrix2x3, Matrix3, Vector3};
 use rand_chacha::ChaCha8Rng;
 use slam_assoc::Association;
-use slam_core::{MeasurementModel, Observation, Pose2};
+use slam_core::{MeasurementModel, Observation, Pose2, symmetrize};
 
 use crate::error::Result;
 use crate::filter::FastSlam;
-use crate::landmark::{log_normal2, symmetrize2};
+use crate::landmark::log_normal2;
 use crate::particle::Pairing;
 use crate::sampling::sample_pose;
 
@@ -39,7 +39,7 @@ impl FastSlam {
             let lin = self.measurement.linearize(&mu, &lm.mean)?;
             let q_j = lin.jac_landmark * lm.covariance * lin.jac_landmark.transpose() + q;
             let h: Matrix2x3<f64> = lin.jac_pose;
-            let s = symmetrize2(&(h * sigma * h.transpose() + q_j));
+            let s = symmetrize(&(h * sigma * h.transpose() + q_j));
             let Some(s_inv) = s.try_inverse() else { continue };
             let k = sigma * h.transpose() * s_inv;
             let nu = self.measurement.innovation(&o.z, &lin.z);
@@ -48,7 +48,7 @@ impl FastSlam {
             mu = Pose2::new(mu.x + dx[0], mu.y + dx[1], mu.theta + dx[2]);
             let i_kh = Matrix3::identity() - k * h;
             sigma = i_kh * sigma * i_kh.transpose() + k * q_j * k.transpose();
-            sigma = 0.5 * (sigma + sigma.transpose());
+            sigma = symmetrize(&sigma);
         }
         Ok((sample_pose(&mu, &sigma, rng), log_w))
     }

@@ -75,6 +75,18 @@ pub enum GraphError {
         /// Why it is invalid.
         reason: String,
     },
+    /// A model, control, step or observation refused by `slam-core` (`what` says which).
+    #[error("{what}: {source}")]
+    Core {
+        /// What was refused, e.g. "motion model", "observation".
+        what: &'static str,
+        /// Why.
+        #[source]
+        source: slam_core::CoreError,
+    },
+    /// The association strategy failed.
+    #[error("association: {0}")]
+    Association(#[from] slam_assoc::AssocError),
     /// The sparse linear algebra back end failed for a reason other than definiteness.
     #[error("sparse linear algebra: {0}")]
     Sparse(String),

@@ -100,7 +100,7 @@ impl Information {
                 let lambda = eigen.eigenvalues.map(|v| v.max(floor));
                 let q = &eigen.eigenvectors;
                 let repaired = q * DMatrix::from_diagonal(&lambda) * q.transpose();
-                let sym = (&repaired + repaired.transpose()) * 0.5;
+                let sym = slam_core::symmetrize(&repaired);
                 let sqrt = upper_cholesky(&sym).map_err(|_| refuse())?;
                 Ok((
                     Self {

@@ -180,6 +180,11 @@ impl std::fmt::Debug for GraphSlam {
     }
 }
 
+/// A `slam-core` refusal of `what`, its cause kept as the source.
+fn core_error(what: &'static str, source: slam_core::CoreError) -> GraphError {
+    GraphError::Core { what, source }
+}
+
 fn invalid(name: &str, reason: impl Into<String>) -> GraphError {
     GraphError::InvalidParameter {
         name: name.into(),
@@ -193,10 +198,10 @@ impl GraphSlam {
     pub fn for_log(log: &Log, associator: Box<dyn Associator>, config: GraphSlamConfig) -> Result<Self> {
         log.motion
             .validate()
-            .map_err(|e| invalid("motion model", e.to_string()))?;
+            .map_err(|source| core_error("motion model", source))?;
         log.measurement
             .validate()
-            .map_err(|e| invalid("measurement model", e.to_string()))?;
+            .map_err(|source| core_error("measurement model", source))?;
         let mut graph = Graph::new();
         let prior_cov = log.initial_covariance + Matrix3::identity() * 1e-9;
         let prior_info = prior_cov
@@ -205,7 +210,7 @@ impl GraphSlam {
         graph.add_factor(Factor::pose_prior(
             PoseKey(0),
             log.initial_pose,
-            Information::pose(&sym3(&prior_info), "initial pose prior")?,
+            Information::pose(&slam_core::symmetrize(&prior_info), "initial pose prior")?,
         )?);
         let mut values = Values::new();
         values.insert(PoseKey(0), log.initial_pose);
@@ -249,7 +254,7 @@ impl GraphSlam {
 
     /// The predicted pose and world-frame state noise `R` of one control from `pose`.
     fn motion(&self, pose: &Pose2, control: &slam_core::Control) -> Result<(Pose2, Matrix3<f64>)> {
-        let core = |e: slam_core::CoreError| invalid("control", e.to_string());
+        let core = |source| core_error("control", source);
         let predicted = self.motion.predict(pose, control).map_err(core)?;
         Ok((predicted, self.motion.state_noise(pose, control).map_err(core)?))
     }
@@ -267,7 +272,7 @@ impl GraphSlam {
             key,
             PoseKey(key.0 + 1),
             pose.between(&predicted),
-            Information::pose(&sym3(&info), "odometry")?,
+            Information::pose(&slam_core::symmetrize(&info), "odometry")?,
         )?;
         Ok((factor, predicted))
     }
@@ -374,7 +379,7 @@ impl GraphSlam {
     /// fails changes nothing.
     fn plan(&mut self, step: &Step) -> Result<Plan> {
         step.validate_with(&self.motion, &self.measurement, self.last_time)
-            .map_err(|e| invalid("step", e.to_string()))?;
+            .map_err(|source| core_error("step", source))?;
         let mut plan = Plan {
             factors: Vec::new(),
             new_pose: None,
@@ -403,10 +408,7 @@ impl GraphSlam {
             model: &self.measurement,
             joint: Some(&joint),
         };
-        let decisions = self
-            .associator
-            .associate(&problem)
-            .map_err(|e| invalid("association", e.to_string()))?;
+        let decisions = self.associator.associate(&problem)?;
         let noise = self.measurement.noise().trace();
         plan.closes_loop = decisions.iter().any(|d| match d {
             Association::Landmark(index) => candidates
@@ -422,7 +424,7 @@ impl GraphSlam {
         let linearize = |position: &Point2| {
             self.measurement
                 .linearize(&pose, position)
-                .map_err(|e| invalid("observation", e.to_string()))
+                .map_err(|source| core_error("observation", source))
         };
         for (o, decision) in step.observations.iter().zip(decisions) {
             let index = match decision {
@@ -463,7 +465,7 @@ impl GraphSlam {
                     let inv = self
                         .measurement
                         .inverse(&pose, &o.z)
-                        .map_err(|e| invalid("observation", e.to_string()))?;
+                        .map_err(|source| core_error("observation", source))?;
                     let jac = linearize(&inv.landmark)?.jac_landmark;
                     plan.new_landmarks.push(NewLandmark {
                         position: inv.landmark,
@@ -556,10 +558,6 @@ struct Plan {
     chain: ChainPose,
     /// Whether an observation was associated across a loop ([`GraphSlamConfig::solve_on_loop_closure`]).
     closes_loop: bool,
-}
-
-fn sym3(m: &Matrix3<f64>) -> Matrix3<f64> {
-    0.5 * (m + m.transpose())
 }
 
 impl OnlineSlam for GraphSlam {

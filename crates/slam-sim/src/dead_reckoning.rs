@@ -68,7 +68,7 @@ impl OnlineSlam for DeadReckoning {
                 let noise = &lin.jac_control * m * lin.jac_control.transpose();
                 let p =
                     lin.jac_pose * self.covariance * lin.jac_pose.transpose() + Matrix3::from_fn(|i, j| noise[(i, j)]);
-                (lin.pose, 0.5 * (p + p.transpose()))
+                (lin.pose, slam_core::symmetrize(&p))
             }
             None => (self.pose, self.covariance),
         };

@@ -74,7 +74,7 @@ impl ChainPose {
     pub fn covariance_since(&self, earlier: &ChainPose) -> Matrix3<f64> {
         let phi = self.transition_from(earlier);
         let p = self.covariance - phi * earlier.covariance * phi.transpose();
-        0.5 * (p + p.transpose())
+        slam_core::symmetrize(&p)
     }
 }
 

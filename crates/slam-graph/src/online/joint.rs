@@ -73,8 +73,7 @@ impl RelativeInnovation {
 
     /// `S_c = H_x P_{j_c->k} H_x^T + H_l Sigma_l H_l^T + Q` of candidate `c`, symmetrized.
     pub fn innovation_covariance(&self, c: usize) -> Matrix2<f64> {
-        let s = self.block(c, c, true);
-        0.5 * (s + s.transpose())
+        slam_core::symmetrize(&self.block(c, c, true))
     }
 }
 
