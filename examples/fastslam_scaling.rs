@@ -132,10 +132,7 @@ fn run(
         for o in log.steps.iter_mut().flat_map(|s| s.observations.iter_mut()) {
             o.id = None;
         }
-        config.candidates = CandidateSearch::Spatial {
-            radius: 5.0,
-            cell_size: 5.0,
-        };
+        config.candidates = CandidateSearch::SPATIAL;
     }
     let strategy = slam::assoc::Strategy::parse(association)?;
     let factory: AssociatorFactory = Arc::new(move |seed| strategy.build(seed));

@@ -23,7 +23,7 @@ use std::sync::Arc;
 use slam::assoc::MaximumLikelihood;
 use slam::core::{BoxError, DynOnlineSlam, Log};
 use slam::fastslam::{AssociatorFactory, CandidateSearch, FastSlam, FastSlamConfig, Variant};
-use slam::graph::online::{Gating, GraphSlam, GraphSlamConfig, ONLINE_SOLVE_EVERY};
+use slam::graph::online::{GraphSlam, GraphSlamConfig};
 use slam::sim::{Scenario, evaluate, withhold_ids};
 
 /// The back ends that take `--assoc ml`.
@@ -39,22 +39,14 @@ fn build(name: &str, log: &Log, p0: f64, seed: u64) -> Result<Box<dyn DynOnlineS
             Default::default(),
         )?),
         "graph" => {
-            let config = GraphSlamConfig {
-                solve_every: Some(ONLINE_SOLVE_EVERY),
-                solve_on_loop_closure: true,
-                gating: Gating::SinceLastSighting,
-                ..GraphSlamConfig::default()
-            };
+            let config = GraphSlamConfig::for_strategy(slam::assoc::Strategy::MaximumLikelihood);
             Box::new(GraphSlam::for_log(log, Box::new(strategy), config)?)
         }
         _ => {
             let variant = if name == "fastslam1" { Variant::V1 } else { Variant::V2 };
             let mut config = FastSlamConfig::new(variant, 100, seed);
             config.new_landmark_likelihood = p0;
-            config.candidates = CandidateSearch::Spatial {
-                radius: 5.0,
-                cell_size: 5.0,
-            };
+            config.candidates = CandidateSearch::SPATIAL;
             let factory: AssociatorFactory = Arc::new(move |_| Box::new(strategy.clone()));
             Box::new(FastSlam::for_log(log, config, factory)?)
         }

@@ -15,7 +15,7 @@ use slam::assoc::by_name;
 use slam::core::{OnlineSlam, run_log};
 use slam::ekf::EkfConfig;
 use slam::fastslam::{AssociatorFactory, CandidateSearch, FastSlam, FastSlamConfig, Variant};
-use slam::graph::online::{Gating, GraphSlam, GraphSlamConfig, ONLINE_SOLVE_EVERY};
+use slam::graph::online::{GraphSlam, GraphSlamConfig, ONLINE_SOLVE_EVERY};
 use slam::sim::datasets::DatasetKind;
 use slam::sim::evaluate;
 use slam::smoothing::EkfAssociatedGraph;
@@ -26,12 +26,7 @@ fn expected_failure_the_graph_front_end_is_not_yet_below_five_metres() {
     let Some(log) = common::dataset(DatasetKind::VictoriaPark) else {
         return;
     };
-    let config = GraphSlamConfig {
-        solve_every: Some(ONLINE_SOLVE_EVERY),
-        solve_on_loop_closure: true,
-        gating: Gating::SinceLastSighting,
-        ..GraphSlamConfig::default()
-    };
+    let config = GraphSlamConfig::for_strategy(slam::assoc::Strategy::Mahalanobis);
     let started = std::time::Instant::now();
     let mut graph = GraphSlam::for_log(&log, by_name("mahalanobis", 0).unwrap(), config).unwrap();
     let estimate = run_log(&mut graph, &log).unwrap();
@@ -93,10 +88,7 @@ fn fastslam_with_maximum_likelihood_is_below_five_metres_on_every_seed() {
         let mut errors = Vec::new();
         for seed in 0..5 {
             let mut config = FastSlamConfig::new(variant, 100, seed);
-            config.candidates = CandidateSearch::Spatial {
-                radius: 5.0,
-                cell_size: 5.0,
-            };
+            config.candidates = CandidateSearch::SPATIAL;
             let factory: AssociatorFactory = std::sync::Arc::new(|seed| by_name("ml", seed).unwrap());
             let started = std::time::Instant::now();
             let mut filter = FastSlam::for_log(&log, config, factory).unwrap();

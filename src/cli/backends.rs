@@ -36,33 +36,26 @@ impl Default for BackendOptions {
 /// Particles of the FastSLAM back ends unless `--particles` says otherwise.
 pub const DEFAULT_PARTICLES: usize = 100;
 
-/// Candidate search radius and grid cell (metres) of FastSLAM with unknown association.
-const SPATIAL_SEARCH: (f64, f64) = (5.0, 5.0);
-
 impl BackendOptions {
     /// The association strategy these options name (known ids by default).
     pub fn associator(&self) -> Result<Box<dyn slam::assoc::Associator>, String> {
         slam::assoc::by_name(self.assoc.as_deref().unwrap_or("known"), self.seed).map_err(|e| e.to_string())
     }
 
-    /// The graph back end's settings: [`BackendOptions::solve_every`], or
-    /// [`slam::graph::online::ONLINE_SOLVE_EVERY`] when association is unknown; with an
-    /// unknown association it also re-solves after every loop closure and gates with the
-    /// drift since each landmark was last seen.
-    pub fn graph_config(&self) -> slam::graph::online::GraphSlamConfig {
-        let unknown = self.assoc.as_deref().is_some_and(|a| a != "known");
-        slam::graph::online::GraphSlamConfig {
-            solve_every: self
-                .solve_every
-                .or(unknown.then_some(slam::graph::online::ONLINE_SOLVE_EVERY)),
-            solve_on_loop_closure: unknown,
-            gating: if unknown {
-                slam::graph::online::Gating::SinceLastSighting
-            } else {
-                slam::graph::online::Gating::SinceLastSolve
-            },
-            ..slam::graph::online::GraphSlamConfig::default()
+    /// The association strategy these options name, as a [`slam::assoc::Strategy`].
+    fn strategy(&self) -> Result<slam::assoc::Strategy, String> {
+        slam::assoc::Strategy::parse(self.assoc.as_deref().unwrap_or("known")).map_err(|e| e.to_string())
+    }
+
+    /// The graph back end's settings for the strategy
+    /// ([`slam::graph::online::GraphSlamConfig::for_strategy`]), re-solving every
+    /// [`BackendOptions::solve_every`] steps when that is given.
+    pub fn graph_config(&self) -> Result<slam::graph::online::GraphSlamConfig, String> {
+        let mut config = slam::graph::online::GraphSlamConfig::for_strategy(self.strategy()?);
+        if self.solve_every.is_some() {
+            config.solve_every = self.solve_every;
         }
+        Ok(config)
     }
 }
 
@@ -79,7 +72,7 @@ pub fn build(name: &str, log: &Log, options: &BackendOptions) -> Result<Box<dyn 
             .map_err(|e| e.to_string()),
         "fastslam1" => fastslam(slam::fastslam::Variant::V1, log, options),
         "fastslam2" => fastslam(slam::fastslam::Variant::V2, log, options),
-        "graph" => slam::graph::online::GraphSlam::for_log(log, options.associator()?, options.graph_config())
+        "graph" => slam::graph::online::GraphSlam::for_log(log, options.associator()?, options.graph_config()?)
             .map(|g| Box::new(g) as Box<dyn DynOnlineSlam>)
             .map_err(|e| e.to_string()),
         "ekf-graph" => slam::smoothing::EkfAssociatedGraph::for_log(
@@ -105,18 +98,12 @@ fn fastslam(
     options: &BackendOptions,
 ) -> Result<Box<dyn DynOnlineSlam>, String> {
     use slam::fastslam::{AssociatorFactory, CandidateSearch, FastSlam, FastSlamConfig};
-    let strategy =
-        slam::assoc::Strategy::parse(options.assoc.as_deref().unwrap_or("known")).map_err(|e| e.to_string())?;
+    let strategy = options.strategy()?;
     let mut config = FastSlamConfig::new(variant, options.particles, options.seed);
     if let Some(threshold) = options.resample_threshold {
         config.resample_threshold = threshold;
     }
-    if strategy != slam::assoc::Strategy::Known {
-        config.candidates = CandidateSearch::Spatial {
-            radius: SPATIAL_SEARCH.0,
-            cell_size: SPATIAL_SEARCH.1,
-        };
-    }
+    config.candidates = CandidateSearch::for_strategy(strategy);
     let factory: AssociatorFactory = std::sync::Arc::new(move |seed| strategy.build(seed));
     FastSlam::for_log(log, config, factory)
         .map(|f| Box::new(f) as Box<dyn DynOnlineSlam>)

@@ -563,10 +563,7 @@ pub fn fastslam_association_invariance() -> Vec<CheckResult> {
                 for strategy in strategies {
                     let parsed = slam::assoc::Strategy::parse(strategy)?;
                     let mut config = FastSlamConfig::new(variant, 20, 1);
-                    config.candidates = CandidateSearch::Spatial {
-                        radius: 5.0,
-                        cell_size: 5.0,
-                    };
+                    config.candidates = CandidateSearch::SPATIAL;
                     let counter = off.clone();
                     let factory: AssociatorFactory = Arc::new(move |seed| {
                         Box::new(IdAudit {

@@ -52,6 +52,26 @@ pub enum CandidateSearch {
     },
 }
 
+impl CandidateSearch {
+    /// The spatial search of an unknown association: every landmark within 5 m of the
+    /// observation's inverse-model position, on a grid of 5 m cells (one to four cells a
+    /// query).
+    pub const SPATIAL: CandidateSearch = CandidateSearch::Spatial {
+        radius: 5.0,
+        cell_size: 5.0,
+    };
+
+    /// Where the candidates of `strategy` come from: by id for known ids, else
+    /// [`CandidateSearch::SPATIAL`].
+    pub fn for_strategy(strategy: slam_assoc::Strategy) -> Self {
+        if strategy == slam_assoc::Strategy::Known {
+            CandidateSearch::ById
+        } else {
+            CandidateSearch::SPATIAL
+        }
+    }
+}
+
 /// Negative evidence: a landmark inside the sensor's range and field of view that is not
 /// observed loses one count; one that is observed gains one; it is removed below `remove_below`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -84,10 +84,7 @@ fn assert_resume_is_lossless(log: &Log, config: FastSlamConfig, strategy: &'stat
 }
 
 fn spatial(mut config: FastSlamConfig) -> FastSlamConfig {
-    config.candidates = CandidateSearch::Spatial {
-        radius: 5.0,
-        cell_size: 5.0,
-    };
+    config.candidates = CandidateSearch::SPATIAL;
     config.new_landmark_likelihood = 1e-4;
     config
 }

@@ -106,10 +106,7 @@ fn fastslam_beats_dead_reckoning_on_the_loop_world() {
 fn unknown_association_with_maximum_likelihood_finds_the_eight_landmarks() {
     let (log, truth) = loop_log(300, 4, false);
     let mut cfg = FastSlamConfig::new(Variant::V2, 30, 2);
-    cfg.candidates = CandidateSearch::Spatial {
-        radius: 5.0,
-        cell_size: 5.0,
-    };
+    cfg.candidates = CandidateSearch::SPATIAL;
     cfg.new_landmark_likelihood = 1e-4;
     let ml: AssociatorFactory = Arc::new(|_| Box::new(MaximumLikelihood::new(1e-4).unwrap()));
     let mut f = FastSlam::for_log(&log, cfg, ml).unwrap();

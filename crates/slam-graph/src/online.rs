@@ -118,6 +118,25 @@ impl Default for GraphSlamConfig {
     }
 }
 
+impl GraphSlamConfig {
+    /// The settings for a front end associating with `strategy`: with known ids, the
+    /// defaults (one solve at the end); with any other strategy, a solve every
+    /// [`ONLINE_SOLVE_EVERY`] steps and after every loop closure, and gates that carry the
+    /// odometry drift since each landmark was last seen, so that the association the
+    /// estimate rests on is revised as the trajectory is.
+    pub fn for_strategy(strategy: slam_assoc::Strategy) -> Self {
+        if strategy == slam_assoc::Strategy::Known {
+            return Self::default();
+        }
+        Self {
+            solve_every: Some(ONLINE_SOLVE_EVERY),
+            solve_on_loop_closure: true,
+            gating: Gating::SinceLastSighting,
+            ..Self::default()
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 struct LandmarkState {
     key: PointKey,
