@@ -33,7 +33,7 @@ const BACKENDS: [&str; 4] = ["ekf", "fastslam1", "fastslam2", "graph"];
 fn build(name: &str, log: &Log, p0: f64, seed: u64) -> Result<Box<dyn DynOnlineSlam>, BoxError> {
     let strategy = MaximumLikelihood::new(p0)?;
     Ok(match name {
-        "ekf" => Box::new(slam::ekf::EkfSlam::from_log(
+        "ekf" => Box::new(slam::ekf::EkfSlam::for_log(
             log,
             Box::new(strategy),
             Default::default(),

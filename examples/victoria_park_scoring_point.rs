@@ -57,7 +57,7 @@ fn main() -> Result<(), slam::core::BoxError> {
         }
     };
     let log = kind.load(&dir)?;
-    let mut ekf = slam::ekf::EkfSlam::from_log(&log, slam::assoc::by_name("mahalanobis", 0)?, Default::default())?;
+    let mut ekf = slam::ekf::EkfSlam::for_log(&log, slam::assoc::by_name("mahalanobis", 0)?, Default::default())?;
     let estimate = slam::core::run_log(&mut ekf, &log)?;
     let ate = |point: (f64, f64), offset: f64| {
         evaluate(&scored_at(&log, point, offset), &estimate)

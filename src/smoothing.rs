@@ -56,7 +56,7 @@ impl EkfAssociatedGraph {
         graph: GraphSlamConfig,
     ) -> Result<Self, SmoothingError> {
         Ok(Self {
-            ekf: EkfSlam::from_log(log, associator, ekf)?,
+            ekf: EkfSlam::for_log(log, associator, ekf)?,
             graph: GraphSlam::for_log(log, Box::new(KnownIds), graph)?,
         })
     }

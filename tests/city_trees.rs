@@ -37,7 +37,7 @@ fn fastslam_medians(log: &Log, variant: Variant) -> (f64, f64) {
 
 /// The EKF's aligned ATE (one joint Gaussian, no seed): 1.294 m.
 fn ekf_ate(log: &Log) -> f64 {
-    let mut ekf = EkfSlam::from_log(log, Box::new(KnownIds), EkfConfig::default()).unwrap();
+    let mut ekf = EkfSlam::for_log(log, Box::new(KnownIds), EkfConfig::default()).unwrap();
     evaluate(log, &run_log(&mut ekf, log).unwrap()).ate_rmse.unwrap()
 }
 

@@ -32,7 +32,7 @@ fn unlabelled_loop(seed: u64) -> Log {
 /// The independent path: run the EKF alone, label each step's observations with the keys
 /// of its last report, then run graph SLAM with known ids on that log.
 fn relabelled_by_a_separate_filter(log: &Log) -> Log {
-    let mut ekf = EkfSlam::from_log(log, by_name("mahalanobis", 0).unwrap(), EkfConfig::default()).unwrap();
+    let mut ekf = EkfSlam::for_log(log, by_name("mahalanobis", 0).unwrap(), EkfConfig::default()).unwrap();
     let mut labelled = log.clone();
     for (step, out) in log.steps.iter().zip(labelled.steps.iter_mut()) {
         ekf.step(step).unwrap();

@@ -22,7 +22,7 @@ fn median_ate_without_ids(make: fn() -> Box<dyn Associator>) -> f64 {
                     o.id = None;
                 }
             }
-            let mut ekf = EkfSlam::from_log(&log, make(), EkfConfig::default()).unwrap();
+            let mut ekf = EkfSlam::for_log(&log, make(), EkfConfig::default()).unwrap();
             let est = run_log(&mut ekf, &log).unwrap();
             let eval = evaluate(&log, &est);
             assert_eq!(eval.landmarks, 8, "seed {seed}: spurious or missing landmarks");
@@ -55,7 +55,7 @@ fn loop_average_pose_nees_is_bounded_by_the_95_percent_band() {
     for seed in 0..runs {
         let log = Scenario::Loop.generate(5000 + seed as u64).unwrap();
         assert_eq!(log.steps.len(), steps);
-        let mut ekf = EkfSlam::from_log(&log, Box::new(KnownIds), EkfConfig::default()).unwrap();
+        let mut ekf = EkfSlam::for_log(&log, Box::new(KnownIds), EkfConfig::default()).unwrap();
         let est = run_log(&mut ekf, &log).unwrap();
         let truth = &log.truth.as_ref().unwrap().poses;
         for (k, sum) in sums.iter_mut().enumerate() {
@@ -87,7 +87,7 @@ fn loop_average_pose_nees_is_bounded_by_the_95_percent_band() {
 fn classroom_landmark_covariance_determinants_never_increase() {
     for seed in 0..10 {
         let log = Scenario::Classroom.generate(seed).unwrap();
-        let mut ekf = EkfSlam::from_log(&log, Box::new(KnownIds), EkfConfig::default()).unwrap();
+        let mut ekf = EkfSlam::for_log(&log, Box::new(KnownIds), EkfConfig::default()).unwrap();
         let mut last = std::collections::BTreeMap::new();
         for step in &log.steps {
             ekf.step(step).unwrap();

@@ -35,7 +35,7 @@ fn ekf_median_ate() -> f64 {
     let ates: Vec<f64> = (0..10)
         .map(|seed| {
             let log = Scenario::Loop.generate(seed).unwrap();
-            let mut ekf = EkfSlam::from_log(&log, Box::new(KnownIds), EkfConfig::default()).unwrap();
+            let mut ekf = EkfSlam::for_log(&log, Box::new(KnownIds), EkfConfig::default()).unwrap();
             evaluate(&log, &run_log(&mut ekf, &log).unwrap()).ate_rmse.unwrap()
         })
         .collect();

@@ -67,7 +67,7 @@ pub const BACKENDS: &[&str] = &["odometry", "ekf", "fastslam1", "fastslam2", "gr
 pub fn build(name: &str, log: &Log, options: &BackendOptions) -> Result<Box<dyn DynOnlineSlam>, String> {
     match name {
         "odometry" => Ok(Box::new(slam::sim::DeadReckoning::for_log(log))),
-        "ekf" => slam::ekf::EkfSlam::from_log(log, options.associator()?, slam::ekf::EkfConfig::default())
+        "ekf" => slam::ekf::EkfSlam::for_log(log, options.associator()?, slam::ekf::EkfConfig::default())
             .map(|f| Box::new(f) as Box<dyn DynOnlineSlam>)
             .map_err(|e| e.to_string()),
         "fastslam1" => fastslam(slam::fastslam::Variant::V1, log, options),

@@ -74,7 +74,7 @@ pub fn linear_gaussian_equivalence(seeds: u64) -> CheckResult {
             let mut log = Scenario::Classroom.generate(seed)?;
             // The same prior for both: unit variance on x and y, heading known.
             log.initial_covariance = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, 1.0, 0.0));
-            let mut ekf = EkfSlam::from_log(&log, Box::new(KnownIds), EkfConfig::default())?;
+            let mut ekf = EkfSlam::for_log(&log, Box::new(KnownIds), EkfConfig::default())?;
             let filtered = run_log(&mut ekf, &log)?;
             let batch = OmegaXi2d::from_log(&log)?.estimate(log.initial_pose.theta);
             let ((m1, c1), (m2, c2)) = (
@@ -142,7 +142,7 @@ pub fn fastslam_linear_mean(particles: usize, runs: u64) -> CheckResult {
     let name = format!("FastSLAM 2.0 mean = EKF mean (classroom, {particles} particles, {runs} runs)");
     let result = (|| -> Result<(f64, f64, f64), BoxError> {
         let log = Scenario::Classroom.generate(0)?;
-        let mut ekf = EkfSlam::from_log(&log, Box::new(KnownIds), EkfConfig::default())?;
+        let mut ekf = EkfSlam::for_log(&log, Box::new(KnownIds), EkfConfig::default())?;
         let reference = ekf_means(&run_log(&mut ekf, &log)?).ok_or("the EKF gave no pose")?;
         let known: AssociatorFactory = Arc::new(|_| Box::new(KnownIds));
         let mut differences: Vec<Vec<f64>> = Vec::new();
@@ -197,7 +197,7 @@ pub fn loop_nees(runs: u64, linearization: Linearization) -> Result<slam::sim::m
             linearization,
             ..EkfConfig::default()
         };
-        let mut ekf = EkfSlam::from_log(&log, Box::new(KnownIds), config)?;
+        let mut ekf = EkfSlam::for_log(&log, Box::new(KnownIds), config)?;
         let estimate = run_log(&mut ekf, &log)?;
         let truth = &log.truth.as_ref().ok_or("loop has no truth")?.poses;
         let mut run = Vec::new();
@@ -245,7 +245,7 @@ pub fn loop_accuracy(seeds: u64) -> Vec<CheckResult> {
             "ekf",
             0.2,
             Box::new(|log: &Log, _| {
-                Ok(Box::new(EkfSlam::from_log(log, Box::new(KnownIds), EkfConfig::default())?) as _)
+                Ok(Box::new(EkfSlam::for_log(log, Box::new(KnownIds), EkfConfig::default())?) as _)
             }),
         ),
         (
@@ -427,7 +427,7 @@ pub fn association_invariance() -> Vec<CheckResult> {
     let run = |backend: &str, log: &Log, strategy: &str| -> Result<Estimate, BoxError> {
         let assoc = || slam::assoc::by_name(strategy, 0);
         Ok(match backend {
-            "ekf" => run_log(&mut EkfSlam::from_log(log, assoc()?, EkfConfig::default())?, log)?,
+            "ekf" => run_log(&mut EkfSlam::for_log(log, assoc()?, EkfConfig::default())?, log)?,
             "graph" => {
                 let config = GraphSlamConfig {
                     solve_every: Some(50),

@@ -104,7 +104,7 @@ fn bench_loop(c: &mut Criterion) {
     common::strip_ids(&mut sim.log);
     c.bench_function("ekf/loop_500_steps_mahalanobis", |b| {
         b.iter(|| {
-            let mut ekf = EkfSlam::from_log(&sim.log, Box::new(Mahalanobis::default()), EkfConfig::default()).unwrap();
+            let mut ekf = EkfSlam::for_log(&sim.log, Box::new(Mahalanobis::default()), EkfConfig::default()).unwrap();
             for s in &sim.log.steps {
                 ekf.step(s).unwrap();
             }

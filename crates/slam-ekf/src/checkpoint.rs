@@ -136,11 +136,11 @@ impl Checkpoint for EkfSlam {
     }
 
     /// Fails for a filter built from model objects ([`EkfSlam::new`]): only models given as
-    /// data ([`EkfSlam::from_log`]) can be written to the file.
+    /// data ([`EkfSlam::for_log`]) can be written to the file.
     fn checkpoint(&self) -> Result<EkfCheckpoint> {
         let (motion, measurement) = self.model_kinds.ok_or_else(|| {
             state_error(
-                "a filter built from model objects (EkfSlam::new) cannot be saved; build it with EkfSlam::from_log",
+                "a filter built from model objects (EkfSlam::new) cannot be saved; build it with EkfSlam::for_log",
             )
         })?;
         let st = &self.state;

@@ -105,7 +105,7 @@ pub struct EkfSlam {
     pub(crate) config: EkfConfig,
     pub(crate) mode: Mode,
     pub(crate) state: EkfState,
-    /// The models as data, when the filter was built from them ([`EkfSlam::from_log`]):
+    /// The models as data, when the filter was built from them ([`EkfSlam::for_log`]):
     /// what a checkpoint saves. `None` for filters built from model objects.
     pub(crate) model_kinds: Option<(MotionModelKind, MeasurementModelKind)>,
 }
@@ -224,7 +224,7 @@ impl EkfSlam {
     }
 
     /// A filter for a log: its models, initial pose and covariance and start time.
-    pub fn from_log(log: &Log, associator: Box<dyn Associator>, config: EkfConfig) -> Result<Self> {
+    pub fn for_log(log: &Log, associator: Box<dyn Associator>, config: EkfConfig) -> Result<Self> {
         let mut filter = Self::new(
             Box::new(log.motion),
             Box::new(log.measurement),

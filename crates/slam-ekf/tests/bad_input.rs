@@ -171,7 +171,7 @@ fn rejected_steps_leave_the_state_unchanged() {
     sensor_broken.store(false, Ordering::SeqCst);
 
     // The filter goes on as if nothing happened.
-    let mut twin = EkfSlam::from_log(&sim.log, Box::new(KnownIds), EkfConfig::default()).unwrap();
+    let mut twin = EkfSlam::for_log(&sim.log, Box::new(KnownIds), EkfConfig::default()).unwrap();
     for s in &sim.log.steps[..41] {
         twin.step(s).unwrap();
     }
@@ -184,6 +184,6 @@ fn bad_construction_is_an_error() {
     let sim = common::loop_world(3, 2);
     let mut log = sim.log.clone();
     log.initial_covariance[(0, 0)] = -1.0;
-    let err = EkfSlam::from_log(&log, Box::new(KnownIds), EkfConfig::default()).unwrap_err();
+    let err = EkfSlam::for_log(&log, Box::new(KnownIds), EkfConfig::default()).unwrap_err();
     assert!(err.to_string().contains("initial pose covariance"), "{err}");
 }

@@ -22,11 +22,11 @@ fn scratch(name: &str) -> PathBuf {
 /// Run `log` through once, and again stopped after `k` steps, saved, dropped and resumed
 /// with a freshly built strategy (another seed: the file must restore its generator).
 fn assert_resume_is_lossless(log: &Log, strategy: &str, config: EkfConfig, k: usize) {
-    let mut whole = EkfSlam::from_log(log, by_name(strategy, 11).unwrap(), config.clone()).unwrap();
+    let mut whole = EkfSlam::for_log(log, by_name(strategy, 11).unwrap(), config.clone()).unwrap();
     for s in &log.steps {
         whole.step(s).unwrap();
     }
-    let mut first = EkfSlam::from_log(log, by_name(strategy, 11).unwrap(), config).unwrap();
+    let mut first = EkfSlam::for_log(log, by_name(strategy, 11).unwrap(), config).unwrap();
     for s in &log.steps[..k] {
         first.step(s).unwrap();
     }
@@ -109,7 +109,7 @@ fn a_resumed_run_is_bit_identical_with_sampled_association() {
 #[test]
 fn a_rejected_step_leaves_the_saved_state_byte_for_byte() {
     let log = loop_log(4, None, true).unwrap();
-    let mut ekf = EkfSlam::from_log(&log, by_name("known", 0).unwrap(), EkfConfig::default()).unwrap();
+    let mut ekf = EkfSlam::for_log(&log, by_name("known", 0).unwrap(), EkfConfig::default()).unwrap();
     let bad = BadSteps {
         component: 1,
         measurement: f64::INFINITY,
@@ -121,7 +121,7 @@ fn a_rejected_step_leaves_the_saved_state_byte_for_byte() {
 #[test]
 fn files_of_another_version_or_strategy_are_refused() {
     let log = loop_log(2, None, true).unwrap();
-    let mut ekf = EkfSlam::from_log(&log, by_name("known", 0).unwrap(), EkfConfig::default()).unwrap();
+    let mut ekf = EkfSlam::for_log(&log, by_name("known", 0).unwrap(), EkfConfig::default()).unwrap();
     for s in &log.steps[..10] {
         ekf.step(s).unwrap();
     }
@@ -159,5 +159,5 @@ fn files_of_another_version_or_strategy_are_refused() {
         EkfConfig::default(),
     )
     .unwrap();
-    assert!(objects.state_bytes().unwrap_err().to_string().contains("from_log"));
+    assert!(objects.state_bytes().unwrap_err().to_string().contains("for_log"));
 }

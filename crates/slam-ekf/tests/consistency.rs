@@ -29,7 +29,7 @@ fn anees(first: u64, runs: usize, band: (f64, f64), linearization: Linearization
             linearization,
             ..EkfConfig::default()
         };
-        let mut ekf = EkfSlam::from_log(&sim.log, Box::new(KnownIds), config).unwrap();
+        let mut ekf = EkfSlam::for_log(&sim.log, Box::new(KnownIds), config).unwrap();
         for step in &sim.log.steps {
             ekf.step(step).unwrap();
         }

@@ -98,7 +98,7 @@ fn close(a: f64, b: f64, scale: f64) -> bool {
 }
 
 fn ekf(sim: &common::Sim) -> EkfSlam {
-    EkfSlam::from_log(&sim.log, Box::new(KnownIds), EkfConfig::default()).unwrap()
+    EkfSlam::for_log(&sim.log, Box::new(KnownIds), EkfConfig::default()).unwrap()
 }
 
 /// Map the EKF's landmark slots to landmark ids.
@@ -123,7 +123,7 @@ fn ekf_equals_batch_least_squares_with(update: UpdateMode) {
         update,
         ..EkfConfig::default()
     };
-    let mut f = EkfSlam::from_log(&sim.log, Box::new(KnownIds), config).unwrap();
+    let mut f = EkfSlam::for_log(&sim.log, Box::new(KnownIds), config).unwrap();
     for s in &sim.log.steps {
         f.step(s).unwrap();
     }

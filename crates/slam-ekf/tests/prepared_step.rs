@@ -11,8 +11,8 @@ use slam_sim::test_support::loop_log;
 #[test]
 fn prepared_outcomes_name_the_keys_the_update_uses_and_creates() {
     let log = loop_log(2, None, false).unwrap();
-    let mut ekf = EkfSlam::from_log(&log, by_name("mahalanobis", 0).unwrap(), EkfConfig::default()).unwrap();
-    let mut reference = EkfSlam::from_log(&log, by_name("mahalanobis", 0).unwrap(), EkfConfig::default()).unwrap();
+    let mut ekf = EkfSlam::for_log(&log, by_name("mahalanobis", 0).unwrap(), EkfConfig::default()).unwrap();
+    let mut reference = EkfSlam::for_log(&log, by_name("mahalanobis", 0).unwrap(), EkfConfig::default()).unwrap();
     let (mut created, mut updated) = (0, 0);
     for step in &log.steps {
         let before: Vec<usize> = ekf.state().landmarks().iter().map(|l| l.key).collect();
@@ -47,7 +47,7 @@ fn prepared_outcomes_name_the_keys_the_update_uses_and_creates() {
 #[test]
 fn a_step_prepared_for_another_state_is_refused() {
     let log = loop_log(3, Some(40), true).unwrap();
-    let mut ekf = EkfSlam::from_log(&log, by_name("known", 0).unwrap(), EkfConfig::default()).unwrap();
+    let mut ekf = EkfSlam::for_log(&log, by_name("known", 0).unwrap(), EkfConfig::default()).unwrap();
     for step in &log.steps[..20] {
         ekf.step(step).unwrap();
     }

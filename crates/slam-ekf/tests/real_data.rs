@@ -24,7 +24,7 @@ fn load(kind: DatasetKind) -> Option<Log> {
 fn run(log: &Log, associator: Box<dyn Associator>) -> (Evaluation, Evaluation) {
     let name = associator.name();
     let started = std::time::Instant::now();
-    let mut ekf = EkfSlam::from_log(log, associator, EkfConfig::default()).unwrap();
+    let mut ekf = EkfSlam::for_log(log, associator, EkfConfig::default()).unwrap();
     let est = run_log(&mut ekf, log).unwrap();
     let seconds = started.elapsed().as_secs_f64();
     let eval = evaluate(log, &est);

@@ -14,7 +14,7 @@ fn run(seed: u64, associator: Box<dyn Associator>, ids: bool) -> (usize, f64) {
     if !ids {
         common::strip_ids(&mut sim.log);
     }
-    let mut ekf = EkfSlam::from_log(&sim.log, associator, EkfConfig::default()).unwrap();
+    let mut ekf = EkfSlam::for_log(&sim.log, associator, EkfConfig::default()).unwrap();
     for s in &sim.log.steps {
         ekf.step(s).unwrap();
     }
