@@ -106,10 +106,10 @@ fn fastslam_mean(f: &FastSlam) -> Result<Vec<f64>, BoxError> {
     let mut sums: std::collections::BTreeMap<usize, (f64, f64, f64)> = Default::default();
     let (mut x, mut y) = (0.0, 0.0);
     for p in f.particles() {
-        let w = p.log_weight.exp();
-        x += w * p.pose.x;
-        y += w * p.pose.y;
-        for (_, lm) in p.landmarks.iter() {
+        let w = p.log_weight().exp();
+        x += w * p.pose().x;
+        y += w * p.pose().y;
+        for (_, lm) in p.landmarks().iter() {
             let id = lm.id.ok_or("a FastSLAM landmark without an id on a known-ids run")?;
             let e = sums.entry(id.0).or_insert((0.0, 0.0, 0.0));
             *e = (e.0 + w * lm.mean.x, e.1 + w * lm.mean.y, e.2 + w);
@@ -491,8 +491,8 @@ pub fn association_invariance() -> Vec<CheckResult> {
 /// negative evidence off, is its number of observations).
 fn decided_as_ids(particle: &slam::fastslam::Particle, observed: &std::collections::HashMap<usize, i32>) -> bool {
     let mut ids = std::collections::HashSet::new();
-    particle.landmarks.len() == observed.len()
-        && particle.landmarks.iter().all(|(_, lm)| {
+    particle.landmarks().len() == observed.len()
+        && particle.landmarks().iter().all(|(_, lm)| {
             lm.id
                 .is_some_and(|id| ids.insert(id.0) && observed.get(&id.0) == Some(&lm.existence))
         })
@@ -585,7 +585,7 @@ pub fn fastslam_association_invariance() -> Vec<CheckResult> {
                             .particles()
                             .iter()
                             .filter(|p| !decided_as_ids(p, &observed))
-                            .map(|p| p.log_weight.exp())
+                            .map(|p| p.log_weight().exp())
                             .sum();
                         worst = worst.max(weight);
                     }

@@ -32,37 +32,37 @@ pub struct CovarianceRecord {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EkfCheckpoint {
     /// The motion model.
-    pub motion: MotionModelKind,
+    pub(crate) motion: MotionModelKind,
     /// The measurement model.
-    pub measurement: MeasurementModelKind,
+    pub(crate) measurement: MeasurementModelKind,
     /// Name of the association strategy ([`Associator::name`]).
-    pub associator: String,
+    pub(crate) associator: String,
     /// Its mutable state ([`Associator::state`]).
-    pub associator_state: AssociatorState,
+    pub(crate) associator_state: AssociatorState,
     /// The settings.
-    pub config: EkfConfig,
+    pub(crate) config: EkfConfig,
     /// SLAM, localization or mapping.
-    pub mode: Mode,
+    pub(crate) mode: Mode,
     /// State mean `(x, y, theta, l1x, l1y, ...)`.
-    pub mean: Vec<f64>,
+    pub(crate) mean: Vec<f64>,
     /// Joint covariance.
-    pub covariance: CovarianceRecord,
+    pub(crate) covariance: CovarianceRecord,
     /// Landmarks in state order.
-    pub landmarks: Vec<LandmarkSlot>,
+    pub(crate) landmarks: Vec<LandmarkSlot>,
     /// Key of the next new landmark.
-    pub next_key: usize,
+    pub(crate) next_key: usize,
     /// Time of the last step.
-    pub time: f64,
+    pub(crate) time: f64,
     /// Steps applied.
-    pub steps: usize,
+    pub(crate) steps: usize,
     /// The last step's predicted pose, the first estimate of the next motion Jacobian.
-    pub prior_pose: Pose2,
+    pub(crate) prior_pose: Pose2,
     /// The pose after every step.
-    pub path: Vec<EstimatedPose>,
+    pub(crate) path: Vec<EstimatedPose>,
     /// What the last step did.
-    pub report: UpdateReport,
+    pub(crate) report: UpdateReport,
     /// Landmark candidate bookkeeping.
-    pub tracker: Option<CandidateTracker>,
+    pub(crate) tracker: Option<CandidateTracker>,
 }
 
 fn state_error(reason: impl Into<String>) -> EkfError {

@@ -30,48 +30,48 @@ use crate::tree::{MapRecord, NodeTable, NodeTableReader, NodeTableWriter};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ParticleRecord {
     /// Pose sample.
-    pub pose: Pose2,
+    pub(crate) pose: Pose2,
     /// Motion noise accumulated since the pose was last sampled (FastSLAM 2.0).
-    pub pose_covariance: nalgebra::Matrix3<f64>,
+    pub(crate) pose_covariance: nalgebra::Matrix3<f64>,
     /// Normalised log-weight.
-    pub log_weight: f64,
+    pub(crate) log_weight: f64,
     /// Its landmark map in [`FastSlamCheckpoint::landmark_nodes`].
-    pub landmarks: MapRecord,
+    pub(crate) landmarks: MapRecord,
     /// Its grid index in [`FastSlamCheckpoint::cell_nodes`].
-    pub cells: MapRecord,
+    pub(crate) cells: MapRecord,
     /// Its path in [`FastSlamCheckpoint::path_nodes`].
-    pub path: PathRecord,
+    pub(crate) path: PathRecord,
     /// Key of its next new landmark.
-    pub next_key: u64,
+    pub(crate) next_key: u64,
 }
 
 /// The payload of a FastSLAM state file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FastSlamCheckpoint {
     /// Settings (variant, particle count, seed, ...).
-    pub config: FastSlamConfig,
+    pub(crate) config: FastSlamConfig,
     /// The motion model.
-    pub motion: MotionModelKind,
+    pub(crate) motion: MotionModelKind,
     /// The measurement model.
-    pub measurement: MeasurementModelKind,
+    pub(crate) measurement: MeasurementModelKind,
     /// Name of the strategy the associator factory builds.
-    pub associator: String,
+    pub(crate) associator: String,
     /// Every distinct landmark-map node of every particle.
-    pub landmark_nodes: NodeTable<LandmarkFilter>,
+    pub(crate) landmark_nodes: NodeTable<LandmarkFilter>,
     /// Every distinct grid-index node.
-    pub cell_nodes: NodeTable<Vec<u64>>,
+    pub(crate) cell_nodes: NodeTable<Vec<u64>>,
     /// Every distinct path pose.
-    pub path_nodes: PathTable,
+    pub(crate) path_nodes: PathTable,
     /// The particles.
-    pub particles: Vec<ParticleRecord>,
+    pub(crate) particles: Vec<ParticleRecord>,
     /// Steps applied (also the step number in the random streams).
-    pub step_index: u64,
+    pub(crate) step_index: u64,
     /// Time of the last step.
-    pub last_time: f64,
+    pub(crate) last_time: f64,
     /// The weighted mean pose after every step.
-    pub mean_path: Vec<EstimatedPose>,
+    pub(crate) mean_path: Vec<EstimatedPose>,
     /// Resampling events so far.
-    pub resample_count: usize,
+    pub(crate) resample_count: usize,
 }
 
 /// The strategy name a factory builds (the seed only matters to sampled strategies).

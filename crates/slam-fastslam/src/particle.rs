@@ -18,21 +18,49 @@ pub type AssociatorFactory = Arc<dyn Fn(u64) -> Box<dyn Associator> + Send + Syn
 #[derive(Debug, Clone)]
 pub struct Particle {
     /// Current pose sample (2.0: the mean of the pose Gaussian between observations).
-    pub pose: Pose2,
+    pub(crate) pose: Pose2,
     /// FastSLAM 2.0: covariance of the motion noise accumulated since the pose was last
     /// sampled (zero right after a sample, always zero in 1.0). Steps without observations
     /// propagate the pose Gaussian `(pose, pose_covariance)` instead of sampling, so the
     /// proposal at the next observation sees all the motion noise since the last one.
-    pub pose_covariance: Matrix3<f64>,
+    pub(crate) pose_covariance: Matrix3<f64>,
     /// Normalised log-weight.
-    pub log_weight: f64,
+    pub(crate) log_weight: f64,
     /// Landmark filters by key.
-    pub landmarks: PersistentMap<LandmarkFilter>,
+    pub(crate) landmarks: PersistentMap<LandmarkFilter>,
     /// Spatial index: grid cell -> keys of the landmarks whose mean is in it.
     pub(crate) cells: PersistentMap<Vec<u64>>,
     /// The path of this particle.
-    pub path: Path,
+    pub(crate) path: Path,
     pub(crate) next_key: u64,
+}
+
+impl Particle {
+    /// Current pose sample (2.0: the mean of the pose Gaussian between observations).
+    pub fn pose(&self) -> Pose2 {
+        self.pose
+    }
+
+    /// FastSLAM 2.0: the covariance of the motion noise since the pose was last sampled
+    /// (zero right after a sample, always zero in 1.0).
+    pub fn pose_covariance(&self) -> Matrix3<f64> {
+        self.pose_covariance
+    }
+
+    /// Normalised log-weight.
+    pub fn log_weight(&self) -> f64 {
+        self.log_weight
+    }
+
+    /// Landmark filters by key.
+    pub fn landmarks(&self) -> &PersistentMap<LandmarkFilter> {
+        &self.landmarks
+    }
+
+    /// The path of this particle.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
 }
 
 /// A pairing's landmark filter and its innovation, for the update and the weight.

@@ -29,12 +29,12 @@ fn particle_bits(f: &FastSlam) -> Vec<u64> {
         .iter()
         .flat_map(|p| {
             let mut bits = vec![
-                p.log_weight.to_bits(),
-                p.pose.x.to_bits(),
-                p.pose.y.to_bits(),
-                p.pose.theta.to_bits(),
+                p.log_weight().to_bits(),
+                p.pose().x.to_bits(),
+                p.pose().y.to_bits(),
+                p.pose().theta.to_bits(),
             ];
-            for (key, lm) in p.landmarks.iter() {
+            for (key, lm) in p.landmarks().iter() {
                 bits.push(key);
                 bits.extend([lm.mean.x, lm.mean.y].map(f64::to_bits));
                 bits.extend(lm.covariance.iter().map(|v| v.to_bits()));

@@ -132,24 +132,24 @@ fn resampled_particles_share_only_untouched_landmark_filters() {
     let mut last = log.steps[59].clone();
     last.observations.retain(|o| o.id == Some(LandmarkId(0)));
     assert_eq!(last.observations.len(), 1);
-    let before: Vec<Option<LandmarkFilter>> = f.particles().iter().map(|p| p.landmarks.get(0).copied()).collect();
+    let before: Vec<Option<LandmarkFilter>> = f.particles().iter().map(|p| p.landmarks().get(0).copied()).collect();
     f.step(&last).unwrap();
     let ps = f.particles();
     let (mut distinct_pairs, mut shared_untouched) = (0, 0);
     for i in 0..ps.len() {
         for j in i + 1..ps.len() {
-            if ps[i].pose == ps[j].pose {
+            if ps[i].pose() == ps[j].pose() {
                 continue;
             }
             distinct_pairs += 1;
             assert!(
-                !ps[i].landmarks.shares_value(&ps[j].landmarks, 0),
+                !ps[i].landmarks().shares_value(ps[j].landmarks(), 0),
                 "particles {i} and {j} alias landmark 0"
             );
             for key in 1..8 {
-                if ps[i].landmarks.shares_value(&ps[j].landmarks, key) {
+                if ps[i].landmarks().shares_value(ps[j].landmarks(), key) {
                     shared_untouched += 1;
-                    assert_eq!(ps[i].landmarks.get(key), ps[j].landmarks.get(key));
+                    assert_eq!(ps[i].landmarks().get(key), ps[j].landmarks().get(key));
                 }
             }
         }
@@ -160,7 +160,7 @@ fn resampled_particles_share_only_untouched_landmark_filters() {
         "descendants of one parent should share untouched filters"
     );
     // Writing through one particle never changed another: the pre-step copies are intact.
-    let after: Vec<Option<LandmarkFilter>> = ps.iter().map(|p| p.landmarks.get(0).copied()).collect();
+    let after: Vec<Option<LandmarkFilter>> = ps.iter().map(|p| p.landmarks().get(0).copied()).collect();
     assert!(
         after.iter().all(|a| !before.contains(a)),
         "every landmark 0 was re-estimated"
@@ -196,7 +196,7 @@ fn a_rejected_step_leaves_the_filter_unchanged() {
         f.step(s).unwrap();
     }
     let before = f.estimate();
-    let poses: Vec<Pose2> = f.particles().iter().map(|p| p.pose).collect();
+    let poses: Vec<Pose2> = f.particles().iter().map(|p| p.pose()).collect();
     let mut bad = log.steps[10].clone();
     bad.control = Some(Control::Velocity {
         v: f64::NAN,
@@ -211,7 +211,7 @@ fn a_rejected_step_leaves_the_filter_unchanged() {
     bad.observations[0].id = None; // known-id association needs an id
     assert!(matches!(f.step(&bad), Err(FastSlamError::Association(_))));
     assert_eq!(f.estimate(), before);
-    assert_eq!(f.particles().iter().map(|p| p.pose).collect::<Vec<_>>(), poses);
+    assert_eq!(f.particles().iter().map(|p| p.pose()).collect::<Vec<_>>(), poses);
     // The same filter continues normally afterwards.
     f.step(&log.steps[10]).unwrap();
 }
@@ -246,7 +246,7 @@ fn fastslam2_samples_only_at_observations_with_the_motion_noise_since_the_last_o
         truth: None,
     };
     let mut filter = FastSlam::for_log(&log, FastSlamConfig::new(Variant::V2, 5, 3), known()).unwrap();
-    let mut last_sample: Vec<Pose2> = filter.particles().iter().map(|p| p.pose).collect();
+    let mut last_sample: Vec<Pose2> = filter.particles().iter().map(|p| p.pose()).collect();
     for k in 1..=12usize {
         let seen = k % 4 == 0;
         let step = Step {
@@ -264,16 +264,16 @@ fn fastslam2_samples_only_at_observations_with_the_motion_noise_since_the_last_o
         filter.step(&step).unwrap();
         let since = (k % 4) as f64;
         for (p, s) in filter.particles().iter().zip(&last_sample) {
-            let c = p.pose_covariance;
+            let c = p.pose_covariance();
             assert!((c[(0, 0)] - since * sx * sx).abs() < 1e-12, "step {k}: {c}");
             assert!((c[(1, 1)] - since * sy * sy).abs() < 1e-12, "step {k}: {c}");
             if !seen {
                 // The mean of the motion from the last sample, no noise drawn.
-                assert!((p.pose.x - s.x - since).abs() < 1e-12 && (p.pose.y - s.y - 0.5 * since).abs() < 1e-12);
+                assert!((p.pose().x - s.x - since).abs() < 1e-12 && (p.pose().y - s.y - 0.5 * since).abs() < 1e-12);
             }
         }
         if seen {
-            last_sample = filter.particles().iter().map(|p| p.pose).collect();
+            last_sample = filter.particles().iter().map(|p| p.pose()).collect();
         }
     }
 }
