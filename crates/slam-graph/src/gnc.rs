@@ -178,12 +178,10 @@ pub enum GncStart {
         /// The cycle test.
         consistency: ConsistencyParams,
         /// How many consistent neighbours a loop closure needs to be in the start. One
-        /// lets a random outlier in now and then: M3500's odometry has 0.15 rad of heading
-        /// noise per step, so a short cycle's gate is about a metre wide and an outlier
-        /// that lands near a true loop closure passes with it by chance (1 of 977 outliers
-        /// at 50% on seed 7). Two make that chance negligible while keeping most inliers
-        /// (1074 of 1954 on that graph). 0 admits every loop closure: the least-squares
-        /// start.
+        /// lets a random outlier in now and then: with noisy odometry a short cycle's gate
+        /// is wide, and an outlier that lands near a true loop closure passes with it by
+        /// chance. Two make that chance negligible while keeping most inliers (README,
+        /// outlier robustness). 0 admits every loop closure: the least-squares start.
         min_support: usize,
     },
 }
