@@ -1,6 +1,6 @@
 //! The `slam` command-line tool.
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 
 /// One module per command (and the helpers they share).
 mod cli {
@@ -37,6 +37,14 @@ enum Command {
     Optimize(cli::optimize::Args),
     /// Add random outlier loop closures to a g2o graph (robustness experiments).
     Outliers(cli::outliers::Args),
+    /// Print a shell completion script: `slam completions bash > /etc/bash_completion.d/slam`.
+    Completions {
+        /// The shell.
+        #[arg(value_enum)]
+        shell: clap_complete::Shell,
+    },
+    /// Print the man page (roff): `slam man > slam.1 && man ./slam.1`.
+    Man,
 }
 
 fn main() -> std::process::ExitCode {
@@ -52,6 +60,18 @@ fn main() -> std::process::ExitCode {
         Some(Command::Run(args)) => cli::run::execute(&args),
         Some(Command::Optimize(args)) => cli::optimize::execute(&args),
         Some(Command::Outliers(args)) => cli::outliers::execute(&args),
+        Some(Command::Completions { shell }) => {
+            let mut script = Vec::new();
+            clap_complete::generate(shell, &mut Cli::command(), "slam", &mut script);
+            write_stdout(&script)
+        }
+        Some(Command::Man) => {
+            let mut page = Vec::new();
+            clap_mangen::Man::new(Cli::command())
+                .render(&mut page)
+                .map_err(|e| format!("rendering the man page: {e}"))
+                .and_then(|()| write_stdout(&page))
+        }
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
@@ -60,6 +80,15 @@ fn main() -> std::process::ExitCode {
             std::process::ExitCode::FAILURE
         }
     }
+}
+
+/// Write `bytes` to standard output, an error (a closed pipe) reported rather than a panic.
+fn write_stdout(bytes: &[u8]) -> Result<(), String> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    out.write_all(bytes)
+        .and_then(|()| out.flush())
+        .map_err(|e| format!("writing to standard output: {e}"))
 }
 
 fn print_info() {

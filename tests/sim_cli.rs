@@ -156,6 +156,40 @@ fn a_dataset_runs_from_its_default_folder() {
 }
 
 #[test]
+fn completions_and_the_man_page_cover_every_command() {
+    let commands = [
+        "info",
+        "simulate",
+        "eval",
+        "run",
+        "optimize",
+        "outliers",
+        "completions",
+        "man",
+    ];
+    for shell in ["bash", "zsh", "fish", "elvish", "powershell"] {
+        let (ok, script, err) = slam(&["completions", shell]);
+        assert!(ok && err.is_empty(), "{shell}: {err}");
+        for command in commands {
+            assert!(script.contains(command), "{shell} completions lack `{command}`");
+        }
+        // The options of `run`, with their possible values.
+        assert!(
+            script.contains("resample-threshold") && script.contains("fastslam2"),
+            "{shell}"
+        );
+    }
+    let (ok, _, err) = slam(&["completions", "tcsh"]);
+    assert!(!ok && err.contains("possible values"), "{err}");
+    let (ok, page, err) = slam(&["man"]);
+    assert!(ok && err.is_empty(), "{err}");
+    assert!(page.contains(".TH slam 1") && page.contains(".SH NAME"), "{page}");
+    for command in commands {
+        assert!(page.contains(command), "the man page lacks `{command}`");
+    }
+}
+
+#[test]
 fn info_lists_the_back_ends() {
     let (ok, stdout, _) = slam(&["info"]);
     assert!(
