@@ -136,7 +136,7 @@ fn cubicle_is_refused_with_the_edge_line_and_repaired_on_request() {
     let j = last_json(&stdout);
     // README 1.2: 5021 of the 16869 edges are indefinite.
     assert_eq!(j["repaired_information"], 5021);
-    assert!(stdout.contains("repaired 5021 information matri(ces)"));
+    assert!(stderr.contains("repaired 5021 information matri(ces)"), "{stderr}");
     assert!(j["final_chi2"].as_f64().unwrap().is_finite());
 }
 
@@ -153,6 +153,25 @@ fn a_file_mixing_2d_and_3d_records_is_refused_naming_both_lines() {
         ),
         "{stderr}"
     );
+}
+
+/// `--json`: standard output holds the JSON object alone; the iteration table, the gauge and
+/// the summary line go to standard error, and without `--json` to standard output.
+#[test]
+fn json_output_is_the_json_object_alone() {
+    let path = std::env::temp_dir().join(format!("slam-json-only-{}.g2o", std::process::id()));
+    let g2o = "VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 1.1 0 0\nVERTEX_SE2 2 2.0 0.1 0\n\
+               EDGE_SE2 0 1 1 0 0 100 0 0 100 0 100\nEDGE_SE2 1 2 1 0 0 100 0 0 100 0 100\n";
+    std::fs::write(&path, g2o).unwrap();
+    let (ok, stdout, stderr) = optimize(&[path.to_str().unwrap(), "--json"]);
+    assert!(ok, "{stderr}");
+    assert_eq!(stdout.lines().count(), 1, "{stdout}");
+    let json = last_json(&stdout);
+    assert!(json["final_chi2"].as_f64().unwrap() < 1e-9, "{json}");
+    assert!(stderr.contains("iter") && stderr.contains("gauge:"), "{stderr}");
+    let (ok, stdout, _) = optimize(&[path.to_str().unwrap()]);
+    std::fs::remove_file(&path).unwrap();
+    assert!(ok && stdout.contains("iter") && stdout.contains("chi2"), "{stdout}");
 }
 
 #[test]
@@ -196,8 +215,8 @@ fn mit_chordal_initialization_escapes_the_local_minimum() {
     assert_eq!(chordal["converged"], true);
     assert!(chordal["iterations"].as_u64().unwrap() >= 1);
     assert!(chordal["solve_seconds"].as_f64().unwrap() > 0.0);
-    // The iteration log precedes the JSON line.
-    assert!(stdout.contains("lambda") && stdout.lines().count() > 3);
+    // With --json the iteration log goes to stderr and stdout is the JSON line alone.
+    assert!(stderr.contains("lambda") && stdout.lines().count() == 1, "{stdout}");
 }
 
 #[test]

@@ -118,14 +118,22 @@ pub fn execute(args: &Args) -> Result<(), String> {
     let (format, mut file) =
         io::read_any(&args.file, format, g2o::ReadOptions { repair }).map_err(|e| e.to_string())?;
     let load_seconds = t0.elapsed().as_secs_f64();
+    // With --json, stdout holds only the JSON object; the report goes to stderr.
+    let say = |line: String| {
+        if args.json {
+            eprintln!("{line}");
+        } else {
+            println!("{line}");
+        }
+    };
     for w in &file.warnings {
         eprintln!("warning: {w}");
     }
     if file.repaired > 0 {
-        println!(
+        say(format!(
             "repaired {} information matri(ces) that were not positive definite (nearest SPD)",
             file.repaired
-        );
+        ));
     }
     if let Some(Robust::Kernel(kernel)) = robust {
         for f in file.graph.factors_mut() {
@@ -136,11 +144,11 @@ pub fn execute(args: &Args) -> Result<(), String> {
     }
     if robust.is_some() {
         let n = file.graph.factors().iter().filter(|f| scope.applies_to(f)).count();
-        println!(
+        say(format!(
             "robust: {} on {n} factor(s) ({})",
             args.robust.as_deref().unwrap_or(""),
             args.robust_factors
-        );
+        ));
         if n == 0 {
             eprintln!("warning: --robust applies to no factor; --robust-factors all robustifies every factor");
         }
@@ -166,20 +174,20 @@ pub fn execute(args: &Args) -> Result<(), String> {
     let (result, outliers) = solve(args, robust, scope, params, &file.graph, initial)?;
     let final_chi2 = file.graph.chi2(&result.values).map_err(|e| e.to_string())?;
 
-    println!("gauge: {}", result.gauge);
-    println!(
+    say(format!("gauge: {}", result.gauge));
+    say(format!(
         "{:>4} {:>18} {:>10} {:>10} {:>4} {:>9}",
         "iter", "cost", "lambda", "|dx|", "rej", "time[s]"
-    );
+    ));
     for r in &result.log {
-        println!(
+        say(format!(
             "{:>4} {:>18.9e} {:>10.3e} {:>10.3e} {:>4} {:>9.4}",
             r.iteration, r.cost, r.lambda, r.step_norm, r.rejected, r.seconds
-        );
+        ));
     }
     let vertices = file.values.len();
     let edges = file.graph.len();
-    println!(
+    say(format!(
         "{}: {vertices} vertices, {edges} edges; chi2 {initial_chi2:.9e} -> {final_chi2:.9e} in {} iterations, {:.4} s ({}{})",
         args.file.display(),
         result.iterations,
@@ -190,22 +198,26 @@ pub fn execute(args: &Args) -> Result<(), String> {
             "not converged: "
         },
         result.termination
-    );
+    ));
     if let Some((_, summary)) = &outliers {
-        println!("gnc: {summary}");
+        say(format!("gnc: {summary}"));
     }
     if let Some(out) = &args.out {
         g2o::write(out, &file.graph, &result.values).map_err(|e| e.to_string())?;
-        println!("wrote {}", out.display());
+        say(format!("wrote {}", out.display()));
     }
     if let Some(out) = &args.out_tum {
         io::tum::write(out, &result.values).map_err(|e| e.to_string())?;
-        println!("wrote {}", out.display());
+        say(format!("wrote {}", out.display()));
     }
     if let Some(out) = &args.marginals {
         let m = marginals(&file.graph, &result.values).map_err(|e| e.to_string())?;
         io::covariances::write(out, &m).map_err(|e| e.to_string())?;
-        println!("wrote {} ({} marginal covariances)", out.display(), m.iter().count());
+        say(format!(
+            "wrote {} ({} marginal covariances)",
+            out.display(),
+            m.iter().count()
+        ));
     }
     if args.json {
         let json = serde_json::json!({
