@@ -1,5 +1,5 @@
 //! `slam optimize FILE [--format auto|g2o|toro|isam] [--repair-information refuse|nearest-spd]
-//! [--solver gn|lm] [--init file|odometry|chordal] [--robust gnc|gnc-tls|huber:K|cauchy:C|gm:C|dcs:PHI]
+//! [--solver gn|lm] [--init file|odometry|chordal] [--robust gnc|gnc-tls|huber[:K]|cauchy[:C]|gm[:C]|dcs[:PHI]]
 //! [--robust-factors loop-closures|all] [--out OUT.g2o] [--out-tum OUT.tum] [--marginals OUT.txt]
 //! [--json]`: batch
 //! graph SLAM on a 2-D or 3-D pose graph or landmark graph.
@@ -55,9 +55,10 @@ pub struct Args {
     #[arg(long, default_value = "file", value_parser = ["file", "odometry", "chordal"])]
     pub init: String,
     /// Outlier robustness: `gnc` (graduated non-convexity, Geman-McClure surrogate),
-    /// `gnc-tls` (truncated least squares surrogate), or an IRLS kernel `huber:K`,
-    /// `cauchy:C`, `gm:C`, `dcs:PHI`.
-    #[arg(long, value_name = "gnc|gnc-tls|KERNEL:WIDTH")]
+    /// `gnc-tls` (truncated least squares surrogate), or an IRLS kernel `huber[:K]`,
+    /// `cauchy[:C]`, `gm[:C]`, `dcs[:PHI]` (default widths 1.345, 2.3849, 1, 1 on the
+    /// whitened error).
+    #[arg(long, value_name = "gnc|gnc-tls|KERNEL[:WIDTH]")]
     pub robust: Option<String>,
     /// Which factors `--robust` applies to: only loop closures (between factors of
     /// non-consecutive poses; odometry is kept as is) or every factor.

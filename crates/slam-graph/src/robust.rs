@@ -41,28 +41,47 @@ pub enum RobustKernel {
 }
 
 impl RobustKernel {
-    /// Parse `name:width`, e.g. `huber:1.345`, `cauchy:1`, `gm:1`, `dcs:1`.
+    /// The width a kernel named without one gets, on the whitened scale: Huber 1.345 and
+    /// Cauchy 2.3849, the widths at which each keeps 95% asymptotic efficiency on Gaussian
+    /// (scalar, unit-variance) errors (Zhang, *Parameter estimation techniques*, 1997,
+    /// table 1); Geman-McClure 1 (its scale, Geman & McClure 1987); DCS `phi` = 1, the value
+    /// Agarwal et al. (ICRA 2013) recommend.
+    pub const DEFAULT_WIDTHS: [(&'static str, f64); 4] =
+        [("huber", 1.345), ("cauchy", 2.3849), ("gm", 1.0), ("dcs", 1.0)];
+
+    /// Parse `name:width` or `name` (its [`RobustKernel::DEFAULT_WIDTHS`] width), e.g.
+    /// `huber`, `huber:1.345`, `cauchy:1`, `gm:1`, `dcs:1`.
     pub fn parse(spec: &str) -> Result<Self> {
         let bad = |reason: String| GraphError::InvalidParameter {
             name: "robust".into(),
             reason,
         };
-        let (name, width) = spec
-            .split_once(':')
-            .ok_or_else(|| bad(format!("`{spec}` is not NAME:WIDTH")))?;
-        let w: f64 = width
-            .parse()
-            .map_err(|_| bad(format!("width `{width}` is not a number")))?;
+        let (name, width) = match spec.split_once(':') {
+            Some((name, width)) => (name.to_ascii_lowercase(), Some(width)),
+            None => (spec.to_ascii_lowercase(), None),
+        };
+        let name = match name.as_str() {
+            "geman-mcclure" | "gemanmcclure" => "gm".to_string(),
+            _ => name,
+        };
+        let Some(&(_, default)) = Self::DEFAULT_WIDTHS.iter().find(|(n, _)| *n == name) else {
+            return Err(bad(format!("unknown kernel `{name}` (huber, cauchy, gm, dcs)")));
+        };
+        let w: f64 = match width {
+            Some(width) => width
+                .parse()
+                .map_err(|_| bad(format!("width `{width}` is not a number")))?,
+            None => default,
+        };
         if !(w.is_finite() && w > 0.0) {
             return Err(bad(format!("width {w} must be finite and > 0")));
         }
-        match name.to_ascii_lowercase().as_str() {
-            "huber" => Ok(Self::Huber(w)),
-            "cauchy" => Ok(Self::Cauchy(w)),
-            "gm" | "geman-mcclure" | "gemanmcclure" => Ok(Self::GemanMcClure(w)),
-            "dcs" => Ok(Self::Dcs(w)),
-            other => Err(bad(format!("unknown kernel `{other}` (huber, cauchy, gm, dcs)"))),
-        }
+        Ok(match name.as_str() {
+            "huber" => Self::Huber(w),
+            "cauchy" => Self::Cauchy(w),
+            "gm" => Self::GemanMcClure(w),
+            _ => Self::Dcs(w),
+        })
     }
 
     /// `(rho(s), w(s))`: the robust cost and the IRLS weight for squared error `s`.
@@ -143,8 +162,16 @@ mod tests {
     fn parses_specs_and_rejects_bad_ones() {
         assert_eq!(RobustKernel::parse("huber:2.5").unwrap(), RobustKernel::Huber(2.5));
         assert_eq!(RobustKernel::parse("DCS:1").unwrap(), RobustKernel::Dcs(1.0));
-        assert!(RobustKernel::parse("huber").is_err());
-        assert!(RobustKernel::parse("huber:-1").is_err());
-        assert!(RobustKernel::parse("tukey:1").is_err());
+        // Named without a width: the default one.
+        assert_eq!(RobustKernel::parse("huber").unwrap(), RobustKernel::Huber(1.345));
+        assert_eq!(RobustKernel::parse("Cauchy").unwrap(), RobustKernel::Cauchy(2.3849));
+        assert_eq!(
+            RobustKernel::parse("geman-mcclure").unwrap(),
+            RobustKernel::GemanMcClure(1.0)
+        );
+        assert_eq!(RobustKernel::parse("dcs").unwrap(), RobustKernel::Dcs(1.0));
+        for bad in ["huber:-1", "tukey:1", "tukey", "huber:0", "huber:x", "cauchy:inf", ""] {
+            assert!(RobustKernel::parse(bad).is_err(), "{bad}");
+        }
     }
 }
