@@ -282,6 +282,67 @@ fn an_output_over_the_input_is_refused_and_a_failed_write_keeps_the_old_file() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// `--rejected`: the factors GNC rejects on intel with 10% random outlier loop closures are
+/// exactly the outliers `slam outliers` added, each named by its line in the input.
+#[test]
+fn gnc_writes_the_rejected_edges_with_their_input_lines() {
+    let Some(file) = data("pose_graph_2d/intel.g2o") else {
+        return;
+    };
+    let dir = std::env::temp_dir().join(format!("slam-rejected-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (noisy, indices, rejected) = (dir.join("noisy.g2o"), dir.join("indices.txt"), dir.join("rejected.txt"));
+    let out = Command::new(env!("CARGO_BIN_EXE_slam"))
+        .args(["outliers", &file, "--fraction", "0.1", "--seed", "1", "--out"])
+        .arg(&noisy)
+        .arg("--indices")
+        .arg(&indices)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (ok, _, stderr) = optimize(&[
+        noisy.to_str().unwrap(),
+        "--robust",
+        "gnc",
+        "--rejected",
+        rejected.to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    // The input line of every edge, by edge index.
+    let text = std::fs::read_to_string(&noisy).unwrap();
+    let edge_lines: Vec<usize> = (1..)
+        .zip(text.lines())
+        .filter(|(_, l)| l.starts_with("EDGE"))
+        .map(|(n, _)| n)
+        .collect();
+    let mut expected: Vec<usize> = std::fs::read_to_string(&indices)
+        .unwrap()
+        .lines()
+        .map(|l| edge_lines[l.trim().parse::<usize>().unwrap()])
+        .collect();
+    let mut written: Vec<usize> = std::fs::read_to_string(&rejected)
+        .unwrap()
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| {
+            let fields: Vec<&str> = l.split_whitespace().collect();
+            assert_eq!(fields.len(), 4, "{l}");
+            assert!(
+                fields[1].starts_with("pose:") && fields[3].parse::<f64>().unwrap() < 0.5,
+                "{l}"
+            );
+            fields[0].parse().unwrap()
+        })
+        .collect();
+    std::fs::remove_dir_all(&dir).unwrap();
+    expected.sort_unstable();
+    written.sort_unstable();
+    assert_eq!(written.len(), 79);
+    assert_eq!(written, expected);
+    let (ok, _, stderr) = optimize(&[&file, "--rejected", "/tmp/never.txt"]);
+    assert!(!ok && stderr.contains("needs --robust gnc"), "{stderr}");
+}
+
 #[test]
 fn bad_input_fails_with_a_message_not_a_panic() {
     let dir = std::env::temp_dir().join(format!("slam-graph-cli-bad-{}", std::process::id()));

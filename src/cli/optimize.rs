@@ -85,6 +85,11 @@ pub struct Args {
     /// and the upper triangle of its tangent covariance, one line each).
     #[arg(long, value_name = "OUT.txt")]
     pub marginals: Option<PathBuf>,
+    /// With `--robust gnc` or `gnc-tls`: write the factors GNC rejected here, one line each
+    /// (`LINE FROM TO WEIGHT`: the factor's line in the input, its variables, its final
+    /// GNC weight).
+    #[arg(long, value_name = "OUT.txt")]
+    pub rejected: Option<PathBuf>,
     /// End with one JSON object on the last line.
     #[arg(long)]
     pub json: bool,
@@ -99,7 +104,16 @@ pub fn execute(args: &Args) -> Result<(), String> {
         Robustify::LoopClosures
     };
     let t0 = Instant::now();
-    for out in args.out.iter().chain(&args.out_tum).chain(&args.marginals) {
+    if args.rejected.is_some() && !matches!(robust, Some(Robust::Gnc(_))) {
+        return Err("--rejected lists the factors GNC rejects: it needs --robust gnc or gnc-tls".into());
+    }
+    for out in args
+        .out
+        .iter()
+        .chain(&args.out_tum)
+        .chain(&args.marginals)
+        .chain(&args.rejected)
+    {
         if same_file(out, &args.file) {
             return Err(format!(
                 "{}: the output would overwrite the input; write it elsewhere",
@@ -200,8 +214,8 @@ pub fn execute(args: &Args) -> Result<(), String> {
         },
         result.termination
     ));
-    if let Some((_, summary)) = &outliers {
-        say(format!("gnc: {summary}"));
+    if let Some(report) = &outliers {
+        say(format!("gnc: {}", report.summary));
     }
     if let Some(out) = &args.out {
         g2o::write(out, &file.graph, &result.values).map_err(|e| e.to_string())?;
@@ -220,6 +234,21 @@ pub fn execute(args: &Args) -> Result<(), String> {
             m.iter().count()
         ));
     }
+    if let (Some(out), Some(report)) = (&args.rejected, &outliers) {
+        let mut text = String::from("# line from to weight: the factors GNC rejected (weight < 0.5)\n");
+        for &(index, weight) in &report.rejected {
+            let keys = file.graph.factors()[index].keys();
+            let names: Vec<String> = keys.iter().map(|k| k.to_string().replace(' ', ":")).collect();
+            let line = file.factor_lines.get(index).copied().unwrap_or(0);
+            text.push_str(&format!("{line} {} {weight:.6e}\n", names.join(" ")));
+        }
+        slam::core::persist::write_file(out, text.as_bytes()).map_err(|e| format!("{}: {e}", out.display()))?;
+        say(format!(
+            "wrote {} ({} rejected factors)",
+            out.display(),
+            report.rejected.len()
+        ));
+    }
     if args.json {
         let json = serde_json::json!({
             "peer": "slam",
@@ -230,7 +259,7 @@ pub fn execute(args: &Args) -> Result<(), String> {
             "init": args.init,
             "robust": args.robust,
             "robust_factors": args.robust_factors,
-            "gnc_outliers": outliers.as_ref().map(|(n, _)| *n),
+            "gnc_outliers": outliers.as_ref().map(|r| r.rejected.len()),
             "initial_chi2": initial_chi2,
             "final_chi2": final_chi2,
             "initial_cost": result.initial_cost,
@@ -263,8 +292,13 @@ fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
     }
 }
 
-/// Solve with the chosen optimizer; for GNC also a line saying how many factors were
-/// classified outliers. GNC always uses Levenberg-Marquardt inside.
+/// What GNC rejected: each factor (graph index) with its final weight, and a summary line.
+struct GncReport {
+    rejected: Vec<(usize, f64)>,
+    summary: String,
+}
+
+/// Solve with the chosen optimizer; for GNC also what it rejected. GNC always uses Levenberg-Marquardt inside.
 fn solve(
     args: &Args,
     robust: Option<Robust>,
@@ -272,7 +306,7 @@ fn solve(
     params: OptimizerParams,
     graph: &Graph,
     initial: Values,
-) -> Result<(OptimizationResult, Option<(usize, String)>), String> {
+) -> Result<(OptimizationResult, Option<GncReport>), String> {
     match robust {
         Some(Robust::Gnc(surrogate)) => {
             let defaults = GncParams::default();
@@ -284,13 +318,16 @@ fn solve(
             });
             let result = gnc.optimize(graph, initial).map_err(|e| e.to_string())?;
             let candidates = result.robustified.iter().filter(|r| **r).count();
-            let rejected = result.outliers().len();
+            let rejected: Vec<(usize, f64)> = result.outliers().into_iter().map(|i| (i, result.weights[i])).collect();
             let summary = format!(
                 "{} of {candidates} robustified factors classified outliers (weight < 0.5); {} outer steps, final mu {:.4e}, {:.4} s ({})",
-                rejected, result.outer_iterations, result.mu, result.solve_seconds, result.termination
+                rejected.len(),
+                result.outer_iterations,
+                result.mu,
+                result.solve_seconds,
+                result.termination
             );
-            let rejected = result.outliers().len();
-            Ok((result.optimization, Some((rejected, summary))))
+            Ok((result.optimization, Some(GncReport { rejected, summary })))
         }
         _ if args.solver == "gn" => GaussNewton::new(params)
             .optimize(graph, initial)

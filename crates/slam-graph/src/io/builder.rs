@@ -108,6 +108,8 @@ pub(crate) struct GraphBuilder<'a> {
     repaired: usize,
     /// The dimension (2 or 3) of the first record, its line and tag.
     dim: Option<(u8, usize, String)>,
+    /// The line of each factor, in graph order.
+    factor_lines: Vec<usize>,
 }
 
 /// A pose from the seven numbers `x y z qx qy qz qw` starting at field `first`; a zero
@@ -155,6 +157,7 @@ impl<'a> GraphBuilder<'a> {
             records: 0,
             repaired: 0,
             dim: None,
+            factor_lines: Vec::new(),
         }
     }
 
@@ -298,6 +301,7 @@ impl<'a> GraphBuilder<'a> {
             self.first_use.entry(*key).or_insert(line.number);
         }
         self.graph.add_factor(factor);
+        self.factor_lines.push(line.number);
         Ok(())
     }
 
@@ -389,6 +393,7 @@ impl<'a> GraphBuilder<'a> {
             values: self.values,
             warnings,
             repaired: self.repaired,
+            factor_lines: self.factor_lines,
         })
     }
 }

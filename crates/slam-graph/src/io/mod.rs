@@ -68,6 +68,9 @@ pub struct GraphFile {
     /// Information matrices that were not positive definite and were replaced by the
     /// nearest SPD matrix ([`crate::InformationRepair::NearestSpd`]; 0 by default).
     pub repaired: usize,
+    /// The input line of each factor, in the graph's order (for reports about factors:
+    /// the edges GNC rejected).
+    pub factor_lines: Vec<usize>,
 }
 
 /// A graph file format.
