@@ -284,8 +284,21 @@ pub(crate) fn write_outputs(dir: &Path, log: &Log, estimate: &Estimate) -> Resul
         tum::write_tum(&dir.join("reference.tum"), &tum::reference_trajectory(truth)).map_err(err)?;
     }
     tum::write_tum(&dir.join("estimate.tum"), &trajectory).map_err(err)?;
-    let title = format!("{} on {}", estimate.backend, log.metadata.name);
-    svg::estimate_plot(&title, log.truth.as_ref(), estimate)
+    // The plot shows what the headline ATE scores: the estimate after its ATE alignment.
+    let (title, shown) = match slam::sim::ate_alignment(log, estimate) {
+        Some(t) => (
+            format!(
+                "{} on {} (aligned to the reference as for the ATE)",
+                estimate.backend, log.metadata.name
+            ),
+            std::borrow::Cow::Owned(slam::sim::transformed(estimate, &t)),
+        ),
+        None => (
+            format!("{} on {}", estimate.backend, log.metadata.name),
+            std::borrow::Cow::Borrowed(estimate),
+        ),
+    };
+    svg::estimate_plot(&title, log.truth.as_ref(), &shown)
         .write(&dir.join("plot.svg"), 900.0)
         .map_err(err)
 }

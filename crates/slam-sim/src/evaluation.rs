@@ -130,6 +130,42 @@ pub fn errors_over_time(log: &Log, estimate: &Estimate) -> Vec<PoseError> {
         .collect()
 }
 
+/// The rigid SE(2) transform that the aligned ATE applies to `estimate` ([`crate::metrics::align_se2`]
+/// over the matched positions), or `None` where nothing matches a reference pose.
+pub fn ate_alignment(log: &Log, estimate: &Estimate) -> Option<Pose2> {
+    ate(&reference_pairs(log, estimate), true).ok().map(|a| a.alignment)
+}
+
+/// `estimate` moved by the rigid transform `t`: every pose `t * x`, every landmark `t(l)`,
+/// covariances rotated with it (`J P J^T`, `J = diag(R, 1)` for a pose, `R P R^T` for a
+/// landmark). With `t` = [`ate_alignment`], the estimate as the aligned ATE sees it.
+pub fn transformed(estimate: &Estimate, t: &Pose2) -> Estimate {
+    let r = t.rotation();
+    let mut j = nalgebra::Matrix3::identity();
+    j.fixed_view_mut::<2, 2>(0, 0).copy_from(&r);
+    Estimate {
+        backend: estimate.backend.clone(),
+        poses: estimate
+            .poses
+            .iter()
+            .map(|p| EstimatedPose {
+                time: p.time,
+                pose: t.compose(&p.pose),
+                covariance: p.covariance.map(|c| j * c * j.transpose()),
+            })
+            .collect(),
+        landmarks: estimate
+            .landmarks
+            .iter()
+            .map(|l| slam_core::EstimatedLandmark {
+                id: l.id,
+                position: t.transform_from(&l.position),
+                covariance: l.covariance.map(|c| r * c * r.transpose()),
+            })
+            .collect(),
+    }
+}
+
 /// [`evaluate`] with landmarks paired by `matching`.
 pub fn evaluate_with(log: &Log, estimate: &Estimate, matching: LandmarkMatching) -> Evaluation {
     let pairs = reference_pairs(log, estimate);
@@ -209,5 +245,59 @@ impl std::fmt::Display for Evaluation {
             show(self.landmark_rmse)
         )?;
         write!(f, "pose NEES mean:       {} (3 when consistent)", show(self.nees_mean))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use nalgebra::{Matrix2, Matrix3};
+    use slam_core::{EstimatedLandmark, LandmarkId, OnlineSlam, Point2};
+
+    /// Moved by its own ATE alignment, an estimate's unaligned ATE is its aligned ATE.
+    #[test]
+    fn the_aligned_estimate_has_the_aligned_ate_without_alignment() {
+        let log = crate::Scenario::Loop.generate(3).unwrap();
+        let mut odometry = crate::DeadReckoning::for_log(&log);
+        for step in &log.steps {
+            odometry.step(step).unwrap();
+        }
+        let estimate = odometry.estimate();
+        let before = evaluate(&log, &estimate);
+        let t = ate_alignment(&log, &estimate).unwrap();
+        let after = evaluate(&log, &transformed(&estimate, &t));
+        let (aligned, moved) = (before.ate_rmse.unwrap(), after.ate_rmse_unaligned.unwrap());
+        assert!(aligned < before.ate_rmse_unaligned.unwrap());
+        assert!((moved - aligned).abs() <= 1e-9 * aligned, "{moved} against {aligned}");
+    }
+
+    /// A quarter turn and a shift move a pose, a landmark and their covariances as rigid
+    /// motions do.
+    #[test]
+    fn a_transform_moves_poses_landmarks_and_covariances() {
+        let estimate = Estimate {
+            backend: "test".into(),
+            poses: vec![EstimatedPose {
+                time: 0.0,
+                pose: Pose2::new(1.0, 0.0, 0.0),
+                covariance: Some(Matrix3::from_diagonal(&nalgebra::Vector3::new(4.0, 1.0, 0.1))),
+            }],
+            landmarks: vec![EstimatedLandmark {
+                id: LandmarkId(0),
+                position: Point2::new(1.0, 0.0),
+                covariance: Some(Matrix2::new(4.0, 0.0, 0.0, 1.0)),
+            }],
+        };
+        let moved = transformed(&estimate, &Pose2::new(1.0, 2.0, std::f64::consts::FRAC_PI_2));
+        let p = &moved.poses[0];
+        assert!((p.pose.x - 1.0).abs() < 1e-12 && (p.pose.y - 3.0).abs() < 1e-12);
+        assert!((p.pose.theta - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        let c = p.covariance.unwrap();
+        assert!((c[(0, 0)] - 1.0).abs() < 1e-12 && (c[(1, 1)] - 4.0).abs() < 1e-12 && (c[(2, 2)] - 0.1).abs() < 1e-12);
+        let l = &moved.landmarks[0];
+        assert!((l.position.x - 1.0).abs() < 1e-12 && (l.position.y - 3.0).abs() < 1e-12);
+        let c = l.covariance.unwrap();
+        assert!((c[(0, 0)] - 1.0).abs() < 1e-12 && (c[(1, 1)] - 4.0).abs() < 1e-12);
     }
 }

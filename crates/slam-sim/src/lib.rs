@@ -49,7 +49,7 @@ pub use datasets::Dataset;
 pub use dead_reckoning::DeadReckoning;
 pub use decisions::{DecisionLog, DecisionSummary, Verdict, withhold_ids};
 pub use error::{Result, SimError};
-pub use evaluation::{Evaluation, LandmarkMatching, evaluate, evaluate_with};
+pub use evaluation::{Evaluation, LandmarkMatching, ate_alignment, evaluate, evaluate_with, transformed};
 pub use montecarlo::monte_carlo;
 pub use noise::Noise;
 pub use scenarios::Scenario;
