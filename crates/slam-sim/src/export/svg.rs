@@ -30,6 +30,8 @@ enum Layer {
     Path { points: Vec<Point2>, dashed: bool },
     Points { points: Vec<Point2>, marker: Marker },
     Ellipses { ellipses: Vec<(Point2, f64, f64, f64)> },
+    Segments { segments: Vec<(Point2, Point2)> },
+    Labels { labels: Vec<(Point2, String)> },
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -98,6 +100,16 @@ impl Plot {
         self.push(Some(label), color, Layer::Ellipses { ellipses })
     }
 
+    /// Straight segments, e.g. from each estimated landmark to its true one.
+    pub fn segments(&mut self, label: &str, color: &str, segments: Vec<(Point2, Point2)>) -> &mut Self {
+        self.push(Some(label), color, Layer::Segments { segments })
+    }
+
+    /// Text beside points (no legend entry), e.g. landmark ids.
+    pub fn labels(&mut self, color: &str, labels: Vec<(Point2, String)>) -> &mut Self {
+        self.push(None, color, Layer::Labels { labels })
+    }
+
     fn push(&mut self, label: Option<&str>, color: &str, layer: Layer) -> &mut Self {
         self.series.push(Series {
             label: label.map(str::to_string),
@@ -114,7 +126,7 @@ impl Plot {
         for s in &self.series {
             let pts: &[Point2] = match &s.layer {
                 Layer::Path { points, .. } | Layer::Points { points, .. } => points,
-                Layer::Ellipses { .. } => &[],
+                Layer::Ellipses { .. } | Layer::Segments { .. } | Layer::Labels { .. } => &[],
             };
             for p in pts.iter().filter(|p| p.x.is_finite() && p.y.is_finite()) {
                 min = Point2::new(min.x.min(p.x), min.y.min(p.y));
@@ -131,12 +143,14 @@ impl Plot {
         )
     }
 
-    /// The SVG document, `width` pixels wide (the height follows the data's aspect).
+    /// The SVG document, `width` pixels wide: the data area (its height follows the data's
+    /// aspect) and, right of it, the legend, which so never covers the data.
     pub fn to_svg(&self, width: f64) -> String {
         const MARGIN: f64 = 60.0;
         let (min, max) = self.bounds();
-        let scale = (width - 2.0 * MARGIN) / (max.x - min.x);
-        let height = (max.y - min.y) * scale + 2.0 * MARGIN;
+        let scale = (width - 2.0 * MARGIN - LEGEND_WIDTH) / (max.x - min.x);
+        let legend_height = 2.0 * MARGIN + 8.0 + 18.0 * self.series.len() as f64;
+        let height = ((max.y - min.y) * scale + 2.0 * MARGIN).max(legend_height);
         let px = |p: &Point2| (MARGIN + (p.x - min.x) * scale, height - MARGIN - (p.y - min.y) * scale);
         let mut out = String::new();
         let _ = writeln!(
@@ -144,7 +158,7 @@ impl Plot {
             r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width:.0}" height="{height:.0}" viewBox="0 0 {width:.0} {height:.0}" font-family="sans-serif" font-size="12">"#
         );
         let _ = writeln!(out, r#"<rect width="100%" height="100%" fill="white"/>"#);
-        let (w, h) = (width - 2.0 * MARGIN, height - 2.0 * MARGIN);
+        let (w, h) = (width - 2.0 * MARGIN - LEGEND_WIDTH, height - 2.0 * MARGIN);
         let _ = writeln!(
             out,
             r#"<clipPath id="area"><rect x="{MARGIN}" y="{MARGIN}" width="{w:.2}" height="{h:.2}"/></clipPath>"#
@@ -155,11 +169,11 @@ impl Plot {
             write_series(&mut out, s, &px, scale);
         }
         let _ = writeln!(out, "</g>");
-        self.write_legend(&mut out);
+        self.write_legend(&mut out, width - LEGEND_WIDTH - MARGIN / 2.0, MARGIN);
         let _ = writeln!(
             out,
             r#"<text x="{:.1}" y="24" text-anchor="middle" font-size="16">{}</text>"#,
-            width / 2.0,
+            (width - LEGEND_WIDTH) / 2.0,
             escape(&self.title)
         );
         out.push_str("</svg>\n");
@@ -215,9 +229,9 @@ impl Plot {
         );
     }
 
-    fn write_legend(&self, out: &mut String) {
+    /// The legend box with its top-left corner at `(x, y)`.
+    fn write_legend(&self, out: &mut String, x: f64, y: f64) {
         let labelled: Vec<&Series> = self.series.iter().filter(|s| s.label.is_some()).collect();
-        let (x, y) = (70.0, 70.0);
         let _ = writeln!(
             out,
             r##"<rect x="{x}" y="{y}" width="230" height="{}" fill="white" fill-opacity="0.85" stroke="#888"/>"##,
@@ -239,6 +253,9 @@ impl Plot {
                     },
                     Layer::Ellipses { .. } => Layer::Ellipses {
                         ellipses: vec![(Point2::new(x + 19.0, cy), 11.0, 5.0, 0.0)],
+                    },
+                    Layer::Segments { .. } | Layer::Labels { .. } => Layer::Segments {
+                        segments: vec![(Point2::new(x + 8.0, cy), Point2::new(x + 30.0, cy))],
                     },
                 },
             };
@@ -315,6 +332,29 @@ fn write_series(out: &mut String, s: &Series, px: &dyn Fn(&Point2) -> (f64, f64)
                 );
             }
         }
+        Layer::Segments { segments } => {
+            for (a, b) in segments {
+                let ((x1, y1), (x2, y2)) = (px(a), px(b));
+                let _ = writeln!(
+                    out,
+                    r#"<line x1="{x1:.2}" y1="{y1:.2}" x2="{x2:.2}" y2="{y2:.2}" stroke="{}" stroke-width="1"/>"#,
+                    s.color
+                );
+            }
+        }
+        Layer::Labels { labels } => {
+            for (p, text) in labels {
+                let (x, y) = px(p);
+                let _ = writeln!(
+                    out,
+                    r#"<text x="{:.2}" y="{:.2}" font-size="10" fill="{}">{}</text>"#,
+                    x + 5.0,
+                    y - 5.0,
+                    s.color,
+                    escape(text)
+                );
+            }
+        }
     }
 }
 
@@ -342,6 +382,13 @@ fn escape(s: &str) -> String {
 
 /// Number of pose ellipses drawn along an estimated path.
 pub const POSE_ELLIPSES: usize = 25;
+
+/// Width of the legend column right of the data area, pixels.
+pub const LEGEND_WIDTH: f64 = 240.0;
+
+/// Most landmarks whose ids an [`estimate_plot`] writes beside them (beyond, the labels
+/// would cover the map).
+pub const MAX_LANDMARK_LABELS: usize = 200;
 
 /// A plot holding the reference path (black; dashed when it is GPS, i.e. has no heading) and
 /// the true landmarks (black crosses), for the estimates to be drawn over.
@@ -400,6 +447,33 @@ pub fn estimate_plot(title: &str, truth: Option<&GroundTruth>, estimate: &Estima
         if !items.is_empty() {
             plot.ellipses("landmark 95% ellipses", "#f08080", &items);
         }
+        // Each estimated landmark joined to the true landmark of its id, so a swapped pair
+        // shows as two crossing segments.
+        if let Some(t) = truth {
+            let segments: Vec<(Point2, Point2)> = estimate
+                .landmarks
+                .iter()
+                .filter_map(|l| {
+                    t.landmarks
+                        .iter()
+                        .find(|m| m.id == l.id)
+                        .map(|m| (l.position, m.position))
+                })
+                .collect();
+            if !segments.is_empty() {
+                plot.segments("estimate to true landmark", "#909090", segments);
+            }
+        }
+        if estimate.landmarks.len() <= MAX_LANDMARK_LABELS {
+            plot.labels(
+                "#a01010",
+                estimate
+                    .landmarks
+                    .iter()
+                    .map(|l| (l.position, l.id.0.to_string()))
+                    .collect(),
+            );
+        }
     }
     plot
 }
@@ -457,6 +531,63 @@ mod tests {
         assert_eq!(svg.matches("<circle").count(), 2 + 1);
         assert_eq!(svg.matches("<ellipse").count(), 1 + 1);
         assert!(svg.contains("a &lt; b"));
+    }
+
+    /// The legend box starts right of the clipped data area.
+    #[test]
+    fn the_legend_is_outside_the_data() {
+        let mut plot = Plot::new("t");
+        plot.path("p", "blue", vec![Point2::new(0.0, 0.0), Point2::new(10.0, 5.0)], false);
+        let svg = plot.to_svg(900.0);
+        let number = |text: &str, key: &str| -> f64 {
+            let start = text.find(key).unwrap() + key.len();
+            text[start..].split('"').next().unwrap().parse().unwrap()
+        };
+        let clip = &svg[svg.find("<clipPath").unwrap()..];
+        let data_right = number(clip, "x=\"") + number(clip, "width=\"");
+        let legend = &svg[svg
+            .find("fill-opacity")
+            .map(|i| svg[..i].rfind("<rect").unwrap())
+            .unwrap()..];
+        assert!(number(legend, "x=\"") >= data_right, "{svg}");
+    }
+
+    /// Estimated landmarks carry their ids and a segment to the true landmark of that id.
+    #[test]
+    fn landmarks_are_labelled_and_joined_to_their_true_ones() {
+        use slam_core::{EstimatedLandmark, LandmarkId, LandmarkPosition};
+        let truth = GroundTruth {
+            landmarks: vec![
+                LandmarkPosition {
+                    id: LandmarkId(7),
+                    position: Point2::new(1.0, 1.0),
+                },
+                LandmarkPosition {
+                    id: LandmarkId(9),
+                    position: Point2::new(4.0, 1.0),
+                },
+            ],
+            ..GroundTruth::default()
+        };
+        let landmark = |id, x| EstimatedLandmark {
+            id: LandmarkId(id),
+            position: Point2::new(x, 1.2),
+            covariance: None,
+        };
+        let estimate = Estimate {
+            backend: "b".into(),
+            poses: Vec::new(),
+            landmarks: vec![landmark(7, 1.1), landmark(9, 3.9), landmark(12, 6.0)],
+        };
+        let svg = estimate_plot("t", Some(&truth), &estimate).to_svg(900.0);
+        // Two matched segments plus the legend key.
+        assert_eq!(
+            svg.matches("<line x1").count() - svg.matches("stroke=\"#ddd\"").count(),
+            2 + 1
+        );
+        for id in ["7", "9", "12"] {
+            assert!(svg.contains(&format!(">{id}</text>")), "label {id}");
+        }
     }
 
     #[test]
