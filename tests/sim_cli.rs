@@ -292,6 +292,8 @@ fn a_users_log_runs_with_the_default_association_and_out_writes_metrics_and_erro
         // The plot shows the estimate as the headline (aligned) ATE scores it, and says so.
         let plot = std::fs::read_to_string(out.join("plot.svg")).unwrap();
         assert!(plot.contains("(aligned to the reference as for the ATE)"), "{backend}");
+        let over_time = std::fs::read_to_string(out.join("errors.svg")).unwrap();
+        assert!(over_time.contains("aligned position error") && over_time.ends_with("</svg>\n"), "{backend}");
         // errors.csv: the RMS of its columns is the ATE, aligned and not.
         let errors = std::fs::read_to_string(out.join("errors.csv")).unwrap();
         let rows: Vec<Vec<f64>> = errors

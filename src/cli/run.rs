@@ -169,11 +169,12 @@ pub fn execute(args: &Args) -> Result<(), String> {
     if let Some(dir) = &args.out {
         write_outputs(dir, &log, &estimate)?;
         let err = |e: slam::sim::SimError| e.to_string();
-        csv::write_errors_csv(
-            &dir.join("errors.csv"),
-            &slam::sim::evaluation::errors_over_time(&log, &estimate),
-        )
-        .map_err(err)?;
+        let errors = slam::sim::evaluation::errors_over_time(&log, &estimate);
+        csv::write_errors_csv(&dir.join("errors.csv"), &errors).map_err(err)?;
+        let title = format!("{} on {}: error over time", estimate.backend, log.metadata.name);
+        let plot = slam::sim::export::svg::error_plot(&title, &errors, 900.0).map_err(err)?;
+        slam::core::persist::write_file(&dir.join("errors.svg"), plot.as_bytes())
+            .map_err(|e| format!("{}: {e}", dir.join("errors.svg").display()))?;
         let mut record: serde_json::Value = serde_json::from_str(&report).map_err(|e| e.to_string())?;
         if let Some(object) = record.as_object_mut() {
             object.insert("run".into(), run_description(args, &assoc_of(args, &log)));
@@ -209,7 +210,7 @@ pub fn execute(args: &Args) -> Result<(), String> {
         }
         if let Some(dir) = &args.out {
             println!(
-                "wrote {}/{{estimate.json,estimate.csv,landmarks.csv,estimate.tum,plot.svg,errors.csv,metrics.json}}",
+                "wrote {}/{{estimate.json,estimate.csv,landmarks.csv,estimate.tum,plot.svg,errors.csv,errors.svg,metrics.json}}",
                 dir.display()
             );
         }
