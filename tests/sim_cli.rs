@@ -293,7 +293,10 @@ fn a_users_log_runs_with_the_default_association_and_out_writes_metrics_and_erro
         let plot = std::fs::read_to_string(out.join("plot.svg")).unwrap();
         assert!(plot.contains("(aligned to the reference as for the ATE)"), "{backend}");
         let over_time = std::fs::read_to_string(out.join("errors.svg")).unwrap();
-        assert!(over_time.contains("aligned position error") && over_time.ends_with("</svg>\n"), "{backend}");
+        assert!(
+            over_time.contains("aligned position error") && over_time.ends_with("</svg>\n"),
+            "{backend}"
+        );
         // errors.csv: the RMS of its columns is the ATE, aligned and not.
         let errors = std::fs::read_to_string(out.join("errors.csv")).unwrap();
         let rows: Vec<Vec<f64>> = errors
