@@ -172,7 +172,7 @@ pub fn execute(args: &Args) -> Result<(), String> {
         let errors = slam::sim::evaluation::errors_over_time(&log, &estimate);
         csv::write_errors_csv(&dir.join("errors.csv"), &errors).map_err(err)?;
         let title = format!("{} on {}: error over time", estimate.backend, log.metadata.name);
-        let plot = slam::sim::export::svg::error_plot(&title, &errors, 900.0).map_err(err)?;
+        let plot = slam::sim::export::error_plot::error_plot(&title, &errors, 900.0).map_err(err)?;
         slam::core::persist::write_file(&dir.join("errors.svg"), plot.as_bytes())
             .map_err(|e| format!("{}: {e}", dir.join("errors.svg").display()))?;
         let mut record: serde_json::Value = serde_json::from_str(&report).map_err(|e| e.to_string())?;

@@ -42,17 +42,17 @@ use nalgebra::Matrix3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
-use slam_assoc::{Association, AssociationProblem, Associator, Candidate, SharedPoseTerm};
+use slam_assoc::Association;
 use slam_core::{
     ControlNoise, Estimate, EstimatedLandmark, EstimatedPose, LandmarkId, Log, MeasurementModel, MeasurementModelKind,
-    MotionModel, MotionModelKind, Observation, OnlineSlam, Pose2, Step, symmetrize,
+    MotionModel, MotionModelKind, OnlineSlam, Pose2, Step, symmetrize,
 };
 
 use crate::config::{CandidateSearch, FastSlamConfig, Variant};
 use crate::error::{FastSlamError, Result};
-use crate::grid::{add_to_cell, cell_of, query_cells, remove_from_cell};
+use crate::grid::{add_to_cell, cell_of, remove_from_cell};
 use crate::landmark::{LandmarkFilter, initial_landmark, kalman_update, log_normal2, updated_landmark};
-use crate::particle::{AssociatorFactory, CandidateSet, PairedLandmark, Pairing, Particle, ParticlePlan};
+use crate::particle::{AssociatorFactory, Particle, ParticlePlan};
 use crate::path::Path;
 use crate::resample::{effective_sample_size, normalize_log_weights};
 use crate::sampling::{sample_pose, splitmix64, stream_seed};
@@ -211,112 +211,6 @@ impl FastSlam {
         }
         let node = node_bytes::<LandmarkFilter>();
         (unique.len() * node, full * node)
-    }
-
-    /// Fill `set` with the candidate landmarks of `observations` in `particle`'s map,
-    /// linearized at `pose`: `S = H_l Sigma H_l^T + Q`, plus `H_x R H_x^T` when `pose_noise`
-    /// is the proposal's `R` (2.0 associates before sampling the pose); and per candidate
-    /// the terms of the joint innovation covariance through the pose.
-    fn candidates_for(
-        &self,
-        particle: &Particle,
-        pose: &Pose2,
-        observations: &[Observation],
-        pose_noise: Option<&Matrix3<f64>>,
-        joint_pose_noise: Option<Matrix3<f64>>,
-        set: &mut CandidateSet,
-    ) {
-        match self.config.candidates {
-            CandidateSearch::ById => set
-                .keys
-                .extend(observations.iter().filter_map(|o| o.id).map(|id| id.0 as u64)),
-            CandidateSearch::Spatial { radius, cell_size } => {
-                for o in observations {
-                    let Ok(inv) = self.measurement.inverse(pose, &o.z) else {
-                        continue;
-                    };
-                    query_cells(&particle.cells, &inv.landmark, radius, cell_size, &mut set.keys);
-                }
-            }
-        }
-        set.keys.sort_unstable();
-        set.keys.dedup();
-        let q = self.measurement.noise();
-        for &key in &set.keys {
-            let Some(lm) = particle.landmarks.get(key) else {
-                continue;
-            };
-            let Ok(lin) = self.measurement.linearize(pose, &lm.mean) else {
-                continue;
-            };
-            let independent = lin.jac_landmark * lm.covariance * lin.jac_landmark.transpose() + q;
-            let mut s = independent;
-            if let Some(r) = pose_noise {
-                s += lin.jac_pose * r * lin.jac_pose.transpose();
-            }
-            set.candidates.push(Candidate {
-                landmark: key as usize,
-                id: lm.id,
-                predicted: lin.z,
-                innovation_covariance: symmetrize(&s),
-            });
-            set.joint.terms.push(SharedPoseTerm {
-                jac_pose: lin.jac_pose,
-                independent,
-            });
-            set.filters.push(*lm);
-            set.jac_landmarks.push(lin.jac_landmark);
-        }
-        // Without a control the pose is known: the joint covariance is block-diagonal.
-        set.joint.pose_covariance = joint_pose_noise.unwrap_or_else(Matrix3::zeros);
-    }
-
-    /// Associate `observations` for `particle` at `pose` into `plan.pairings`. `pose_noise`
-    /// enters each candidate's `S` (see [`FastSlam::candidates_for`]); `joint_pose_noise` is
-    /// the pose covariance JCBB's joint test shares between pairings. 1.0 passes the motion
-    /// noise `R` only there: its particle conditions on its sampled pose, so each pairing's
-    /// gate and weight use `H_l Sigma H_l^T + Q` (Thrun et al., *Probabilistic Robotics*,
-    /// table 13.2), but a sample off by the motion noise shifts every innovation of the step
-    /// together, and a joint test blind to that rejects hypotheses the individual gates
-    /// accept. (1.0 computes `R` only for a strategy that
-    /// [uses it](slam_assoc::Associator::uses_joint_innovation).)
-    fn decide(
-        &self,
-        particle: &Particle,
-        pose: &Pose2,
-        observations: &[Observation],
-        (pose_noise, joint_pose_noise): (Option<&Matrix3<f64>>, Option<Matrix3<f64>>),
-        associator: &mut dyn Associator,
-        plan: &mut ParticlePlan,
-    ) -> Result<()> {
-        let set = &mut plan.candidates;
-        self.candidates_for(particle, pose, observations, pose_noise, joint_pose_noise, set);
-        let problem = AssociationProblem {
-            observations,
-            candidates: &set.candidates,
-            model: &self.measurement,
-            joint: Some(&set.joint),
-        };
-        let associations = associator.associate(&problem)?;
-        plan.pairings
-            .extend(associations.into_iter().zip(observations).map(|(association, o)| {
-                let paired = match association {
-                    Association::Landmark(key) => {
-                        set.candidates
-                            .iter()
-                            .position(|c| c.landmark == key)
-                            .map(|i| PairedLandmark {
-                                filter: set.filters[i],
-                                innovation: self.measurement.innovation(&o.z, &set.candidates[i].predicted),
-                                covariance: symmetrize(&set.joint.terms[i].independent),
-                                jac_landmark: set.jac_landmarks[i],
-                            })
-                    }
-                    _ => None,
-                };
-                Pairing { association, paired }
-            }));
-        Ok(())
     }
 
     /// A log-likelihood term with the configured floor (`min_log_likelihood`).

@@ -13,6 +13,7 @@
 //! - [`FastSlamCheckpoint`]: the filter's state file ([`slam_core::Checkpoint`]), each shared
 //!   map node and path pose stored once.
 
+mod association;
 pub mod checkpoint;
 pub mod config;
 pub mod error;

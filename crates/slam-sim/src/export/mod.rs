@@ -1,6 +1,7 @@
 //! Writing and reading results: TUM trajectories, CSV tables, JSON documents and SVG plots.
 
 pub mod csv;
+pub mod error_plot;
 pub mod json;
 pub mod svg;
 pub mod tum;
