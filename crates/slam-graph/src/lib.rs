@@ -19,6 +19,7 @@
 //! - [`consistency`]: pairwise consistency of loop closures with the odometry;
 //! - [`outliers`]: random outlier loop closures and rejection statistics;
 //! - [`graph`]: [`Graph`], factors plus fixed variables;
+//! - [`incremental`]: [`IncrementalSmoother`], incremental smoothing on a Bayes tree (iSAM2);
 //! - [`optimizer`]: the [`Optimizer`] trait, [`GaussNewton`] and [`LevenbergMarquardt`] on
 //!   sparse normal equations;
 //! - [`init`]: odometry and chordal initial values (LAGO-style for SE(2), the chordal
@@ -49,6 +50,7 @@ pub mod factor;
 mod factors;
 pub mod gnc;
 pub mod graph;
+pub mod incremental;
 pub mod init;
 pub mod io;
 pub mod key;
@@ -69,6 +71,7 @@ pub use error::{GraphError, Result};
 pub use factor::{CustomFactor, Factor, FactorModel, Linearization, Measurement, Vars};
 pub use gnc::{GncParams, GncResult, GncStart, GraduatedNonConvexity, InlierThreshold, Robustify, Surrogate};
 pub use graph::Graph;
+pub use incremental::{IncrementalParams, IncrementalSmoother, UpdateResult};
 pub use key::{Key, Point3Key, PointKey, Pose3Key, PoseKey, Var, VarAccess, VariableKey};
 pub use marginals::{Marginals, marginals};
 pub use noise::{Information, InformationRepair};

@@ -262,7 +262,7 @@ impl<'g> Problem<'g> {
 
     /// Linearize factor `f` at `vars` into `out` (residual then Jacobians), whitened and
     /// robust-weighted; returns its cost (NaN when its error function fails).
-    fn linearize_one(f: &Factor, vars: &Vars<'_>, dims: &[usize], out: &mut [f64]) -> f64 {
+    pub(crate) fn linearize_one(f: &Factor, vars: &Vars<'_>, dims: &[usize], out: &mut [f64]) -> f64 {
         let m = f.dim();
         let (residual, jacobians) = out.split_at_mut(m);
         if f.measurement()

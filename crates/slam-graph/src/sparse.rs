@@ -369,7 +369,7 @@ fn relabelled(rows_of: &[Vec<usize>], position: &[usize]) -> Vec<Vec<usize>> {
 /// count AMD predicts for it (multiply-subtracts of an `LDL^T` of the block graph):
 /// ordering blocks keeps each variable's entries together, and the block graph is 3-6x
 /// smaller than the scalar one.
-fn block_amd_ordering(rows_of: &[Vec<usize>]) -> Result<(Vec<usize>, Vec<usize>, f64)> {
+pub(crate) fn block_amd_ordering(rows_of: &[Vec<usize>]) -> Result<(Vec<usize>, Vec<usize>, f64)> {
     let nv = rows_of.len();
     let mut col_ptr = Vec::with_capacity(nv + 1);
     let mut row_idx = Vec::new();
