@@ -11,6 +11,7 @@ mod cli {
     pub mod optimize;
     pub mod outliers;
     pub mod ranges;
+    pub mod replay;
     pub mod run;
     pub mod simulate;
 }
@@ -35,6 +36,9 @@ enum Command {
     Run(cli::run::Args),
     /// Optimize a g2o pose graph or landmark graph (batch graph SLAM).
     Optimize(cli::optimize::Args),
+    /// Replay a pose graph pose by pose through the incremental smoother (iSAM2), timing
+    /// every update.
+    Replay(cli::replay::Args),
     /// Add random outlier loop closures to a g2o graph (robustness experiments).
     Outliers(cli::outliers::Args),
     /// Print a shell completion script: `slam completions bash > /etc/bash_completion.d/slam`.
@@ -60,6 +64,7 @@ fn main() -> std::process::ExitCode {
         Some(Command::Run(args)) => cli::run::execute(&args),
         Some(Command::Optimize(args)) => cli::optimize::execute(&args),
         Some(Command::Outliers(args)) => cli::outliers::execute(&args),
+        Some(Command::Replay(args)) => cli::replay::execute(&args),
         Some(Command::Completions { shell }) => {
             let mut script = Vec::new();
             clap_complete::generate(shell, &mut Cli::command(), "slam", &mut script);

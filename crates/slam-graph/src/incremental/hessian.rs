@@ -18,12 +18,15 @@ use crate::factor::{Factor, Vars};
 use crate::key::Var;
 use crate::problem::Problem;
 
-/// A Gaussian factor `delta^T H delta + 2 g^T delta` over some variables (dense, symmetric).
+/// A Gaussian factor `delta^T H delta + 2 g^T delta` over some variables (dense; only the
+/// block upper triangle of `H`, its diagonal blocks whole, is read, and for a marginal only
+/// that part is valid).
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct HessianFactor {
     /// Variable indices of the smoother.
     pub(crate) vars: Vec<usize>,
-    /// Scalar offset of each variable's block in `h` and `g` (one more entry: the size).
+    /// Scalar offset of each variable's block in `h` and `g` (one more entry: its end).
+    /// The blocks need not start at 0: a marginal keeps the matrix it was computed in.
     pub(crate) offsets: Vec<usize>,
     pub(crate) h: DMatrix<f64>,
     pub(crate) g: DVector<f64>,
@@ -75,14 +78,21 @@ pub(crate) struct Conditional {
 }
 
 impl Conditional {
-    /// `delta_a = R^-1 (d - S delta_b)`, with `delta_b` the separator's steps concatenated.
-    pub(crate) fn solve(&self, separator_delta: &DVector<f64>) -> DVector<f64> {
-        let rhs = if self.s.ncols() == 0 {
-            self.d.clone()
-        } else {
-            &self.d - &self.s * separator_delta
-        };
-        self.r.solve_upper_triangular(&rhs).unwrap_or(rhs)
+    /// `delta_a = R^-1 (d - S delta_b)` into `out` (`dim_a` entries), with `delta_b` the
+    /// separator's steps concatenated.
+    pub(crate) fn solve_into(&self, separator_delta: &[f64], out: &mut [f64]) {
+        let dim = self.d.len();
+        out.copy_from_slice(self.d.as_slice());
+        let s = self.s.as_slice();
+        for (j, x) in separator_delta.iter().enumerate() {
+            for (o, v) in out.iter_mut().zip(&s[j * dim..(j + 1) * dim]) {
+                *o -= v * x;
+            }
+        }
+        for k in (0..dim).rev() {
+            let above: f64 = (k + 1..dim).zip(&out[k + 1..]).map(|(m, x)| self.r[(k, m)] * x).sum();
+            out[k] = (out[k] - above) / self.r[(k, k)];
+        }
     }
 }
 
@@ -106,50 +116,89 @@ pub(crate) fn eliminate(
     dims.extend(separator.iter().map(|&(_, d)| d));
     let offsets = offsets_of(&dims);
     let n = offsets[dims.len()];
+    let slot: std::collections::HashMap<usize, usize> = separator
+        .iter()
+        .enumerate()
+        .map(|(i, &(v, _))| (v, offsets[i + 1]))
+        .collect();
     let place = |v: usize| -> usize {
         if v == frontal {
             0
         } else {
-            separator
-                .iter()
-                .position(|&(s, _)| s == v)
-                .map_or(0, |i| offsets[i + 1])
+            slot.get(&v).copied().unwrap_or(0)
         }
     };
-    let mut h = DMatrix::zeros(n, n);
-    let mut g = DVector::zeros(n);
+    let mut h = DMatrix::<f64>::zeros(n, n);
+    let mut g = DVector::<f64>::zeros(n);
     for f in factors {
         let at: Vec<usize> = f.vars.iter().map(|&v| place(v)).collect();
+        let (f_rows, fs) = (f.h.nrows(), f.h.as_slice());
+        let dst = h.as_mut_slice();
         for (i, &ri) in at.iter().enumerate() {
             let (fi, di) = (f.offsets[i], f.offsets[i + 1] - f.offsets[i]);
-            let mut gi = g.rows_mut(ri, di);
-            gi += f.g.rows(fi, di);
-            for (j, &cj) in at.iter().enumerate() {
+            for k in 0..di {
+                g[ri + k] += f.g[fi + k];
+            }
+            // Block (i, j) of the factor's upper triangle, into the joint upper triangle
+            // (transposed when the joint order of the two variables is the other way).
+            for (j, &cj) in at.iter().enumerate().skip(i) {
                 let (fj, dj) = (f.offsets[j], f.offsets[j + 1] - f.offsets[j]);
-                let mut block = h.view_mut((ri, cj), (di, dj));
-                block += f.h.view((fi, fj), (di, dj));
+                for c in 0..dj {
+                    let from = (fj + c) * f_rows + fi;
+                    let column = &fs[from..from + di];
+                    if ri <= cj {
+                        let to = (cj + c) * n + ri;
+                        for (a, b) in dst[to..to + di].iter_mut().zip(column) {
+                            *a += *b;
+                        }
+                    } else {
+                        for (r, b) in column.iter().enumerate() {
+                            dst[(ri + r) * n + cj + c] += *b;
+                        }
+                    }
+                }
             }
         }
     }
     let nb = n - dim;
-    let l = h
-        .view((0, 0), (dim, dim))
-        .clone_owned()
+    let l = DMatrix::from_fn(dim, dim, |i, j| h[(i.min(j), i.max(j))])
         .cholesky()
         .ok_or(SingularPivot)?
         .unpack();
-    let h_ab = h.view((0, dim), (dim, nb)).clone_owned();
-    let s = l.solve_lower_triangular(&h_ab).ok_or(SingularPivot)?;
-    let d = -l
-        .solve_lower_triangular(&g.rows(0, dim).clone_owned())
-        .ok_or(SingularPivot)?;
-    let marginal_h = h.view((dim, dim), (nb, nb)) - s.tr_mul(&s);
-    let marginal_g = g.rows(dim, nb) + s.tr_mul(&d);
+    // S^T, column k holding row k of S = L^-1 H_ab.
+    let mut s = DMatrix::from_fn(dim, nb, |i, j| h[(i, dim + j)]);
+    if !l.solve_lower_triangular_mut(&mut s) {
+        return Err(SingularPivot);
+    }
+    let st = s.transpose();
+    let mut d = DVector::from_fn(dim, |i, _| -g[i]);
+    if !l.solve_lower_triangular_mut(&mut d) {
+        return Err(SingularPivot);
+    }
+    // The marginal keeps the joint matrix: its blocks are the trailing ones, updated in
+    // place (no copy). H_bb -= S^T S on the block upper triangle (each column down to the
+    // end of its variable's diagonal block), g_b += S^T d: a rank-`dim` update, `dim` (3 or
+    // 6) being far smaller than the separator, as `dim` axpys per column.
+    let (sts, hs) = (st.as_slice(), h.as_mut_slice());
+    for b in 0..separator.len() {
+        let end = offsets[b + 2] - dim;
+        for j in offsets[b + 1] - dim..end {
+            let column = (dim + j) * n + dim;
+            let out = &mut hs[column..column + end];
+            for k in 0..dim {
+                let c = sts[k * nb + j];
+                for (o, x) in out.iter_mut().zip(&sts[k * nb..k * nb + end]) {
+                    *o -= c * x;
+                }
+                g[dim + j] += c * d[k];
+            }
+        }
+    }
     let marginal = HessianFactor {
         vars: separator.iter().map(|&(v, _)| v).collect(),
-        offsets: offsets[1..].iter().map(|o| o - dim).collect(),
-        h: marginal_h,
-        g: marginal_g,
+        offsets: offsets[1..].to_vec(),
+        h,
+        g,
     };
     Ok((Conditional { r: l.transpose(), s, d }, marginal))
 }
@@ -183,12 +232,16 @@ mod tests {
         let x = h.clone().cholesky().unwrap().solve(&(-&g));
         let (x1, x0, x2) = (x.rows(0, 2), x.rows(2, 3), x.rows(5, 3));
         // The marginal on (x1, x2) has the same minimiser.
-        let xm = marginal.h.clone().cholesky().unwrap().solve(&(-&marginal.g));
+        // Only the upper triangle of the marginal is kept.
+        let hm = DMatrix::from_fn(5, 5, |i, j| marginal.h[(3 + i.min(j), 3 + i.max(j))]);
+        let xm = hm.cholesky().unwrap().solve(&(-marginal.g.rows(3, 5)));
         assert!((xm.rows(0, 2) - x1).norm() < 1e-10);
         assert!((xm.rows(2, 3) - x2).norm() < 1e-10);
         // Back-substitution recovers x0.
-        let sep = DVector::from_iterator(5, x1.iter().chain(x2.iter()).copied());
-        assert!((conditional.solve(&sep) - x0).norm() < 1e-10);
+        let sep: Vec<f64> = x1.iter().chain(x2.iter()).copied().collect();
+        let mut step = [0.0; 3];
+        conditional.solve_into(&sep, &mut step);
+        assert!((DVector::from_row_slice(&step) - x0).norm() < 1e-10);
         assert_eq!(conditional.r.clone(), conditional.r.upper_triangle());
     }
 

@@ -36,10 +36,11 @@
 
 mod covariance;
 mod hessian;
+pub mod replay;
 
 use std::collections::HashMap;
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{GraphError, Result};
@@ -47,6 +48,7 @@ use crate::factor::Factor;
 use crate::key::{Key, Var};
 use crate::values::Values;
 use hessian::{Conditional, HessianFactor, eliminate};
+pub use replay::{ReplayReport, replay};
 
 /// Settings of [`IncrementalSmoother`] (GTSAM's `ISAM2Params` defaults).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -133,6 +135,10 @@ pub struct IncrementalSmoother {
     updates: usize,
     /// Scratch marks, `mark[v] == generation` when set in this pass.
     mark: Vec<u64>,
+    /// Scratch index of each variable of the top (in the top, then in its order).
+    slot: Vec<usize>,
+    /// Scratch for back-substitution: a separator's steps, a clique's step.
+    buffer: (Vec<f64>, Vec<f64>),
     generation: u64,
 }
 
@@ -408,8 +414,20 @@ impl IncrementalSmoother {
             }
         }
 
-        let order = self.constrained_order(&top, &sources, n_factors)?;
-        let made = self.eliminate_top(&order, &sources, &fresh)?;
+        let mut slot = std::mem::take(&mut self.slot);
+        slot.resize(self.keys.len(), 0);
+        for (i, &v) in top.iter().enumerate() {
+            slot[v] = i;
+        }
+        let order = self.constrained_order(&top, &sources, n_factors, &slot);
+        if let Ok(order) = &order {
+            for (p, &v) in order.iter().enumerate() {
+                slot[v] = p;
+            }
+        }
+        let made = order.and_then(|order| Ok((self.eliminate_top(&order, &sources, &fresh, &slot)?, order)));
+        self.slot = slot;
+        let (made, order) = made?;
 
         // Commit: nothing below can fail.
         let result = UpdateResult {
@@ -444,16 +462,16 @@ impl IncrementalSmoother {
         top: &[usize],
         sources: &[(Source, Vec<usize>)],
         n_factors: usize,
+        local: &[usize],
     ) -> Result<Vec<usize>> {
         if top.is_empty() {
             return Ok(Vec::new());
         }
-        let local: HashMap<usize, usize> = top.iter().enumerate().map(|(i, &v)| (v, i)).collect();
         let mut rows_of: Vec<Vec<usize>> = vec![Vec::new(); top.len()];
         for (_, vars) in sources {
             for (a, va) in vars.iter().enumerate() {
                 for vb in &vars[a + 1..] {
-                    let (la, lb) = (local[va], local[vb]);
+                    let (la, lb) = (local[*va], local[*vb]);
                     if la != lb {
                         rows_of[la.max(lb)].push(la.min(lb));
                     }
@@ -468,7 +486,7 @@ impl IncrementalSmoother {
         let mut last = vec![false; top.len()];
         for slots in &self.factor_slots[n_factors..] {
             for v in slots {
-                last[local[v]] = true;
+                last[local[*v]] = true;
             }
         }
         let (free, constrained): (Vec<usize>, Vec<usize>) = order.iter().partition(|&&l| !last[l]);
@@ -481,11 +499,11 @@ impl IncrementalSmoother {
         order: &[usize],
         sources: &[(Source, Vec<usize>)],
         fresh: &[HessianFactor],
+        at: &[usize],
     ) -> Result<Vec<(usize, Clique)>> {
-        let at: HashMap<usize, usize> = order.iter().enumerate().map(|(p, &v)| (v, p)).collect();
         let mut buckets: Vec<Vec<(Source, Vec<usize>)>> = vec![Vec::new(); order.len()];
         for (source, vars) in sources {
-            if let Some(first) = vars.iter().map(|v| at[v]).min() {
+            if let Some(first) = vars.iter().map(|v| at[*v]).min() {
                 buckets[first].push((*source, vars.clone()));
             }
         }
@@ -497,7 +515,7 @@ impl IncrementalSmoother {
                 .flat_map(|(_, vars)| vars.iter().copied())
                 .filter(|&u| u != v)
                 .collect();
-            separator.sort_unstable_by_key(|u| at[u]);
+            separator.sort_unstable_by_key(|u| at[*u]);
             separator.dedup();
             let factors: Vec<&HessianFactor> = bucket
                 .iter()
@@ -518,7 +536,7 @@ impl IncrementalSmoother {
                 })?;
             let parent = separator.first().copied();
             if let Some(&first) = separator.first() {
-                buckets[at[&first]].push((Source::Made(made.len()), separator.clone()));
+                buckets[at[first]].push((Source::Made(made.len()), separator.clone()));
             }
             made.push((
                 v,
@@ -589,22 +607,21 @@ impl IncrementalSmoother {
             if !again {
                 continue;
             }
-            let sep_dim: usize = clique.separator.iter().map(|&u| self.dims[u]).sum();
-            let mut sep = DVector::zeros(sep_dim);
-            let mut at = 0;
+            let (sep, step) = &mut self.buffer;
+            sep.clear();
             for &u in &clique.separator {
-                let (o, d) = (self.offsets[u], self.dims[u]);
-                sep.rows_mut(at, d).copy_from_slice(&self.delta[o..o + d]);
-                at += d;
+                let o = self.offsets[u];
+                sep.extend_from_slice(&self.delta[o..o + self.dims[u]]);
             }
-            let step = clique.conditional.solve(&sep);
             let (o, d) = (self.offsets[v], self.dims[v]);
+            step.resize(d, 0.0);
+            clique.conditional.solve_into(sep, step);
             let moved_by = self.delta[o..o + d]
                 .iter()
                 .zip(step.iter())
                 .map(|(a, b)| (a - b).abs())
                 .fold(0.0, f64::max);
-            self.delta[o..o + d].copy_from_slice(step.as_slice());
+            self.delta[o..o + d].copy_from_slice(step);
             if moved_by > self.params.wildfire_threshold || self.mark[v] == changed {
                 self.mark[v] = changed;
             }
