@@ -1,6 +1,6 @@
 //! Marginal covariances from the Bayes tree.
 //!
-//! A clique's conditional `R delta_a + S delta_b = d` gives, with `K = R^-1 S`,
+//! A clique's conditional `R delta_a + S delta_b = d` (frontals `a`, separator `b`) gives, with `K = R^-1 S`,
 //! `Sigma_aa = R^-1 R^-T + K Sigma_bb K^T` and `Sigma_ax = -K Sigma_bx` for any variables
 //! `x` above it (Kaess & Dellaert, *Covariance recovery from a square root information
 //! matrix for data association*, RAS 57(12), 2009, applied to the tree: the separator `b`
@@ -18,31 +18,35 @@ use crate::error::{GraphError, Result};
 
 /// The marginal covariance of variable `v` of `smoother`.
 pub(super) fn marginal(smoother: &IncrementalSmoother, v: usize) -> Result<DMatrix<f64>> {
-    let clique = |u: usize| {
-        smoother.cliques[u].as_ref().ok_or_else(|| GraphError::Indeterminate {
-            key: smoother.keys[u],
-            reason: "it has not been eliminated".into(),
-        })
+    let clique = |c: usize| {
+        smoother
+            .cliques
+            .get(c)
+            .and_then(Option::as_ref)
+            .ok_or_else(|| GraphError::Indeterminate {
+                key: smoother.keys[v],
+                reason: "it has not been eliminated".into(),
+            })
     };
-    // The path from v up to the root.
-    let mut path = vec![v];
-    while let Some(p) = clique(*path.last().unwrap_or(&v))?.parent {
+    // The path from v's clique up to the root.
+    let mut path = vec![smoother.clique_of[v]];
+    while let Some(p) = clique(*path.last().unwrap_or(&0))?.parent {
         path.push(p);
     }
     // needed[i]: the variables the cliques below path[i] (and v) still use.
     let mut needed: Vec<HashSet<usize>> = Vec::with_capacity(path.len());
     let mut acc: HashSet<usize> = HashSet::from([v]);
-    for &u in &path {
+    for &c in &path {
         needed.push(acc.clone());
-        acc.extend(clique(u)?.separator.iter().copied());
+        acc.extend(clique(c)?.separator.iter().copied());
     }
     // The joint covariance of `known` (blocks in that order).
     let mut known: Vec<usize> = Vec::new();
     let mut sigma = DMatrix::<f64>::zeros(0, 0);
-    for (i, &a) in path.iter().enumerate().rev() {
-        let c = clique(a)?;
+    for (i, &c) in path.iter().enumerate().rev() {
+        let q = clique(c)?;
         let offsets = block_offsets(smoother, &known);
-        let rows: Vec<usize> = c
+        let rows: Vec<usize> = q
             .separator
             .iter()
             .flat_map(|u| {
@@ -51,11 +55,11 @@ pub(super) fn marginal(smoother: &IncrementalSmoother, v: usize) -> Result<DMatr
             })
             .collect();
         let not_positive = || GraphError::NotPositiveDefinite {
-            what: format!("conditional of {}", smoother.keys[a]),
+            what: format!("conditional of {}", smoother.keys[q.frontals[0]]),
             detail: "its R is singular".into(),
         };
-        let r_inv = c.conditional.r.clone().try_inverse().ok_or_else(not_positive)?;
-        let k = &r_inv * &c.conditional.s;
+        let r_inv = q.conditional.r.clone().try_inverse().ok_or_else(not_positive)?;
+        let k = &r_inv * &q.conditional.s;
         let sigma_bx = sigma.select_rows(rows.iter());
         let sigma_ax = -(&k * &sigma_bx);
         let sigma_ab = sigma_ax.select_columns(rows.iter());
@@ -66,7 +70,7 @@ pub(super) fn marginal(smoother: &IncrementalSmoother, v: usize) -> Result<DMatr
         grown.view_mut((n, 0), (d, n)).copy_from(&sigma_ax);
         grown.view_mut((0, n), (n, d)).copy_from(&sigma_ax.transpose());
         grown.view_mut((n, n), (d, d)).copy_from(&sigma_aa);
-        known.push(a);
+        known.extend_from_slice(&q.frontals);
         // Keep what the cliques below still need.
         let offsets = block_offsets(smoother, &known);
         let keep: Vec<usize> = (0..known.len()).filter(|&j| needed[i].contains(&known[j])).collect();

@@ -67,7 +67,8 @@ pub(crate) fn offsets_of(dims: &[usize]) -> Vec<usize> {
     offsets
 }
 
-/// The conditional density of one variable given its separator, `R delta_a + S delta_b = d`.
+/// The conditional density of a clique's frontal variables given its separator,
+/// `R delta_a + S delta_b = d`.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Conditional {
     /// Upper triangular, `dim_a x dim_a`.
@@ -96,38 +97,59 @@ impl Conditional {
     }
 }
 
-/// Why elimination stopped: the variable's block was not positive definite.
+/// Why elimination stopped: the frontal block was not positive definite at this scalar
+/// column (counted from the first frontal's first).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) struct SingularPivot;
+pub(crate) struct SingularPivot(pub(crate) usize);
 
-/// Eliminate variable `frontal` (dimension `dim`) from the sum of `factors` (each involving
-/// it). `separator` lists the other variables involved, in the order the marginal and the
-/// conditional use, with their dimensions. Returns the conditional and the marginal on the
-/// separator.
+/// The lower Cholesky factor of the symmetric matrix whose upper triangle is the leading
+/// `dim x dim` block of `h` (column-major, `n` rows), or the first column whose pivot is not
+/// positive (Golub & Van Loan, *Matrix Computations*, Algorithm 4.2.1, by columns).
+fn cholesky_lower(h: &[f64], n: usize, dim: usize) -> Result<DMatrix<f64>, SingularPivot> {
+    let mut l = DMatrix::<f64>::zeros(dim, dim);
+    for j in 0..dim {
+        let mut pivot = h[j * n + j];
+        for k in 0..j {
+            pivot -= l[(j, k)] * l[(j, k)];
+        }
+        if !pivot.is_finite() || pivot <= 0.0 {
+            return Err(SingularPivot(j));
+        }
+        let root = pivot.sqrt();
+        l[(j, j)] = root;
+        for i in j + 1..dim {
+            // H[i, j] from the upper triangle: H[j, i].
+            let mut v = h[i * n + j];
+            for k in 0..j {
+                v -= l[(i, k)] * l[(j, k)];
+            }
+            l[(i, j)] = v / root;
+        }
+    }
+    Ok(l)
+}
+
+/// Eliminate the `frontals` (variable, dimension; one clique, eliminated together) from
+/// the sum of `factors` (each involving one of them). `separator` lists the other
+/// variables involved, in the order the marginal and the conditional use, with their
+/// dimensions. Returns the conditional of the frontals and the marginal on the separator.
 pub(crate) fn eliminate(
-    frontal: usize,
-    dim: usize,
+    frontals: &[(usize, usize)],
     separator: &[(usize, usize)],
     factors: &[&HessianFactor],
 ) -> Result<(Conditional, HessianFactor), SingularPivot> {
-    // Scalar offset of every involved variable in the joint system: frontal first.
-    let mut dims = Vec::with_capacity(separator.len() + 1);
-    dims.push(dim);
-    dims.extend(separator.iter().map(|&(_, d)| d));
+    // Scalar offset of every involved variable in the joint system: frontals first.
+    let dims: Vec<usize> = frontals.iter().chain(separator).map(|&(_, d)| d).collect();
     let offsets = offsets_of(&dims);
     let n = offsets[dims.len()];
-    let slot: std::collections::HashMap<usize, usize> = separator
+    let dim = offsets[frontals.len()];
+    let slot: std::collections::HashMap<usize, usize> = frontals
         .iter()
+        .chain(separator)
         .enumerate()
-        .map(|(i, &(v, _))| (v, offsets[i + 1]))
+        .map(|(i, &(v, _))| (v, offsets[i]))
         .collect();
-    let place = |v: usize| -> usize {
-        if v == frontal {
-            0
-        } else {
-            slot.get(&v).copied().unwrap_or(0)
-        }
-    };
+    let place = |v: usize| -> usize { slot.get(&v).copied().unwrap_or(0) };
     let mut h = DMatrix::<f64>::zeros(n, n);
     let mut g = DVector::<f64>::zeros(n);
     for f in factors {
@@ -161,28 +183,26 @@ pub(crate) fn eliminate(
         }
     }
     let nb = n - dim;
-    let l = DMatrix::from_fn(dim, dim, |i, j| h[(i.min(j), i.max(j))])
-        .cholesky()
-        .ok_or(SingularPivot)?
-        .unpack();
+    let l = cholesky_lower(h.as_slice(), n, dim)?;
     // S^T, column k holding row k of S = L^-1 H_ab.
     let mut s = DMatrix::from_fn(dim, nb, |i, j| h[(i, dim + j)]);
     if !l.solve_lower_triangular_mut(&mut s) {
-        return Err(SingularPivot);
+        return Err(SingularPivot(0));
     }
     let st = s.transpose();
     let mut d = DVector::from_fn(dim, |i, _| -g[i]);
     if !l.solve_lower_triangular_mut(&mut d) {
-        return Err(SingularPivot);
+        return Err(SingularPivot(0));
     }
     // The marginal keeps the joint matrix: its blocks are the trailing ones, updated in
     // place (no copy). H_bb -= S^T S on the block upper triangle (each column down to the
     // end of its variable's diagonal block), g_b += S^T d: a rank-`dim` update, `dim` (3 or
     // 6) being far smaller than the separator, as `dim` axpys per column.
     let (sts, hs) = (st.as_slice(), h.as_mut_slice());
-    for b in 0..separator.len() {
-        let end = offsets[b + 2] - dim;
-        for j in offsets[b + 1] - dim..end {
+    let first = frontals.len();
+    for b in first..first + separator.len() {
+        let end = offsets[b + 1] - dim;
+        for j in offsets[b] - dim..end {
             let column = (dim + j) * n + dim;
             let out = &mut hs[column..column + end];
             for k in 0..dim {
@@ -196,7 +216,7 @@ pub(crate) fn eliminate(
     }
     let marginal = HessianFactor {
         vars: separator.iter().map(|&(v, _)| v).collect(),
-        offsets: offsets[1..].to_vec(),
+        offsets: offsets[first..].to_vec(),
         h,
         g,
     };
@@ -227,7 +247,7 @@ mod tests {
             h: h.clone(),
             g: g.clone(),
         };
-        let (conditional, marginal) = eliminate(0, 3, &[(1, 2), (2, 3)], &[&factor]).unwrap();
+        let (conditional, marginal) = eliminate(&[(0, 3)], &[(1, 2), (2, 3)], &[&factor]).unwrap();
         // The full solution of H x = -g, with x ordered (x1, x0, x2).
         let x = h.clone().cholesky().unwrap().solve(&(-&g));
         let (x1, x0, x2) = (x.rows(0, 2), x.rows(2, 3), x.rows(5, 3));
@@ -253,6 +273,6 @@ mod tests {
             h: DMatrix::zeros(2, 2),
             g: DVector::zeros(2),
         };
-        assert_eq!(eliminate(0, 2, &[], &[&factor]), Err(SingularPivot));
+        assert_eq!(eliminate(&[(0, 2)], &[], &[&factor]), Err(SingularPivot(0)));
     }
 }

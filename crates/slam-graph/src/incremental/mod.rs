@@ -37,6 +37,7 @@
 mod covariance;
 mod hessian;
 pub mod replay;
+mod tree;
 
 use std::collections::HashMap;
 
@@ -47,7 +48,7 @@ use crate::error::{GraphError, Result};
 use crate::factor::Factor;
 use crate::key::{Key, Var};
 use crate::values::Values;
-use hessian::{Conditional, HessianFactor, eliminate};
+use hessian::{Conditional, HessianFactor};
 pub use replay::{ReplayReport, replay};
 
 /// Settings of [`IncrementalSmoother`] (GTSAM's `ISAM2Params` defaults).
@@ -87,9 +88,12 @@ pub struct UpdateResult {
     pub back_substituted: usize,
 }
 
-/// One variable's clique: its conditional given its separator and the marginal it passed up.
+/// A clique of the Bayes tree: the conditional of its frontal variables given its
+/// separator, and the marginal it passed up.
 #[derive(Debug, Clone)]
 struct Clique {
+    /// Frontal variables, in elimination order (the blocks of the conditional's `R`).
+    frontals: Vec<usize>,
     /// Separator variables, in the order of the conditional's `S` blocks.
     separator: Vec<usize>,
     conditional: Conditional,
@@ -105,7 +109,7 @@ enum Source {
     Cached(usize),
     /// Linearization `i` of this update.
     Fresh(usize),
-    /// The marginal of an orphan's clique (the variable).
+    /// The marginal of an orphan clique.
     Orphan(usize),
     /// The marginal of the `i`-th clique made by this update.
     Made(usize),
@@ -128,7 +132,13 @@ pub struct IncrementalSmoother {
     linearized: Vec<HessianFactor>,
     /// The factors on each variable.
     var_factors: Vec<Vec<usize>>,
+    /// The cliques (`None`: a free slot, listed in `free_cliques`).
     cliques: Vec<Option<Clique>>,
+    free_cliques: Vec<usize>,
+    /// The clique of each variable (`usize::MAX` before its first elimination).
+    clique_of: Vec<usize>,
+    /// Scratch marks of cliques, like `mark`.
+    clique_mark: Vec<u64>,
     /// Elimination position of each variable (increasing over the updates).
     position: Vec<u64>,
     next_position: u64,
@@ -207,6 +217,7 @@ impl IncrementalSmoother {
     fn next_generation(&mut self) -> u64 {
         self.generation += 1;
         self.mark.resize(self.keys.len(), 0);
+        self.clique_mark.resize(self.cliques.len(), 0);
         self.generation
     }
 
@@ -250,7 +261,7 @@ impl IncrementalSmoother {
             .truncate(self.offsets.get(n_vars).copied().unwrap_or(self.delta.len()));
         self.offsets.truncate(n_vars);
         self.var_factors.truncate(n_vars);
-        self.cliques.truncate(n_vars);
+        self.clique_of.truncate(n_vars);
         self.position.truncate(n_vars);
     }
 
@@ -276,7 +287,7 @@ impl IncrementalSmoother {
             self.offsets.push(self.delta.len());
             self.delta.extend(std::iter::repeat_n(0.0, var.dim()));
             self.var_factors.push(Vec::new());
-            self.cliques.push(None);
+            self.clique_of.push(usize::MAX);
             self.position.push(0);
         }
         Ok(())
@@ -377,22 +388,28 @@ impl IncrementalSmoother {
                 starts.push(lowest);
             }
         }
+        let mut removed: Vec<usize> = Vec::new();
         for start in starts {
-            let mut at = Some(start);
-            while let Some(v) = at {
-                if self.mark[v] == generation {
+            let mut at = Some(self.clique_of[start]).filter(|&c| c != usize::MAX);
+            while let Some(c) = at {
+                if self.clique_mark[c] == generation {
                     break;
                 }
-                self.mark[v] = generation;
-                top.push(v);
-                at = self.cliques[v].as_ref().and_then(|c| c.parent);
+                self.clique_mark[c] = generation;
+                removed.push(c);
+                let Some(clique) = self.cliques[c].as_ref() else { break };
+                for &v in &clique.frontals {
+                    self.mark[v] = generation;
+                    top.push(v);
+                }
+                at = clique.parent;
             }
         }
-        let orphans: Vec<usize> = top
+        let orphans: Vec<usize> = removed
             .iter()
-            .filter_map(|&v| self.cliques[v].as_ref())
+            .filter_map(|&c| self.cliques[c].as_ref())
             .flat_map(|c| c.children.iter().copied())
-            .filter(|&c| self.mark[c] != generation)
+            .filter(|&c| self.clique_mark[c] != generation)
             .collect();
 
         // The factors of the top: those whose variables are all in it.
@@ -447,9 +464,9 @@ impl IncrementalSmoother {
                 }
             }
         }
-        self.commit(&order, made, &orphans);
+        let made = self.commit(&order, made, &removed, &orphans);
         self.updates += 1;
-        let back_substituted = self.back_substitute(&order, moved.iter().map(|m| m.0));
+        let back_substituted = self.back_substitute(&made, moved.iter().map(|m| m.0));
         Ok(UpdateResult {
             back_substituted,
             ..result
@@ -491,144 +508,6 @@ impl IncrementalSmoother {
         }
         let (free, constrained): (Vec<usize>, Vec<usize>) = order.iter().partition(|&&l| !last[l]);
         Ok(free.iter().chain(&constrained).map(|&l| top[l]).collect())
-    }
-
-    /// Eliminate the top in `order`: the new cliques, in that order, each with its variable.
-    fn eliminate_top(
-        &self,
-        order: &[usize],
-        sources: &[(Source, Vec<usize>)],
-        fresh: &[HessianFactor],
-        at: &[usize],
-    ) -> Result<Vec<(usize, Clique)>> {
-        let mut buckets: Vec<Vec<(Source, Vec<usize>)>> = vec![Vec::new(); order.len()];
-        for (source, vars) in sources {
-            if let Some(first) = vars.iter().map(|v| at[*v]).min() {
-                buckets[first].push((*source, vars.clone()));
-            }
-        }
-        let mut made: Vec<(usize, Clique)> = Vec::with_capacity(order.len());
-        for (p, &v) in order.iter().enumerate() {
-            let bucket = std::mem::take(&mut buckets[p]);
-            let mut separator: Vec<usize> = bucket
-                .iter()
-                .flat_map(|(_, vars)| vars.iter().copied())
-                .filter(|&u| u != v)
-                .collect();
-            separator.sort_unstable_by_key(|u| at[*u]);
-            separator.dedup();
-            let factors: Vec<&HessianFactor> = bucket
-                .iter()
-                .filter_map(|(source, _)| match *source {
-                    Source::Cached(f) => self.linearized.get(f),
-                    Source::Fresh(k) => fresh.get(k),
-                    Source::Orphan(o) => self.cliques[o].as_ref().map(|c| &c.marginal),
-                    Source::Made(k) => made.get(k).map(|m| &m.1.marginal),
-                })
-                .collect();
-            let with_dims: Vec<(usize, usize)> = separator.iter().map(|&u| (u, self.dims[u])).collect();
-            let (conditional, marginal) =
-                eliminate(v, self.dims[v], &with_dims, &factors).map_err(|_| GraphError::Indeterminate {
-                    key: self.keys[v],
-                    reason: "its information is not positive definite when it is eliminated (no prior anchors it, \
-                             or its factors leave a direction free)"
-                        .into(),
-                })?;
-            let parent = separator.first().copied();
-            if let Some(&first) = separator.first() {
-                buckets[at[first]].push((Source::Made(made.len()), separator.clone()));
-            }
-            made.push((
-                v,
-                Clique {
-                    separator,
-                    conditional,
-                    marginal,
-                    parent,
-                    children: Vec::new(),
-                },
-            ));
-        }
-        Ok(made)
-    }
-
-    /// Replace the top's cliques by `made` (eliminated in `order`) and hang the orphans on
-    /// their new parents.
-    fn commit(&mut self, order: &[usize], made: Vec<(usize, Clique)>, orphans: &[usize]) {
-        for (p, &v) in order.iter().enumerate() {
-            self.position[v] = self.next_position + p as u64;
-        }
-        self.next_position += order.len() as u64;
-        for (v, clique) in made {
-            self.cliques[v] = Some(clique);
-        }
-        for &v in order {
-            if let Some(parent) = self.cliques[v].as_ref().and_then(|c| c.parent) {
-                if let Some(c) = self.cliques[parent].as_mut() {
-                    c.children.push(v);
-                }
-            }
-        }
-        for &o in orphans {
-            let parent = self.cliques[o]
-                .as_ref()
-                .and_then(|c| c.separator.iter().min_by_key(|&&u| self.position[u]).copied());
-            if let Some(c) = self.cliques[o].as_mut() {
-                c.parent = parent;
-            }
-            if let Some(p) = parent.and_then(|p| self.cliques[p].as_mut()) {
-                p.children.push(o);
-            }
-        }
-    }
-
-    /// Back-substitution from the roots of the re-eliminated top (`order`), wildfire-limited;
-    /// `moved` were relinearized. Returns the number of cliques recomputed.
-    fn back_substitute(&mut self, order: &[usize], moved: impl Iterator<Item = usize>) -> usize {
-        let reeliminated = self.next_generation();
-        for &v in order {
-            self.mark[v] = reeliminated;
-        }
-        let changed = self.next_generation();
-        for v in moved {
-            self.mark[v] = changed.max(self.mark[v]);
-        }
-        let mut stack: Vec<usize> = order
-            .iter()
-            .copied()
-            .filter(|&v| self.cliques[v].as_ref().is_some_and(|c| c.parent.is_none()))
-            .collect();
-        let mut count = 0;
-        while let Some(v) = stack.pop() {
-            let Some(clique) = self.cliques[v].as_ref() else {
-                continue;
-            };
-            let again = self.mark[v] >= reeliminated || clique.separator.iter().any(|&u| self.mark[u] == changed);
-            if !again {
-                continue;
-            }
-            let (sep, step) = &mut self.buffer;
-            sep.clear();
-            for &u in &clique.separator {
-                let o = self.offsets[u];
-                sep.extend_from_slice(&self.delta[o..o + self.dims[u]]);
-            }
-            let (o, d) = (self.offsets[v], self.dims[v]);
-            step.resize(d, 0.0);
-            clique.conditional.solve_into(sep, step);
-            let moved_by = self.delta[o..o + d]
-                .iter()
-                .zip(step.iter())
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max);
-            self.delta[o..o + d].copy_from_slice(step);
-            if moved_by > self.params.wildfire_threshold || self.mark[v] == changed {
-                self.mark[v] = changed;
-            }
-            count += 1;
-            stack.extend(clique.children.iter().copied());
-        }
-        count
     }
 
     /// The marginal covariance of one variable (in its tangent space at the estimate), from
