@@ -97,6 +97,9 @@ impl Conditional {
     }
 }
 
+/// Frontal dimension above which a clique is factored by faer's blocked dense kernels.
+const DENSE_MIN_FRONTAL: usize = 12;
+
 /// Why elimination stopped: the frontal block was not positive definite at this scalar
 /// column (counted from the first frontal's first).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -107,26 +110,94 @@ pub(crate) struct SingularPivot(pub(crate) usize);
 /// positive (Golub & Van Loan, *Matrix Computations*, Algorithm 4.2.1, by columns).
 fn cholesky_lower(h: &[f64], n: usize, dim: usize) -> Result<DMatrix<f64>, SingularPivot> {
     let mut l = DMatrix::<f64>::zeros(dim, dim);
+    let ls = l.as_mut_slice();
     for j in 0..dim {
-        let mut pivot = h[j * n + j];
-        for k in 0..j {
-            pivot -= l[(j, k)] * l[(j, k)];
+        let (done, rest) = ls.split_at_mut(j * dim);
+        // Column j from row j down: H[i, j] from the upper triangle (H[j, i]), minus the
+        // contributions of the columns before it (left-looking, contiguous columns).
+        let column = &mut rest[j..dim];
+        for (c, i) in column.iter_mut().zip(j..dim) {
+            *c = h[i * n + j];
         }
+        for k in 0..j {
+            let earlier = &done[k * dim + j..(k + 1) * dim];
+            let ljk = earlier[0];
+            if ljk != 0.0 {
+                for (c, x) in column.iter_mut().zip(earlier) {
+                    *c -= ljk * x;
+                }
+            }
+        }
+        let pivot = column[0];
         if !pivot.is_finite() || pivot <= 0.0 {
             return Err(SingularPivot(j));
         }
         let root = pivot.sqrt();
-        l[(j, j)] = root;
-        for i in j + 1..dim {
-            // H[i, j] from the upper triangle: H[j, i].
-            let mut v = h[i * n + j];
-            for k in 0..j {
-                v -= l[(i, k)] * l[(j, k)];
-            }
-            l[(i, j)] = v / root;
+        column[0] = root;
+        for c in &mut column[1..] {
+            *c /= root;
         }
     }
     Ok(l)
+}
+
+/// The partial Cholesky factorization of a big clique with faer's dense kernels (blocked
+/// Cholesky, triangular solve, matrix product) on the joint matrix `h` (upper triangle
+/// valid) in place: `R` (upper), `S`, `d`, and the Schur complement left in the trailing
+/// block of `h` and `g`.
+#[allow(clippy::type_complexity)]
+fn partial_cholesky_dense(
+    h: &mut DMatrix<f64>,
+    g: &mut DVector<f64>,
+    dim: usize,
+) -> Result<(DMatrix<f64>, DMatrix<f64>, DVector<f64>), SingularPivot> {
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::linalg::cholesky::llt::factor::{
+        LltError, LltRegularization, cholesky_in_place, cholesky_in_place_scratch,
+    };
+    use faer::linalg::matmul::matmul;
+    use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
+    use faer::reborrow::{Reborrow, ReborrowMut};
+    use faer::{Accum, MatMut, Par};
+
+    let n = h.nrows();
+    let nb = n - dim;
+    let full = MatMut::from_column_major_slice_mut(h.as_mut_slice(), n, n);
+    let (left, right) = full.split_at_col_mut(dim);
+    // The leading block's upper triangle is the lower triangle of its transpose; factored
+    // there, it holds L, so the block's upper triangle holds R = L^T.
+    let mut l = left.subrows_mut(0, dim).transpose_mut();
+    let mut memory = MemBuffer::new(cholesky_in_place_scratch::<f64>(dim, Par::Seq, Default::default()));
+    cholesky_in_place(
+        l.rb_mut(),
+        LltRegularization::default(),
+        Par::Seq,
+        MemStack::new(&mut memory),
+        Default::default(),
+    )
+    .map_err(|LltError::NonPositivePivot { index }| SingularPivot(index.min(dim - 1)))?;
+    let (mut s, mut trailing) = right.split_at_row_mut(dim);
+    solve_lower_triangular_in_place(l.rb(), s.rb_mut(), Par::Seq);
+    matmul(
+        trailing.rb_mut(),
+        Accum::Add,
+        s.rb().transpose(),
+        s.rb(),
+        -1.0,
+        Par::Seq,
+    );
+    let mut d = DVector::from_fn(dim, |i, _| -g[i]);
+    {
+        let dv = MatMut::from_column_major_slice_mut(d.as_mut_slice(), dim, 1);
+        solve_lower_triangular_in_place(l.rb(), dv, Par::Seq);
+    }
+    for j in 0..nb {
+        let column = s.rb().col(j);
+        g[dim + j] += (0..dim).map(|k| column[k] * d[k]).sum::<f64>();
+    }
+    let s_out = DMatrix::from_fn(dim, nb, |i, j| s[(i, j)]);
+    let r = DMatrix::from_fn(dim, dim, |i, j| if i <= j { l[(j, i)] } else { 0.0 });
+    Ok((r, s_out, d))
 }
 
 /// Eliminate the `frontals` (variable, dimension; one clique, eliminated together) from
@@ -183,44 +254,46 @@ pub(crate) fn eliminate(
         }
     }
     let nb = n - dim;
-    let l = cholesky_lower(h.as_slice(), n, dim)?;
-    // S^T, column k holding row k of S = L^-1 H_ab.
-    let mut s = DMatrix::from_fn(dim, nb, |i, j| h[(i, dim + j)]);
-    if !l.solve_lower_triangular_mut(&mut s) {
-        return Err(SingularPivot(0));
-    }
-    let st = s.transpose();
-    let mut d = DVector::from_fn(dim, |i, _| -g[i]);
-    if !l.solve_lower_triangular_mut(&mut d) {
-        return Err(SingularPivot(0));
-    }
-    // The marginal keeps the joint matrix: its blocks are the trailing ones, updated in
-    // place (no copy). H_bb -= S^T S on the block upper triangle (each column down to the
-    // end of its variable's diagonal block), g_b += S^T d: a rank-`dim` update, `dim` (3 or
-    // 6) being far smaller than the separator, as `dim` axpys per column.
-    let (sts, hs) = (st.as_slice(), h.as_mut_slice());
     let first = frontals.len();
-    for b in first..first + separator.len() {
-        let end = offsets[b + 1] - dim;
-        for j in offsets[b] - dim..end {
-            let column = (dim + j) * n + dim;
-            let out = &mut hs[column..column + end];
-            for k in 0..dim {
-                let c = sts[k * nb + j];
-                for (o, x) in out.iter_mut().zip(&sts[k * nb..k * nb + end]) {
-                    *o -= c * x;
+    let (r, s, d) = if dim > DENSE_MIN_FRONTAL {
+        partial_cholesky_dense(&mut h, &mut g, dim)?
+    } else {
+        let l = cholesky_lower(h.as_slice(), n, dim)?;
+        // S = L^-1 H_ab, d = -L^-1 g_a.
+        let mut s = DMatrix::from_fn(dim, nb, |i, j| h[(i, dim + j)]);
+        let mut d = DVector::from_fn(dim, |i, _| -g[i]);
+        if !l.solve_lower_triangular_mut(&mut s) || !l.solve_lower_triangular_mut(&mut d) {
+            return Err(SingularPivot(0));
+        }
+        // The marginal keeps the joint matrix: its blocks are the trailing ones, updated in
+        // place (no copy): H_bb -= S^T S, g_b += S^T d. A rank-`dim` update, `dim` far
+        // smaller than the separator: on the block upper triangle only (each column down to
+        // the end of its variable's diagonal block), as `dim` axpys per column.
+        let st = s.transpose();
+        g.rows_mut(dim, nb).gemv(1.0, &st, &d, 1.0);
+        let (sts, hs) = (st.as_slice(), h.as_mut_slice());
+        for b in first..first + separator.len() {
+            let end = offsets[b + 1] - dim;
+            for j in offsets[b] - dim..end {
+                let column = (dim + j) * n + dim;
+                let out = &mut hs[column..column + end];
+                for k in 0..dim {
+                    let c = sts[k * nb + j];
+                    for (o, x) in out.iter_mut().zip(&sts[k * nb..k * nb + end]) {
+                        *o -= c * x;
+                    }
                 }
-                g[dim + j] += c * d[k];
             }
         }
-    }
+        (l.transpose(), s, d)
+    };
     let marginal = HessianFactor {
         vars: separator.iter().map(|&(v, _)| v).collect(),
         offsets: offsets[first..].to_vec(),
         h,
         g,
     };
-    Ok((Conditional { r: l.transpose(), s, d }, marginal))
+    Ok((Conditional { r, s, d }, marginal))
 }
 
 #[cfg(test)]
@@ -263,6 +336,44 @@ mod tests {
         conditional.solve_into(&sep, &mut step);
         assert!((DVector::from_row_slice(&step) - x0).norm() < 1e-10);
         assert_eq!(conditional.r.clone(), conditional.r.upper_triangle());
+    }
+
+    /// Eliminating frontals of total dimension `frontal` from a random system over
+    /// variables of dimension 3 leaves the same solution as the joint solve.
+    fn check_clique(frontal_vars: usize, separator_vars: usize, seed: u64) {
+        let n = 3 * (frontal_vars + separator_vars);
+        let h = random_spd(n, seed);
+        let g = DVector::from_fn(n, |i, _| (i as f64 * 0.37 + seed as f64).sin());
+        let vars: Vec<usize> = (0..frontal_vars + separator_vars).collect();
+        let factor = HessianFactor {
+            offsets: (0..=vars.len()).map(|i| 3 * i).collect(),
+            vars: vars.clone(),
+            h: h.clone(),
+            g: g.clone(),
+        };
+        let frontals: Vec<(usize, usize)> = vars[..frontal_vars].iter().map(|&v| (v, 3)).collect();
+        let separator: Vec<(usize, usize)> = vars[frontal_vars..].iter().map(|&v| (v, 3)).collect();
+        let (conditional, marginal) = eliminate(&frontals, &separator, &[&factor]).unwrap();
+        let x = h.clone().cholesky().unwrap().solve(&(-&g));
+        let (nf, nb) = (3 * frontal_vars, 3 * separator_vars);
+        let hm = DMatrix::from_fn(nb, nb, |i, j| marginal.h[(nf + i.min(j), nf + i.max(j))]);
+        let xm = hm.cholesky().unwrap().solve(&(-marginal.g.rows(nf, nb)));
+        assert!((&xm - x.rows(nf, nb)).norm() < 1e-9, "marginal");
+        let mut step = vec![0.0; nf];
+        conditional.solve_into(xm.as_slice(), &mut step);
+        assert!(
+            (DVector::from_row_slice(&step) - x.rows(0, nf)).norm() < 1e-9,
+            "conditional"
+        );
+        assert_eq!(conditional.r.clone(), conditional.r.upper_triangle());
+    }
+
+    #[test]
+    fn small_and_big_cliques_give_the_joint_solution() {
+        // 2 x 3 frontal dimensions: the scalar kernels; 6 x 3: faer's dense ones.
+        check_clique(2, 3, 1);
+        check_clique(6, 4, 2);
+        check_clique(6, 0, 3);
     }
 
     #[test]
