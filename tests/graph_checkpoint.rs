@@ -1,7 +1,7 @@
 //! Graph-SLAM front-end state files: stopped after k steps, saved, dropped and resumed, the
 //! online front end (re-solving every 25 steps, unknown association) ends bit for bit where
-//! the uninterrupted run ends (values, factors, bookkeeping); a rejected step leaves the
-//! state byte for byte; bad files are refused.
+//! the uninterrupted run ends (values, factors, bookkeeping), in batch and in incremental
+//! mode; a rejected step leaves the state byte for byte; bad files are refused.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic
 
@@ -19,7 +19,15 @@ fn assert_resume_is_lossless(log: &Log, strategy: &str, config: GraphSlamConfig,
     for s in &log.steps[..k] {
         first.step(s).unwrap();
     }
-    let path = std::env::temp_dir().join(format!("slam-graph-checkpoint-{}-{strategy}.json", std::process::id()));
+    let mode = if config.incremental.is_some() {
+        "incremental"
+    } else {
+        "batch"
+    };
+    let path = std::env::temp_dir().join(format!(
+        "slam-graph-checkpoint-{}-{strategy}-{mode}.json",
+        std::process::id()
+    ));
     first.save_state(&path).unwrap();
     drop(first);
     let mut resumed = GraphSlam::resume(&path, by_name(strategy, 77).unwrap()).unwrap();
@@ -44,6 +52,26 @@ fn the_online_front_end_resumes_bit_identically_with_unknown_association() {
     // Stopped between two solves: the accumulated odometry covariance and the count since
     // the last solve carry over.
     assert_resume_is_lossless(&loop_log(3, Some(300), false).unwrap(), "mahalanobis", config, 137);
+}
+
+#[test]
+fn the_incremental_front_end_resumes_bit_identically() {
+    // The smoother is rebuilt by replaying its updates from the values they added.
+    let config = GraphSlamConfig::incremental_for_strategy(slam::assoc::Strategy::Mahalanobis);
+    assert_resume_is_lossless(&loop_log(3, Some(300), false).unwrap(), "mahalanobis", config, 137);
+}
+
+#[test]
+fn a_rejected_step_leaves_the_incremental_state_byte_for_byte() {
+    let log = loop_log(4, Some(60), true).unwrap();
+    let config = GraphSlamConfig::incremental_for_strategy(slam::assoc::Strategy::Known);
+    let mut graph = GraphSlam::for_log(&log, by_name("known", 0).unwrap(), config).unwrap();
+    let bad = BadSteps {
+        component: 1,
+        measurement: f64::NEG_INFINITY,
+        time: -1.0,
+    };
+    assert_rejected_steps_leave_the_state(&mut graph, &log, 20, bad).unwrap();
 }
 
 #[test]

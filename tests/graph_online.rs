@@ -72,3 +72,41 @@ fn a_rejected_step_adds_nothing() {
     graph.step(&log.steps[20]).unwrap();
     assert!(graph.graph().len() > factors);
 }
+
+#[test]
+fn incremental_smoothing_follows_the_batch_solution() {
+    // Known ids: the incremental estimate (GTSAM's default thresholds) ends within 2% of the
+    // batch optimum's ATE. Unknown association: it finds the eight landmarks.
+    for seed in [1, 2] {
+        let log = Scenario::Loop.generate(seed).unwrap();
+        let batch = evaluate(
+            &log,
+            &run_log(
+                &mut GraphSlam::for_log(&log, Box::new(KnownIds), GraphSlamConfig::default()).unwrap(),
+                &log,
+            )
+            .unwrap(),
+        );
+        let config = GraphSlamConfig::incremental_for_strategy(slam::assoc::Strategy::Known);
+        let est = run_log(&mut GraphSlam::for_log(&log, Box::new(KnownIds), config).unwrap(), &log).unwrap();
+        let incremental = evaluate(&log, &est);
+        let (a, b) = (incremental.ate_rmse.unwrap(), batch.ate_rmse.unwrap());
+        println!("seed {seed}: incremental ATE {a:.5} m, batch {b:.5} m");
+        assert_eq!(est.poses.len(), log.steps.len() + 1);
+        assert!((a - b).abs() <= 0.02 * b, "seed {seed}: {a} vs {b}");
+    }
+    let mut log = Scenario::Loop.generate(3).unwrap();
+    for s in &mut log.steps {
+        for o in &mut s.observations {
+            o.id = None;
+        }
+    }
+    let config = GraphSlamConfig::incremental_for_strategy(slam::assoc::Strategy::Mahalanobis);
+    let est = run_log(
+        &mut GraphSlam::for_log(&log, Box::new(Mahalanobis::default()), config).unwrap(),
+        &log,
+    )
+    .unwrap();
+    assert_eq!(est.landmarks.len(), 8, "{:?}", est.landmarks);
+    assert!(evaluate(&log, &est).ate_rmse.unwrap() < 0.2);
+}

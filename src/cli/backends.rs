@@ -19,6 +19,10 @@ pub struct BackendOptions {
     /// Re-solve interval of the graph back end, in steps; `None`: [`slam::graph::online::ONLINE_SOLVE_EVERY`]
     /// when association is unknown, a single solve at the end with known ids.
     pub solve_every: Option<usize>,
+    /// Graph back end: incremental smoothing at every step (iSAM2,
+    /// [`slam::graph::online::GraphSlamConfig::incremental_for_strategy`]) instead of batch
+    /// solves.
+    pub incremental: bool,
 }
 
 impl Default for BackendOptions {
@@ -29,6 +33,7 @@ impl Default for BackendOptions {
             particles: DEFAULT_PARTICLES,
             resample_threshold: None,
             solve_every: None,
+            incremental: false,
         }
     }
 }
@@ -48,10 +53,19 @@ impl BackendOptions {
     }
 
     /// The graph back end's settings for the strategy
-    /// ([`slam::graph::online::GraphSlamConfig::for_strategy`]), re-solving every
-    /// [`BackendOptions::solve_every`] steps when that is given.
+    /// ([`slam::graph::online::GraphSlamConfig::for_strategy`], or
+    /// [`slam::graph::online::GraphSlamConfig::incremental_for_strategy`] with
+    /// [`BackendOptions::incremental`]), re-solving every [`BackendOptions::solve_every`]
+    /// steps when that is given.
     pub fn graph_config(&self) -> Result<slam::graph::online::GraphSlamConfig, String> {
-        let mut config = slam::graph::online::GraphSlamConfig::for_strategy(self.strategy()?);
+        let strategy = self.strategy()?;
+        if self.incremental {
+            if self.solve_every.is_some() {
+                return Err("--incremental updates the estimate every step; it takes no --solve-every".into());
+            }
+            return Ok(slam::graph::online::GraphSlamConfig::incremental_for_strategy(strategy));
+        }
+        let mut config = slam::graph::online::GraphSlamConfig::for_strategy(strategy);
         if self.solve_every.is_some() {
             config.solve_every = self.solve_every;
         }

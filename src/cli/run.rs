@@ -1,5 +1,5 @@
 //! `slam run --backend NAME (--scenario NAME | --dataset KIND[:PATH]) [--seed N] [--out DIR]
-//! [--solve-every K] [--decisions FILE] [--json]`: run a back end over a log, print its
+//! [--solve-every K | --incremental] [--decisions FILE] [--json]`: run a back end over a log, print its
 //! metrics, optionally write the estimate (JSON, CSV), the TUM trajectories and an SVG plot.
 //!
 //! With an association strategy other than `known`, the observations' ids are withheld
@@ -41,6 +41,10 @@ pub struct Args {
     /// unknown association, once at the end with known ids).
     #[arg(long, value_name = "K", value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     pub solve_every: Option<usize>,
+    /// Graph back end: incremental smoothing (iSAM2 on a Bayes tree), the estimate updated
+    /// at every step, instead of batch solves.
+    #[arg(long)]
+    pub incremental: bool,
     /// The log to process.
     #[command(flatten)]
     pub input: Input,
@@ -78,6 +82,7 @@ fn run(args: &Args, log: &Log) -> Result<Outcome, String> {
         particles: args.particles,
         resample_threshold: args.resample_threshold,
         solve_every: args.solve_every,
+        incremental: args.incremental,
     };
     let unknown = options.assoc.as_deref().is_some_and(|a| a != "known");
     let (input, withheld) = if unknown {
@@ -139,6 +144,7 @@ fn run_description(args: &Args, assoc: &str) -> serde_json::Value {
         "particles": args.particles,
         "resample_threshold": args.resample_threshold,
         "solve_every": args.solve_every,
+        "incremental": args.incremental,
         "seed": input.seed,
         "scenario": input.scenario,
         "dataset": input.dataset,
@@ -317,6 +323,7 @@ mod tests {
             particles: 20,
             resample_threshold: None,
             solve_every: None,
+            incremental: false,
             input: Input {
                 scenario: Some("loop".into()),
                 dataset: None,

@@ -46,6 +46,7 @@ fn verify(full: bool) -> ExitCode {
     )];
     let seeds = if full { 10 } else { 2 };
     results.push(checks::linear_gaussian_equivalence(if full { 20 } else { 3 }));
+    results.push(checks::incremental_equals_batch(if full { 20 } else { 3 }));
     results.push(checks::fastslam_linear_mean(
         if full { 4000 } else { 2000 },
         if full { 20 } else { 8 },

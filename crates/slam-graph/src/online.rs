@@ -38,6 +38,7 @@ use slam_core::{
 use crate::error::{GraphError, Result};
 use crate::factor::Factor;
 use crate::graph::Graph;
+use crate::incremental::IncrementalParams;
 use crate::key::{PointKey, PoseKey};
 use crate::noise::Information;
 use crate::optimizer::{GaussNewton, LevenbergMarquardt, Optimizer, OptimizerParams};
@@ -47,9 +48,11 @@ use crate::values::Values;
 mod chain;
 mod checkpoint;
 mod joint;
+mod smoothing;
 use chain::ChainPose;
 pub use checkpoint::GraphSlamCheckpoint;
 use joint::{CandidateTerms, RelativeInnovation};
+use smoothing::Smoothed;
 
 /// Which nonlinear least-squares method solves the graph.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -102,6 +105,10 @@ pub struct GraphSlamConfig {
     pub solve_on_loop_closure: bool,
     /// Where the gate's drift term starts.
     pub gating: Gating,
+    /// Incremental smoothing ([`crate::incremental`]): every step updates the estimate, and
+    /// `solve_every` and `solve_on_loop_closure` are not used. `None`: batch solves.
+    #[serde(default)]
+    pub incremental: Option<IncrementalParams>,
 }
 
 impl Default for GraphSlamConfig {
@@ -114,6 +121,7 @@ impl Default for GraphSlamConfig {
             odometry_floor: 1e-9,
             solve_on_loop_closure: false,
             gating: Gating::SinceLastSolve,
+            incremental: None,
         }
     }
 }
@@ -124,6 +132,11 @@ impl GraphSlamConfig {
     /// [`ONLINE_SOLVE_EVERY`] steps and after every loop closure, and gates that carry the
     /// odometry drift since each landmark was last seen, so that the association the
     /// estimate rests on is revised as the trajectory is.
+    ///
+    /// Incremental smoothing ([`GraphSlamConfig::incremental_for_strategy`]) is not yet
+    /// the default: on Victoria Park raw (68,890 steps, about 750 landmarks seen hundreds
+    /// of times each) its updates summed to over 13 minutes without finishing, against the
+    /// 2 minutes it must reach.
     pub fn for_strategy(strategy: slam_assoc::Strategy) -> Self {
         if strategy == slam_assoc::Strategy::Known {
             return Self::default();
@@ -132,6 +145,22 @@ impl GraphSlamConfig {
             solve_every: Some(ONLINE_SOLVE_EVERY),
             solve_on_loop_closure: true,
             gating: Gating::SinceLastSighting,
+            ..Self::default()
+        }
+    }
+
+    /// The settings for a front end associating with `strategy` with incremental smoothing:
+    /// every step associates against the smoothed estimate (GTSAM's default thresholds);
+    /// gates as [`GraphSlamConfig::for_strategy`].
+    pub fn incremental_for_strategy(strategy: slam_assoc::Strategy) -> Self {
+        let gating = if strategy == slam_assoc::Strategy::Known {
+            Gating::SinceLastSolve
+        } else {
+            Gating::SinceLastSighting
+        };
+        Self {
+            gating,
+            incremental: Some(IncrementalParams::default()),
             ..Self::default()
         }
     }
@@ -187,6 +216,8 @@ pub struct GraphSlam {
     steps: u64,
     /// The last batch solution, keyed by the number of factors it was computed for.
     solved: Mutex<Option<(usize, Values)>>,
+    /// The incremental smoother (incremental mode).
+    smoothed: Option<Smoothed>,
 }
 
 impl std::fmt::Debug for GraphSlam {
@@ -233,6 +264,10 @@ impl GraphSlam {
         )?);
         let mut values = Values::new();
         values.insert(PoseKey(0), log.initial_pose);
+        let smoothed = config
+            .incremental
+            .map(|params| Smoothed::start(params, graph.factors().to_vec(), values.clone()))
+            .transpose()?;
         Ok(Self {
             config,
             motion: log.motion,
@@ -248,6 +283,7 @@ impl GraphSlam {
             last_time: log.start_time,
             steps: 0,
             solved: Mutex::new(None),
+            smoothed,
         })
     }
 
@@ -268,7 +304,7 @@ impl GraphSlam {
 
     fn current_pose(&self) -> Result<Pose2> {
         let key = self.current_key();
-        self.values.get(key).ok_or(GraphError::MissingValue { key: key.into() })
+        self.pose_value(key).ok_or(GraphError::MissingValue { key: key.into() })
     }
 
     /// The predicted pose and world-frame state noise `R` of one control from `pose`.
@@ -350,7 +386,7 @@ impl GraphSlam {
         };
         let mut candidates = Vec::with_capacity(self.landmarks.len());
         for (index, lm) in self.landmarks.iter().enumerate() {
-            let Some(position) = self.values.get(lm.key) else {
+            let Some(position) = self.point_value(lm.key) else {
                 continue;
             };
             let Ok(lin) = self.measurement.linearize(pose, &position) else {
@@ -454,8 +490,7 @@ impl GraphSlam {
                         None => {
                             let lm = &self.landmarks[index];
                             let position = self
-                                .values
-                                .get(lm.key)
+                                .point_value(lm.key)
                                 .ok_or(GraphError::MissingValue { key: lm.key.into() })?;
                             (position, lm.information)
                         }
@@ -518,11 +553,15 @@ impl GraphSlam {
                 last_seen: plan.chain,
             });
         }
+        let incremental = self.smoothed.is_some();
         for update in plan.updates {
             if let Some(lm) = self.landmarks.get_mut(update.index) {
                 self.values.insert(lm.key, update.position);
                 lm.information = update.information;
                 lm.last_seen = plan.chain;
+                if incremental {
+                    lm.anchor = plan.chain;
+                }
             }
         }
         for factor in plan.factors {
@@ -532,6 +571,11 @@ impl GraphSlam {
         self.last_time = step.time;
         self.steps += 1;
         self.steps_since_solve += 1;
+        if self.smoothed.is_some() {
+            // Every step is solved (the landmarks seen now were anchored here above).
+            self.solved_at = self.chain;
+            return;
+        }
         let closure = self.config.solve_on_loop_closure && plan.closes_loop;
         if let Some(k) = self.config.solve_every
             && (closure || self.steps_since_solve >= k.max(1))
@@ -548,8 +592,12 @@ impl GraphSlam {
         }
     }
 
-    /// The batch solution of the current graph (cached until the graph changes).
+    /// The batch solution of the current graph (cached until the graph changes); in
+    /// incremental mode, the smoother's estimate.
     pub fn solution(&self) -> Result<Values> {
+        if let Some(smoothed) = &self.smoothed {
+            return Ok(smoothed.smoother.estimate());
+        }
         let factors = self.graph.len();
         if let Ok(cache) = self.solved.lock()
             && let Some((n, values)) = cache.as_ref()
@@ -590,6 +638,17 @@ impl OnlineSlam for GraphSlam {
     /// an association error) adds nothing.
     fn step(&mut self, step: &Step) -> Result<()> {
         let plan = self.plan(step)?;
+        let end = self.graph.len() + plan.factors.len();
+        if let Some(smoothed) = &mut self.smoothed {
+            let mut values = Values::new();
+            if let Some(pose) = plan.new_pose {
+                values.insert(PoseKey(self.times.len() as u64), pose);
+            }
+            for (i, new) in plan.new_landmarks.iter().enumerate() {
+                values.insert(PointKey((self.landmarks.len() + i) as u64), new.position);
+            }
+            smoothed.update(plan.factors.clone(), values, end)?;
+        }
         self.apply(step, plan);
         Ok(())
     }

@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 use slam_assoc::{Associator, AssociatorState};
 use slam_core::{Checkpoint, CoreError, MeasurementModel, MeasurementModelKind, MotionModel, MotionModelKind};
 
+use super::smoothing::{Smoothed, UpdateHistory};
 use super::{ChainPose, GraphSlam, GraphSlamConfig, LandmarkState};
 use crate::error::{GraphError, Result};
 use crate::factor::Factor;
@@ -35,6 +36,9 @@ pub struct GraphSlamCheckpoint {
     last_time: f64,
     steps: u64,
     solved: Option<(usize, Values)>,
+    /// Incremental mode: what rebuilds the smoother.
+    #[serde(default)]
+    history: Option<UpdateHistory>,
 }
 
 fn state_error(reason: impl Into<String>) -> GraphError {
@@ -110,6 +114,7 @@ impl Checkpoint for GraphSlam {
             last_time: self.last_time,
             steps: self.steps,
             solved,
+            history: self.smoothed.as_ref().map(|s| s.history.clone()),
         })
     }
 
@@ -117,6 +122,15 @@ impl Checkpoint for GraphSlam {
         saved.check()?;
         slam_assoc::restore_associator(associator.as_mut(), &saved.associator, &saved.associator_state)
             .map_err(|e| state_error(e.to_string()))?;
+        let smoothed = match (saved.config.incremental, saved.history) {
+            (Some(params), Some(history)) => Some(Smoothed::replay(params, &saved.graph, history)?),
+            (None, None) => None,
+            _ => {
+                return Err(state_error(
+                    "incremental mode without its update history, or the reverse",
+                ));
+            }
+        };
         Ok(GraphSlam {
             config: saved.config,
             motion: saved.motion,
@@ -132,6 +146,7 @@ impl Checkpoint for GraphSlam {
             last_time: saved.last_time,
             steps: saved.steps,
             solved: Mutex::new(saved.solved),
+            smoothed,
         })
     }
 
