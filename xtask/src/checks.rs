@@ -64,29 +64,12 @@ fn final_marginals(e: &Estimate) -> Option<(Vec<f64>, Vec<f64>)> {
     Some((means, covs))
 }
 
-/// Check 1: in the linear-Gaussian case the Kalman filter's final estimate is exactly the
-/// marginal of the batch least-squares posterior (the classroom world, known ids).
-pub fn linear_gaussian_equivalence(seeds: u64) -> CheckResult {
-    let name = "EKF = Omega/Xi marginals (classroom, linear-Gaussian)";
+/// The check `name`: the largest of `difference(seed)` over `seeds` seeds is at most 1e-9
+/// (relative); an error of any seed fails it.
+fn worst_over_seeds(name: &str, seeds: u64, difference: impl Fn(u64) -> Result<f64, BoxError>) -> CheckResult {
     let mut worst = 0.0f64;
     for seed in 0..seeds {
-        let result = (|| -> Result<f64, BoxError> {
-            let mut log = Scenario::Classroom.generate(seed)?;
-            // The same prior for both: unit variance on x and y, heading known.
-            log.initial_covariance = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, 1.0, 0.0));
-            let mut ekf = EkfSlam::for_log(&log, Box::new(KnownIds), EkfConfig::default())?;
-            let filtered = run_log(&mut ekf, &log)?;
-            let batch = OmegaXi2d::from_log(&log)?.estimate(log.initial_pose.theta);
-            let ((m1, c1), (m2, c2)) = (
-                final_marginals(&filtered).ok_or("EKF estimate lacks covariances")?,
-                final_marginals(&batch).ok_or("Omega/Xi estimate lacks covariances")?,
-            );
-            if m1.len() != m2.len() {
-                return Err(format!("EKF has {} numbers, Omega/Xi {}", m1.len(), m2.len()).into());
-            }
-            Ok(relative_difference(&m1, &m2).max(relative_difference(&c1, &c2)))
-        })();
-        match result {
+        match difference(seed) {
             Ok(d) => worst = worst.max(d),
             Err(e) => return failed(name, e),
         }
@@ -97,6 +80,28 @@ pub fn linear_gaussian_equivalence(seeds: u64) -> CheckResult {
         format!("{worst:.2e} over {seeds} seeds"),
         worst <= 1e-9,
     )
+}
+
+/// Check 1: in the linear-Gaussian case the Kalman filter's final estimate is exactly the
+/// marginal of the batch least-squares posterior (the classroom world, known ids).
+pub fn linear_gaussian_equivalence(seeds: u64) -> CheckResult {
+    let name = "EKF = Omega/Xi marginals (classroom, linear-Gaussian)";
+    worst_over_seeds(name, seeds, |seed| {
+        let mut log = Scenario::Classroom.generate(seed)?;
+        // The same prior for both: unit variance on x and y, heading known.
+        log.initial_covariance = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, 1.0, 0.0));
+        let mut ekf = EkfSlam::for_log(&log, Box::new(KnownIds), EkfConfig::default())?;
+        let filtered = run_log(&mut ekf, &log)?;
+        let batch = OmegaXi2d::from_log(&log)?.estimate(log.initial_pose.theta);
+        let ((m1, c1), (m2, c2)) = (
+            final_marginals(&filtered).ok_or("EKF estimate lacks covariances")?,
+            final_marginals(&batch).ok_or("Omega/Xi estimate lacks covariances")?,
+        );
+        if m1.len() != m2.len() {
+            return Err(format!("EKF has {} numbers, Omega/Xi {}", m1.len(), m2.len()).into());
+        }
+        Ok(relative_difference(&m1, &m2).max(relative_difference(&c1, &c2)))
+    })
 }
 
 /// A linear factor of 2-D points, `e = x_to - x_from - z` (`e = x_to - z` without `from`):
@@ -147,106 +152,93 @@ pub fn incremental_equals_batch(seeds: u64) -> CheckResult {
         relinearize_skip: 1,
         wildfire_threshold: 0.0,
     };
-    let mut worst = 0.0f64;
-    for seed in 0..seeds {
-        let result = (|| -> Result<f64, BoxError> {
-            let mut log = Scenario::Classroom.generate(seed)?;
-            log.initial_covariance = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, 1.0, 0.0));
-            let (MotionModelKind::WorldTranslation(motion), MeasurementModelKind::WorldOffset(sensor)) =
-                (log.motion, log.measurement)
-            else {
-                return Err("the classroom world is no longer linear".into());
-            };
-            let factor = |from, to, z: nalgebra::Vector2<f64>, sx: f64, sy: f64| -> Result<Factor, BoxError> {
-                let info =
-                    nalgebra::DMatrix::from_diagonal(&nalgebra::DVector::from_row_slice(&[sx.powi(-2), sy.powi(-2)]));
-                let model = std::sync::Arc::new(PointDifference { from, to, z });
-                Ok(Factor::custom(
-                    model,
-                    Information::from_upper_matrix(&info, "classroom")?,
-                )?)
-            };
-            let landmark = |id: LandmarkId| PointKey(1_000_000 + id.0 as u64);
-            let mut smoother = IncrementalSmoother::new(exact)?;
-            let p0 = nalgebra::Vector2::new(log.initial_pose.x, log.initial_pose.y);
-            let mut values = Values::new();
-            values.insert(PointKey(0), slam::core::Point2::from(p0));
-            smoother.update(vec![factor(None, PointKey(0), p0, 1.0, 1.0)?], &values)?;
-            let mut pose = 0u64;
-            let mut position = p0;
-            for step in &log.steps {
-                let (mut factors, mut values) = (Vec::new(), Values::new());
-                if let Some(Control::Translation { dx, dy }) = step.control {
-                    let z = nalgebra::Vector2::new(dx, dy);
-                    position += z;
-                    values.insert(PointKey(pose + 1), slam::core::Point2::from(position));
-                    factors.push(factor(
-                        Some(PointKey(pose)),
-                        PointKey(pose + 1),
-                        z,
-                        motion.sigma_x,
-                        motion.sigma_y,
-                    )?);
-                    pose += 1;
-                }
-                for o in &step.observations {
-                    let id = o.id.ok_or("a classroom observation without an id")?;
-                    let key = landmark(id);
-                    let z = nalgebra::Vector2::new(o.z[0], o.z[1]);
-                    if smoother.estimate_of(key.into()).is_none() && !values.contains(key.into()) {
-                        values.insert(key, slam::core::Point2::from(position + z));
-                    }
-                    factors.push(factor(Some(PointKey(pose)), key, z, sensor.sigma_x, sensor.sigma_y)?);
-                }
-                smoother.update(factors, &values)?;
+    worst_over_seeds(name, seeds, |seed| {
+        let mut log = Scenario::Classroom.generate(seed)?;
+        log.initial_covariance = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, 1.0, 0.0));
+        let (MotionModelKind::WorldTranslation(motion), MeasurementModelKind::WorldOffset(sensor)) =
+            (log.motion, log.measurement)
+        else {
+            return Err("the classroom world is no longer linear".into());
+        };
+        let factor = |from, to, z: nalgebra::Vector2<f64>, sx: f64, sy: f64| -> Result<Factor, BoxError> {
+            let info =
+                nalgebra::DMatrix::from_diagonal(&nalgebra::DVector::from_row_slice(&[sx.powi(-2), sy.powi(-2)]));
+            let model = std::sync::Arc::new(PointDifference { from, to, z });
+            Ok(Factor::custom(
+                model,
+                Information::from_upper_matrix(&info, "classroom")?,
+            )?)
+        };
+        let landmark = |id: LandmarkId| PointKey(1_000_000 + id.0 as u64);
+        let mut smoother = IncrementalSmoother::new(exact)?;
+        let p0 = nalgebra::Vector2::new(log.initial_pose.x, log.initial_pose.y);
+        let mut values = Values::new();
+        values.insert(PointKey(0), slam::core::Point2::from(p0));
+        smoother.update(vec![factor(None, PointKey(0), p0, 1.0, 1.0)?], &values)?;
+        let mut pose = 0u64;
+        let mut position = p0;
+        for step in &log.steps {
+            let (mut factors, mut values) = (Vec::new(), Values::new());
+            if let Some(Control::Translation { dx, dy }) = step.control {
+                let z = nalgebra::Vector2::new(dx, dy);
+                position += z;
+                values.insert(PointKey(pose + 1), slam::core::Point2::from(position));
+                factors.push(factor(
+                    Some(PointKey(pose)),
+                    PointKey(pose + 1),
+                    z,
+                    motion.sigma_x,
+                    motion.sigma_y,
+                )?);
+                pose += 1;
             }
-            // The smoother's final pose and landmarks as an estimate.
-            let estimate = smoother.estimate();
-            let point = |k: PointKey| {
-                estimate
-                    .get(k)
-                    .ok_or_else(|| BoxError::from(format!("no value of {k}")))
-            };
-            let last = point(PointKey(pose))?;
-            let landmarks = estimate
-                .points()
-                .filter(|(k, _)| k.0 >= 1_000_000)
-                .map(|(k, p)| EstimatedLandmark {
-                    id: LandmarkId((k.0 - 1_000_000) as usize),
-                    position: p,
-                    covariance: None,
-                })
-                .collect();
-            let incremental = Estimate {
-                backend: "incremental".into(),
-                poses: vec![EstimatedPose {
-                    time: 0.0,
-                    pose: slam::core::Pose2::new(last.x, last.y, log.initial_pose.theta),
-                    covariance: None,
-                }],
-                landmarks,
-            };
-            let batch = OmegaXi2d::from_log(&log)?.estimate(log.initial_pose.theta);
-            let (a, b) = (
-                ekf_means(&incremental).ok_or("no incremental pose")?,
-                ekf_means(&batch).ok_or("no Omega/Xi pose")?,
-            );
-            if a.len() != b.len() {
-                return Err(format!("incremental has {} numbers, Omega/Xi {}", a.len(), b.len()).into());
+            for o in &step.observations {
+                let id = o.id.ok_or("a classroom observation without an id")?;
+                let key = landmark(id);
+                let z = nalgebra::Vector2::new(o.z[0], o.z[1]);
+                if smoother.estimate_of(key.into()).is_none() && !values.contains(key.into()) {
+                    values.insert(key, slam::core::Point2::from(position + z));
+                }
+                factors.push(factor(Some(PointKey(pose)), key, z, sensor.sigma_x, sensor.sigma_y)?);
             }
-            Ok(relative_difference(&a, &b))
-        })();
-        match result {
-            Ok(d) => worst = worst.max(d),
-            Err(e) => return failed(name, e),
+            smoother.update(factors, &values)?;
         }
-    }
-    row(
-        name,
-        "<= 1e-9 relative",
-        format!("{worst:.2e} over {seeds} seeds"),
-        worst <= 1e-9,
-    )
+        // The smoother's final pose and landmarks as an estimate.
+        let estimate = smoother.estimate();
+        let point = |k: PointKey| {
+            estimate
+                .get(k)
+                .ok_or_else(|| BoxError::from(format!("no value of {k}")))
+        };
+        let last = point(PointKey(pose))?;
+        let landmarks = estimate
+            .points()
+            .filter(|(k, _)| k.0 >= 1_000_000)
+            .map(|(k, p)| EstimatedLandmark {
+                id: LandmarkId((k.0 - 1_000_000) as usize),
+                position: p,
+                covariance: None,
+            })
+            .collect();
+        let incremental = Estimate {
+            backend: "incremental".into(),
+            poses: vec![EstimatedPose {
+                time: 0.0,
+                pose: slam::core::Pose2::new(last.x, last.y, log.initial_pose.theta),
+                covariance: None,
+            }],
+            landmarks,
+        };
+        let batch = OmegaXi2d::from_log(&log)?.estimate(log.initial_pose.theta);
+        let (a, b) = (
+            ekf_means(&incremental).ok_or("no incremental pose")?,
+            ekf_means(&batch).ok_or("no Omega/Xi pose")?,
+        );
+        if a.len() != b.len() {
+            return Err(format!("incremental has {} numbers, Omega/Xi {}", a.len(), b.len()).into());
+        }
+        Ok(relative_difference(&a, &b))
+    })
 }
 
 /// The particle-weighted mean of the final pose position and of every landmark, in id order
