@@ -192,7 +192,7 @@ impl GraphSlam {
 
     fn current_pose(&self) -> Result<Pose2> {
         let key = self.current_key();
-        self.pose_value(key).ok_or(GraphError::MissingValue { key: key.into() })
+        self.value(key).ok_or(GraphError::MissingValue { key: key.into() })
     }
 
     /// The predicted pose and world-frame state noise `R` of one control from `pose`.
@@ -274,7 +274,7 @@ impl GraphSlam {
         };
         let mut candidates = Vec::with_capacity(self.landmarks.len());
         for (index, lm) in self.landmarks.iter().enumerate() {
-            let Some(position) = self.point_value(lm.key) else {
+            let Some(position) = self.value(lm.key) else {
                 continue;
             };
             let Ok(lin) = self.measurement.linearize(pose, &position) else {
@@ -378,7 +378,7 @@ impl GraphSlam {
                         None => {
                             let lm = &self.landmarks[index];
                             let position = self
-                                .point_value(lm.key)
+                                .value(lm.key)
                                 .ok_or(GraphError::MissingValue { key: lm.key.into() })?;
                             (position, lm.information)
                         }

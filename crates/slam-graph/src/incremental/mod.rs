@@ -46,7 +46,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{GraphError, Result};
 use crate::factor::Factor;
-use crate::key::{Key, Var};
+use crate::key::{Key, Var, VarAccess, VariableKey};
 use crate::values::Values;
 use hessian::{Conditional, HessianFactor};
 pub use replay::{ReplayReport, replay};
@@ -191,6 +191,16 @@ impl IncrementalSmoother {
     /// The current estimate of one variable, `theta (+) delta`.
     pub fn estimate_of(&self, key: Key) -> Option<Var> {
         self.index.get(&key).map(|&v| self.value(v))
+    }
+
+    /// The current estimate of one variable by its typed key, like [`Values::get`]:
+    /// `smoother.get(PoseKey(3))` is a [`slam_core::Pose2`].
+    pub fn get<K: VariableKey>(&self, key: K) -> Option<K::Value>
+    where
+        K::Value: VarAccess,
+    {
+        let var = self.estimate_of(key.into())?;
+        var.get::<K::Value>().ok().copied()
     }
 
     /// The current estimate of every variable.

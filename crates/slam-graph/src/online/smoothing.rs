@@ -6,14 +6,13 @@
 //! initial values (the updates are deterministic), so a resumed run continues bit for bit.
 
 use serde::{Deserialize, Serialize};
-use slam_core::{Point2, Pose2};
 
 use super::GraphSlam;
 use crate::error::{GraphError, Result};
 use crate::factor::Factor;
 use crate::graph::Graph;
 use crate::incremental::{IncrementalParams, IncrementalSmoother};
-use crate::key::{Key, PointKey, PoseKey};
+use crate::key::{VarAccess, VariableKey};
 use crate::values::Values;
 
 /// The smoother with what rebuilds it.
@@ -80,24 +79,14 @@ impl Smoothed {
 }
 
 impl GraphSlam {
-    /// The current estimate of a pose: the smoother's in incremental mode, else the values.
-    pub(super) fn pose_value(&self, key: PoseKey) -> Option<Pose2> {
+    /// The current estimate of a variable: the smoother's in incremental mode, else the
+    /// values.
+    pub(super) fn value<K: VariableKey>(&self, key: K) -> Option<K::Value>
+    where
+        K::Value: VarAccess,
+    {
         match &self.smoothed {
-            Some(s) => match s.smoother.estimate_of(Key::Pose(key)) {
-                Some(crate::key::Var::Pose(p)) => Some(p),
-                _ => None,
-            },
-            None => self.values.get(key),
-        }
-    }
-
-    /// The current estimate of a landmark (see [`GraphSlam::pose_value`]).
-    pub(super) fn point_value(&self, key: PointKey) -> Option<Point2> {
-        match &self.smoothed {
-            Some(s) => match s.smoother.estimate_of(Key::Point(key)) {
-                Some(crate::key::Var::Point(p)) => Some(p),
-                _ => None,
-            },
+            Some(s) => s.smoother.get(key),
             None => self.values.get(key),
         }
     }
