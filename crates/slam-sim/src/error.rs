@@ -44,6 +44,17 @@ pub enum SimError {
         /// What is wrong, and where in the log.
         source: slam_core::CoreError,
     },
+    /// A log file of a newer interchange format than this build reads
+    /// ([`crate::datasets::LOG_FORMAT_VERSION`]).
+    #[error("{}: log format_version {found} is newer than this build reads (up to {supported})", path.display())]
+    UnsupportedVersion {
+        /// The file.
+        path: PathBuf,
+        /// The version the file declares.
+        found: u32,
+        /// The newest version this build reads.
+        supported: u32,
+    },
     /// A model or log rejected by `slam-core`.
     #[error(transparent)]
     Core(#[from] slam_core::CoreError),

@@ -1,16 +1,65 @@
-//! Logs saved as JSON (the serde form of [`Log`] that `slam simulate` writes), read back
-//! and validated: a syntax or shape error is reported as `FILE:LINE: invalid JSON at
-//! column C: reason` ([`SimError::Json`], serde_json's 1-based line and column), a log that
-//! deserializes but fails [`Log::validate`] as [`SimError::InvalidLog`] naming the file and
-//! the step.
+//! Logs saved as JSON: the interchange format that `slam simulate` writes and
+//! `slam run --log` reads. It is the serde form of [`Log`] with one more top-level field,
+//! `format_version` ([`LOG_FORMAT_VERSION`]); the JSON Schema `docs/log.schema.json`
+//! documents every field with its unit, and a test checks every simulated log against it.
+//!
+//! Read back, a log is validated: a syntax or shape error is reported as
+//! `FILE:LINE: invalid JSON at column C: reason` ([`SimError::Json`], serde_json's 1-based
+//! line and column), a log that deserializes but fails [`Log::validate`] as
+//! [`SimError::InvalidLog`] naming the file and the step, and a file of a newer format as
+//! [`SimError::UnsupportedVersion`]. A file without `format_version` is version 1 (the
+//! logs written before the field existed).
 
 use std::io::Read;
 use std::path::Path;
 
+use serde::{Deserialize, Serialize};
 use slam_core::Log;
 
 use crate::datasets::parse::open;
 use crate::error::{Result, SimError};
+use crate::export::write_text;
+
+/// Version of the log interchange format this build writes, and the newest it reads.
+pub const LOG_FORMAT_VERSION: u32 = 1;
+
+/// A log as written: the version first, then the log's own fields.
+#[derive(Serialize)]
+struct VersionedRef<'a> {
+    format_version: u32,
+    #[serde(flatten)]
+    log: &'a Log,
+}
+
+/// A log as read: a missing version is version 1.
+#[derive(Deserialize)]
+struct Versioned {
+    #[serde(default = "first_version")]
+    format_version: u32,
+    #[serde(flatten)]
+    log: Log,
+}
+
+fn first_version() -> u32 {
+    1
+}
+
+/// Write `log` to `path` in the interchange format (atomically, see [`write_text`]).
+pub fn write_log_json(path: &Path, log: &Log) -> Result<()> {
+    write_text(path, &log_to_json(log, path)?)
+}
+
+/// `log` in the interchange format, as one line of JSON; `path` names the output in errors.
+pub fn log_to_json(log: &Log, path: &Path) -> Result<String> {
+    let versioned = VersionedRef {
+        format_version: LOG_FORMAT_VERSION,
+        log,
+    };
+    serde_json::to_string(&versioned).map_err(|source| SimError::Json {
+        path: path.to_path_buf(),
+        source,
+    })
+}
 
 /// Read a JSON log from `path` (streamed, not held whole) and validate it.
 pub fn read_log_json(path: &Path) -> Result<Log> {
@@ -19,13 +68,20 @@ pub fn read_log_json(path: &Path) -> Result<Log> {
 
 /// Deserialize a JSON log from `reader` and validate it; `path` names the input in errors.
 pub fn log_from_json_reader(reader: impl Read, path: &Path) -> Result<Log> {
-    let log: Log = serde_json::from_reader(reader).map_err(|source| SimError::Json {
+    let file: Versioned = serde_json::from_reader(reader).map_err(|source| SimError::Json {
         path: path.to_path_buf(),
         source,
     })?;
-    log.validate().map_err(|source| SimError::InvalidLog {
+    if file.format_version > LOG_FORMAT_VERSION {
+        return Err(SimError::UnsupportedVersion {
+            path: path.to_path_buf(),
+            found: file.format_version,
+            supported: LOG_FORMAT_VERSION,
+        });
+    }
+    file.log.validate().map_err(|source| SimError::InvalidLog {
         path: path.to_path_buf(),
         source,
     })?;
-    Ok(log)
+    Ok(file.log)
 }
