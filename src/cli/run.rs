@@ -134,10 +134,12 @@ fn assoc_of(args: &Args, log: &Log) -> String {
 /// the FNV-1a hash of a file's bytes) and the tool's version.
 fn run_description(args: &Args, assoc: &str) -> serde_json::Value {
     let input = &args.input;
-    let file = input.log.as_ref().map(|p| {
-        let hash = std::fs::read(p).map(|bytes| format!("{:016x}", fnv1a(&bytes))).ok();
-        serde_json::json!({ "path": p.display().to_string(), "fnv1a64": hash })
-    });
+    let file = |path: &Option<PathBuf>| {
+        path.as_ref().map(|p| {
+            let hash = std::fs::read(p).map(|bytes| format!("{:016x}", fnv1a(&bytes))).ok();
+            serde_json::json!({ "path": p.display().to_string(), "fnv1a64": hash })
+        })
+    };
     serde_json::json!({
         "backend": args.backend,
         "assoc": assoc,
@@ -148,7 +150,13 @@ fn run_description(args: &Args, assoc: &str) -> serde_json::Value {
         "seed": input.seed,
         "scenario": input.scenario,
         "dataset": input.dataset,
-        "log": file,
+        "log": file(&input.log),
+        "odometry": file(&input.odometry),
+        "observations": file(&input.observations),
+        "reference": file(&input.reference),
+        "landmarks": file(&input.landmarks),
+        "motion": input.motion,
+        "sensor": input.sensor,
         "until": input.until,
         "version": env!("CARGO_PKG_VERSION"),
     })
@@ -327,9 +335,8 @@ mod tests {
             input: Input {
                 scenario: Some("loop".into()),
                 dataset: None,
-                log: None,
                 seed: 3,
-                until: None,
+                ..Input::default()
             },
             out: None,
             decisions: None,

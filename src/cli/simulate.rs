@@ -1,9 +1,10 @@
-//! `slam simulate --scenario NAME --seed N --out LOG.json`: write a simulated log.
+//! `slam simulate --scenario NAME --seed N (--out LOG.json | --tables DIR)`: write a simulated
+//! log, as JSON or as the tables `slam run --odometry ... --observations ...` reads.
 
 use std::path::PathBuf;
 
 use slam::sim::Scenario;
-use slam::sim::datasets::write_log_json;
+use slam::sim::datasets::{write_csv_pair, write_log_json};
 
 /// Arguments of `slam simulate`.
 #[derive(Debug, clap::Args)]
@@ -16,22 +17,38 @@ pub struct Args {
     pub seed: u64,
     /// Output file: the log interchange format (JSON, `format_version` 1; schema in
     /// docs/log.schema.json), which `slam run --log` reads.
-    #[arg(long, value_name = "LOG.json")]
-    pub out: PathBuf,
+    #[arg(long, value_name = "LOG.json", required_unless_present = "tables")]
+    pub out: Option<PathBuf>,
+    /// Also (or instead) write the log as tables into DIR: odometry.csv, observations.csv,
+    /// reference.csv and landmarks.csv, and print the `slam run` flags that read them.
+    #[arg(long, value_name = "DIR")]
+    pub tables: Option<PathBuf>,
 }
 
 /// Run the command.
 pub fn execute(args: &Args) -> Result<(), String> {
     let scenario: Scenario = args.scenario.parse().map_err(|e| format!("{e}"))?;
     let log = scenario.generate(args.seed).map_err(|e| e.to_string())?;
-    write_log_json(&args.out, &log).map_err(|e| e.to_string())?;
     let observations: usize = log.steps.iter().map(|s| s.observations.len()).sum();
     let landmarks = log.truth.as_ref().map_or(0, |t| t.landmarks.len());
-    println!(
-        "{}: {} steps, {observations} observations, {landmarks} landmarks -> {}",
+    let counts = format!(
+        "{}: {} steps, {observations} observations, {landmarks} landmarks",
         log.metadata.source,
-        log.steps.len(),
-        args.out.display()
+        log.steps.len()
     );
+    if let Some(out) = &args.out {
+        write_log_json(out, &log).map_err(|e| e.to_string())?;
+        println!("{counts} -> {}", out.display());
+    }
+    if let Some(dir) = &args.tables {
+        let (motion, sensor) = write_csv_pair(&log, dir).map_err(|e| e.to_string())?;
+        let d = dir.display();
+        println!(
+            "{counts} -> {d}/{{odometry,observations,reference,landmarks}}.csv\nread them with: \
+             slam run --odometry {d}/odometry.csv --observations {d}/observations.csv --motion {motion} \
+             --sensor {sensor} --reference {d}/reference.csv --landmarks {d}/landmarks.csv --initial-pose {},{},{}",
+            log.initial_pose.x, log.initial_pose.y, log.initial_pose.theta
+        );
+    }
     Ok(())
 }

@@ -7,6 +7,7 @@
 
 #![deny(clippy::indexing_slicing)]
 
+pub mod csv_pair;
 pub mod freiburg;
 pub mod isam;
 pub mod log_json;
@@ -21,6 +22,7 @@ use slam_core::Log;
 
 use crate::error::{Result, SimError};
 
+pub use csv_pair::{CsvPair, ModelSpec, csv_pair_from_readers, load_csv_pair, write_csv_pair};
 pub use freiburg::{freiburg_from_readers, load_freiburg};
 pub use isam::{IsamGraph, isam_from_reader, load_isam, parse_isam};
 pub use log_json::{LOG_FORMAT_VERSION, log_from_json_reader, log_to_json, read_log_json, write_log_json};
