@@ -49,7 +49,8 @@ pub struct Args {
     #[command(flatten)]
     pub input: Input,
     /// Folder for estimate.json, estimate.csv, landmarks.csv, estimate.tum, reference.tum
-    /// (when the log has a reference path) and plot.svg.
+    /// (when the log has a reference path), plot.svg and errors.svg with their PNG
+    /// renderings, errors.csv and metrics.json.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// With an unknown association: write every decision, judged against the withheld
@@ -187,8 +188,7 @@ pub fn execute(args: &Args) -> Result<(), String> {
         csv::write_errors_csv(&dir.join("errors.csv"), &errors).map_err(err)?;
         let title = format!("{} on {}: error over time", estimate.backend, log.metadata.name);
         let plot = slam::sim::export::error_plot::error_plot(&title, &errors, 900.0).map_err(err)?;
-        slam::core::persist::write_file(&dir.join("errors.svg"), plot.as_bytes())
-            .map_err(|e| format!("{}: {e}", dir.join("errors.svg").display()))?;
+        write_plot(dir, "errors", &plot)?;
         let mut record: serde_json::Value = serde_json::from_str(&report).map_err(|e| e.to_string())?;
         if let Some(object) = record.as_object_mut() {
             object.insert("run".into(), run_description(args, &assoc_of(args, &log)));
@@ -224,7 +224,7 @@ pub fn execute(args: &Args) -> Result<(), String> {
         }
         if let Some(dir) = &args.out {
             println!(
-                "wrote {}/{{estimate.json,estimate.csv,landmarks.csv,estimate.tum,plot.svg,errors.csv,errors.svg,metrics.json}}",
+                "wrote {}/{{estimate.json,estimate.csv,landmarks.csv,estimate.tum,plot.svg,plot.png,errors.csv,errors.svg,errors.png,metrics.json}}",
                 dir.display()
             );
         }
@@ -313,9 +313,15 @@ pub(crate) fn write_outputs(dir: &Path, log: &Log, estimate: &Estimate) -> Resul
             std::borrow::Cow::Borrowed(estimate),
         ),
     };
-    svg::estimate_plot(&title, log.truth.as_ref(), &shown)
-        .write(&dir.join("plot.svg"), 900.0)
-        .map_err(err)
+    let plot = svg::estimate_plot(&title, log.truth.as_ref(), &shown).to_svg(900.0);
+    write_plot(dir, "plot", &plot)
+}
+
+/// Write a plot as `DIR/NAME.svg` and its rendering `DIR/NAME.png`.
+pub(crate) fn write_plot(dir: &Path, name: &str, svg: &str) -> Result<(), String> {
+    let svg_path = dir.join(format!("{name}.svg"));
+    slam::core::persist::write_file(&svg_path, svg.as_bytes()).map_err(|e| format!("{}: {e}", svg_path.display()))?;
+    slam::sim::export::png::write_png(&dir.join(format!("{name}.png")), svg).map_err(|e| e.to_string())
 }
 
 #[cfg(test)]

@@ -1,8 +1,11 @@
-//! Writing and reading results: TUM trajectories, CSV tables, JSON documents and SVG plots.
+//! Writing and reading results: TUM trajectories, CSV tables, JSON documents, SVG plots and
+//! (feature `png`) their PNG renderings.
 
 pub mod csv;
 pub mod error_plot;
 pub mod json;
+#[cfg(feature = "png")]
+pub mod png;
 pub mod svg;
 pub mod tum;
 
@@ -13,7 +16,12 @@ use crate::error::{Result, SimError};
 /// Replace `path` by `text` atomically ([`slam_core::persist::write_file`]: a killed or
 /// failed write leaves the old file, never a partial one), the error naming the file.
 pub(crate) fn write_text(path: &Path, text: &str) -> Result<()> {
-    slam_core::persist::write_file(path, text.as_bytes()).map_err(|source| SimError::Io {
+    write_bytes(path, text.as_bytes())
+}
+
+/// [`write_text`] for bytes.
+pub(crate) fn write_bytes(path: &Path, bytes: &[u8]) -> Result<()> {
+    slam_core::persist::write_file(path, bytes).map_err(|source| SimError::Io {
         path: path.to_path_buf(),
         source,
     })

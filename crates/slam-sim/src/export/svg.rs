@@ -42,6 +42,48 @@ struct Series {
     layer: Layer,
 }
 
+/// An axis-aligned rectangle on the canvas, pixels, y down.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rect {
+    /// Left edge.
+    pub x: f64,
+    /// Top edge.
+    pub y: f64,
+    /// Width.
+    pub width: f64,
+    /// Height.
+    pub height: f64,
+}
+
+impl Rect {
+    /// True when the two rectangles share no interior point.
+    pub fn is_disjoint(&self, other: &Rect) -> bool {
+        self.x + self.width <= other.x
+            || other.x + other.width <= self.x
+            || self.y + self.height <= other.y
+            || other.y + other.height <= self.y
+    }
+}
+
+/// Where a [`Plot`] draws on its canvas ([`Plot::layout`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlotLayout {
+    /// Canvas width, pixels.
+    pub width: f64,
+    /// Canvas height, pixels.
+    pub height: f64,
+    /// The data area (clipped; its frame is drawn with the axes).
+    pub data: Rect,
+    /// The legend box.
+    pub legend: Rect,
+    /// World coordinates of the data area's lower-left corner, metres.
+    pub min: Point2,
+    /// World coordinates of the data area's upper-right corner, metres.
+    pub max: Point2,
+    /// Pixels per metre.
+    pub scale: f64,
+}
+
 /// A plot under construction.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Plot {
@@ -144,33 +186,68 @@ impl Plot {
         )
     }
 
-    /// The SVG document, `width` pixels wide: the data area (its height follows the data's
-    /// aspect) and, right of it, the legend, which so never covers the data.
-    pub fn to_svg(&self, width: f64) -> String {
+    /// Where [`Plot::to_svg`] puts things on a canvas `width` pixels wide: the data area
+    /// (its height follows the data's aspect, equal scale on both axes) and, right of it,
+    /// the legend box, which so never covers the data.
+    pub fn layout(&self, width: f64) -> PlotLayout {
         const MARGIN: f64 = 60.0;
         let (min, max) = self.bounds();
         let scale = (width - 2.0 * MARGIN - LEGEND_WIDTH) / (max.x - min.x);
         let legend_height = 2.0 * MARGIN + 8.0 + 18.0 * self.series.len() as f64;
         let height = ((max.y - min.y) * scale + 2.0 * MARGIN).max(legend_height);
-        let px = |p: &Point2| (MARGIN + (p.x - min.x) * scale, height - MARGIN - (p.y - min.y) * scale);
+        let labelled = self.series.iter().filter(|s| s.label.is_some()).count();
+        PlotLayout {
+            width,
+            height,
+            data: Rect {
+                x: MARGIN,
+                y: MARGIN,
+                width: width - 2.0 * MARGIN - LEGEND_WIDTH,
+                height: height - 2.0 * MARGIN,
+            },
+            legend: Rect {
+                x: width - LEGEND_WIDTH - MARGIN / 2.0,
+                y: MARGIN,
+                width: 230.0,
+                height: 8.0 + 18.0 * labelled as f64,
+            },
+            min,
+            max,
+            scale,
+        }
+    }
+
+    /// The SVG document, `width` pixels wide, laid out as [`Plot::layout`] says.
+    pub fn to_svg(&self, width: f64) -> String {
+        let layout = self.layout(width);
+        let PlotLayout {
+            height,
+            data,
+            legend,
+            min,
+            scale,
+            ..
+        } = layout;
+        let px = |p: &Point2| (data.x + (p.x - min.x) * scale, height - data.y - (p.y - min.y) * scale);
         let mut out = String::new();
         let _ = writeln!(
             out,
             r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width:.0}" height="{height:.0}" viewBox="0 0 {width:.0} {height:.0}" font-family="sans-serif" font-size="12">"#
         );
         let _ = writeln!(out, r#"<rect width="100%" height="100%" fill="white"/>"#);
-        let (w, h) = (width - 2.0 * MARGIN - LEGEND_WIDTH, height - 2.0 * MARGIN);
         let _ = writeln!(
             out,
-            r#"<clipPath id="area"><rect x="{MARGIN}" y="{MARGIN}" width="{w:.2}" height="{h:.2}"/></clipPath>"#
+            r#"<clipPath id="area"><rect x="{}" y="{}" width="{:.2}" height="{:.2}"/></clipPath>"#,
+            data.x, data.y, data.width, data.height
         );
+        let max = layout.max;
         self.write_axes(&mut out, min, max, &px);
         let _ = writeln!(out, r#"<g clip-path="url(#area)">"#);
         for s in &self.series {
             write_series(&mut out, s, &px, scale);
         }
         let _ = writeln!(out, "</g>");
-        self.write_legend(&mut out, width - LEGEND_WIDTH - MARGIN / 2.0, MARGIN);
+        self.write_legend(&mut out, &legend);
         let _ = writeln!(
             out,
             r#"<text x="{:.1}" y="24" text-anchor="middle" font-size="16">{}</text>"#,
@@ -230,13 +307,14 @@ impl Plot {
         );
     }
 
-    /// The legend box with its top-left corner at `(x, y)`.
-    fn write_legend(&self, out: &mut String, x: f64, y: f64) {
+    /// The legend, in the box `rect`.
+    fn write_legend(&self, out: &mut String, rect: &Rect) {
         let labelled: Vec<&Series> = self.series.iter().filter(|s| s.label.is_some()).collect();
+        let (x, y) = (rect.x, rect.y);
         let _ = writeln!(
             out,
-            r##"<rect x="{x}" y="{y}" width="230" height="{}" fill="white" fill-opacity="0.85" stroke="#888"/>"##,
-            8.0 + 18.0 * labelled.len() as f64
+            r##"<rect x="{x}" y="{y}" width="{}" height="{}" fill="white" fill-opacity="0.85" stroke="#888"/>"##,
+            rect.width, rect.height
         );
         for (i, s) in labelled.iter().enumerate() {
             let cy = y + 14.0 + 18.0 * i as f64;
@@ -326,8 +404,8 @@ fn write_series(out: &mut String, s: &Series, px: &dyn Fn(&Point2) -> (f64, f64)
                 let _ = writeln!(
                     out,
                     r#"<ellipse cx="{x:.2}" cy="{y:.2}" rx="{:.2}" ry="{:.2}" transform="rotate({:.3} {x:.2} {y:.2})" fill="none" stroke="{}" stroke-width="1"/>"#,
-                    a * scale,
-                    b * scale,
+                    (a * scale).max(MIN_ELLIPSE_PIXELS),
+                    (b * scale).max(MIN_ELLIPSE_PIXELS),
                     -angle.to_degrees(),
                     s.color
                 );
@@ -380,6 +458,11 @@ pub(crate) fn tick_label(v: f64) -> String {
 pub(crate) fn escape(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
 }
+
+/// Smallest semi-axis an ellipse is drawn with, pixels: a 95% ellipse smaller than this at
+/// the plot's scale (centimetres on a kilometre-wide map) is drawn at this size, so it stays
+/// visible (and reads as "tighter than this").
+pub const MIN_ELLIPSE_PIXELS: f64 = 2.0;
 
 /// Number of pose ellipses drawn along an estimated path.
 pub const POSE_ELLIPSES: usize = 25;
