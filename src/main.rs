@@ -7,6 +7,7 @@ mod cli {
     pub mod backends;
     pub mod demo;
     pub mod eval;
+    pub mod graph_plot;
     pub mod input;
     pub mod optimize;
     pub mod outliers;

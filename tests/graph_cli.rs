@@ -56,7 +56,7 @@ fn sphere2500_reaches_the_reference_chi2_and_writes_g2o_and_tum() {
     };
     let dir = std::env::temp_dir().join(format!("slam-sphere-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let (g2o, tum) = (dir.join("out.g2o"), dir.join("out.tum"));
+    let (g2o, tum, plot) = (dir.join("out.g2o"), dir.join("out.tum"), dir.join("plot.svg"));
     let (ok, stdout, stderr) = optimize(&[
         &file,
         "--json",
@@ -64,8 +64,16 @@ fn sphere2500_reaches_the_reference_chi2_and_writes_g2o_and_tum() {
         g2o.to_str().unwrap(),
         "--out-tum",
         tum.to_str().unwrap(),
+        "--plot",
+        plot.to_str().unwrap(),
     ]);
     assert!(ok, "{stderr}");
+    let svg = std::fs::read_to_string(&plot).unwrap();
+    assert!(
+        svg.contains("(x-y projection)") && svg.contains(">optimized<"),
+        "{}",
+        &svg[..600]
+    );
     let j = last_json(&stdout);
     assert_eq!(j["vertices"], 2500);
     assert_eq!(j["edges"], 4949);
@@ -311,14 +319,36 @@ fn gnc_writes_the_rejected_edges_with_their_input_lines() {
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (svg, png) = (dir.join("plot.svg"), dir.join("plot.png"));
     let (ok, _, stderr) = optimize(&[
         noisy.to_str().unwrap(),
         "--robust",
         "gnc",
         "--rejected",
         rejected.to_str().unwrap(),
+        "--plot",
+        svg.to_str().unwrap(),
     ]);
     assert!(ok, "{stderr}");
+    // The plot draws the 79 rejected edges in red, apart from the loop closures kept.
+    let plot = std::fs::read_to_string(&svg).unwrap();
+    assert!(plot.contains(">rejected by GNC (79)<"), "{}", &plot[..400]);
+    assert_eq!(plot.matches(r##"stroke="#e02020""##).count(), 79 + 1);
+    let (ok, _, stderr) = optimize(&[
+        noisy.to_str().unwrap(),
+        "--robust",
+        "gnc",
+        "--plot",
+        png.to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    let image = slam::sim::export::png::tiny_skia::Pixmap::decode_png(&std::fs::read(&png).unwrap()).unwrap();
+    let red = image
+        .pixels()
+        .iter()
+        .filter(|p| p.red() > 180 && p.green() < 120 && p.blue() < 120)
+        .count();
+    assert!(red > 1000, "{red} red pixels in the PNG");
     // The input line of every edge, by edge index.
     let text = std::fs::read_to_string(&noisy).unwrap();
     let edge_lines: Vec<usize> = (1..)

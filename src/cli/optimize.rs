@@ -1,7 +1,7 @@
 //! `slam optimize FILE [--format auto|g2o|toro|isam] [--repair-information refuse|nearest-spd]
 //! [--solver gn|lm] [--init file|odometry|chordal] [--robust gnc|gnc-tls|huber[:K]|cauchy[:C]|gm[:C]|dcs[:PHI]]
 //! [--robust-factors loop-closures|all] [--out OUT.g2o] [--out-tum OUT.tum] [--marginals OUT.txt]
-//! [--json]`: batch
+//! [--plot FILE.svg|FILE.png] [--json]`: batch
 //! graph SLAM on a 2-D or 3-D pose graph or landmark graph.
 
 use slam::graph::Optimizer;
@@ -90,6 +90,10 @@ pub struct Args {
     /// GNC weight).
     #[arg(long, value_name = "OUT.txt")]
     pub rejected: Option<PathBuf>,
+    /// Plot the graph before and after (x-y), with its loop closures and, with GNC, the
+    /// factors it rejected in red: SVG, or PNG when FILE ends in `.png`.
+    #[arg(long, value_name = "FILE.svg|FILE.png")]
+    pub plot: Option<PathBuf>,
     /// End with one JSON object on the last line.
     #[arg(long)]
     pub json: bool,
@@ -113,6 +117,7 @@ pub fn execute(args: &Args) -> Result<(), String> {
         .chain(&args.out_tum)
         .chain(&args.marginals)
         .chain(&args.rejected)
+        .chain(&args.plot)
     {
         if same_file(out, &args.file) {
             return Err(format!(
@@ -186,6 +191,7 @@ pub fn execute(args: &Args) -> Result<(), String> {
         threads: args.threads,
         ..OptimizerParams::default()
     };
+    let before = args.plot.as_ref().map(|_| initial.clone());
     let (result, outliers) = solve(args, robust, scope, params, &file.graph, initial)?;
     let final_chi2 = file.graph.chi2(&result.values).map_err(|e| e.to_string())?;
 
@@ -248,6 +254,20 @@ pub fn execute(args: &Args) -> Result<(), String> {
             out.display(),
             report.rejected.len()
         ));
+    }
+    if let (Some(out), Some(before)) = (&args.plot, &before) {
+        let rejected: Vec<usize> = outliers
+            .iter()
+            .flat_map(|r| r.rejected.iter().map(|(i, _)| *i))
+            .collect();
+        let name = args
+            .file
+            .file_name()
+            .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+        let title = format!("{name}: chi2 {initial_chi2:.4e} -> {final_chi2:.4e}");
+        let plot = crate::cli::graph_plot::optimization_plot(&title, &file.graph, before, &result.values, &rejected);
+        crate::cli::graph_plot::write(out, &plot)?;
+        say(format!("wrote {}", out.display()));
     }
     if args.json {
         let json = serde_json::json!({
