@@ -1,5 +1,5 @@
 //! `slam run --backend NAME (--scenario NAME | --dataset KIND[:PATH]) [--seed N] [--out DIR]
-//! [--solve-every K | --incremental] [--decisions FILE] [--json]`: run a back end over a log, print its
+//! [--solve-every K | --incremental] [--report FILE.html] [--decisions FILE] [--json]`: run a back end over a log, print its
 //! metrics, optionally write the estimate (JSON, CSV), the TUM trajectories and an SVG plot.
 //!
 //! With an association strategy other than `known`, the observations' ids are withheld
@@ -53,6 +53,11 @@ pub struct Args {
     /// renderings, errors.csv and metrics.json.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// Write the run as one self-contained HTML page: the plot with a time slider that
+    /// moves the robot and its covariance ellipse along the path, the metrics table and the
+    /// error over time.
+    #[arg(long, value_name = "FILE.html")]
+    pub report: Option<PathBuf>,
     /// With an unknown association: write every decision, judged against the withheld
     /// ids, to FILE (CSV), and print the verdicts over time and per true id.
     #[arg(long, value_name = "FILE")]
@@ -197,6 +202,9 @@ pub fn execute(args: &Args) -> Result<(), String> {
         slam::core::persist::write_file(&dir.join("metrics.json"), text.as_bytes())
             .map_err(|e| format!("{}: {e}", dir.join("metrics.json").display()))?;
     }
+    if let Some(path) = &args.report {
+        write_report(path, &log, &estimate, &metrics)?;
+    }
     if let Some(path) = &args.decisions {
         let log = decisions.as_ref().ok_or_else(|| {
             format!(
@@ -299,8 +307,15 @@ pub(crate) fn write_outputs(dir: &Path, log: &Log, estimate: &Estimate) -> Resul
         tum::write_tum(&dir.join("reference.tum"), &tum::reference_trajectory(truth)).map_err(err)?;
     }
     tum::write_tum(&dir.join("estimate.tum"), &trajectory).map_err(err)?;
-    // The plot shows what the headline ATE scores: the estimate after its ATE alignment.
-    let (title, shown) = match slam::sim::ate_alignment(log, estimate) {
+    let (title, shown) = aligned(log, estimate);
+    let plot = svg::estimate_plot(&title, log.truth.as_ref(), &shown).to_svg(900.0);
+    write_plot(dir, "plot", &plot)
+}
+
+/// The estimate as the plots show it, with their title: after its ATE alignment, the frame
+/// the headline ATE scores it in (unchanged without a reference).
+fn aligned<'a>(log: &Log, estimate: &'a Estimate) -> (String, std::borrow::Cow<'a, Estimate>) {
+    match slam::sim::ate_alignment(log, estimate) {
         Some(t) => (
             format!(
                 "{} on {} (aligned to the reference as for the ATE)",
@@ -312,9 +327,21 @@ pub(crate) fn write_outputs(dir: &Path, log: &Log, estimate: &Estimate) -> Resul
             format!("{} on {}", estimate.backend, log.metadata.name),
             std::borrow::Cow::Borrowed(estimate),
         ),
-    };
-    let plot = svg::estimate_plot(&title, log.truth.as_ref(), &shown).to_svg(900.0);
-    write_plot(dir, "plot", &plot)
+    }
+}
+
+/// The run as one self-contained HTML page ([`slam::sim::export::report`]).
+fn write_report(path: &Path, log: &Log, estimate: &Estimate, metrics: &Evaluation) -> Result<(), String> {
+    let (title, shown) = aligned(log, estimate);
+    let plot = svg::estimate_plot(&title, log.truth.as_ref(), &shown);
+    let errors = slam::sim::evaluation::errors_over_time(log, estimate);
+    let errors_svg =
+        slam::sim::export::error_plot::error_plot("error over time", &errors, 900.0).map_err(|e| e.to_string())?;
+    let page = slam::sim::export::report::html_report(&title, &plot, &shown, metrics, &errors_svg);
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    }
+    slam::core::persist::write_file(path, page.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// Write a plot as `DIR/NAME.svg` and its rendering `DIR/NAME.png`.
@@ -345,6 +372,7 @@ mod tests {
                 ..Input::default()
             },
             out: None,
+            report: None,
             decisions: None,
             json: true,
         }

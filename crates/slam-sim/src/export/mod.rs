@@ -6,6 +6,7 @@ pub mod error_plot;
 pub mod json;
 #[cfg(feature = "png")]
 pub mod png;
+pub mod report;
 pub mod svg;
 pub mod tum;
 
