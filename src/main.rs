@@ -11,6 +11,7 @@ mod cli {
     pub mod input;
     pub mod optimize;
     pub mod outliers;
+    pub mod progress;
     pub mod ranges;
     pub mod replay;
     pub mod run;
@@ -21,6 +22,9 @@ mod cli {
 #[derive(Debug, Parser)]
 #[command(name = "slam", version, about)]
 struct Cli {
+    /// No progress bars and no informational lines: only results, warnings and errors.
+    #[arg(short, long, global = true)]
+    quiet: bool,
     #[command(subcommand)]
     command: Option<Command>,
 }
@@ -54,6 +58,7 @@ enum Command {
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
+    cli::progress::set_quiet(cli.quiet);
     let result = match cli.command {
         None => cli::demo::execute(),
         Some(Command::Info) => {

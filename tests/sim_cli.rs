@@ -313,3 +313,42 @@ fn a_users_log_runs_with_the_default_association_and_out_writes_metrics_and_erro
     assert!(!ok && err.contains("/nonexistent/log.json"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn quiet_keeps_only_results_and_errors() {
+    let dir = scratch("quiet");
+    let log = dir.join("log.json");
+    let (ok, stdout, stderr) = slam(&[
+        "--quiet",
+        "simulate",
+        "--scenario",
+        "loop",
+        "--out",
+        log.to_str().unwrap(),
+    ]);
+    assert!(ok && stdout.is_empty() && stderr.is_empty(), "{stdout}{stderr}");
+    let out = dir.join("out");
+    let (ok, stdout, stderr) = slam(&[
+        "run",
+        "-q",
+        "--backend",
+        "ekf",
+        "--log",
+        log.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(ok && stderr.is_empty(), "{stderr}");
+    // The metrics are the result; the list of written files is not.
+    assert!(
+        stdout.contains("ATE RMSE aligned") && !stdout.contains("wrote"),
+        "{stdout}"
+    );
+    assert!(out.join("plot.png").is_file());
+    let (ok, _, stderr) = slam(&["-q", "run", "--backend", "ekf", "--log", "/nonexistent.json"]);
+    assert!(
+        !ok && stderr.contains("/nonexistent.json"),
+        "errors still print: {stderr}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -10,8 +10,8 @@ use std::time::Instant;
 
 use slam::graph::io::{self, Format, g2o};
 use slam::graph::{
-    GaussNewton, GncParams, GraduatedNonConvexity, Graph, InformationRepair, LevenbergMarquardt, OptimizationResult,
-    OptimizerParams, RobustKernel, Robustify, Surrogate, Values, init, marginals,
+    GaussNewton, GncParams, GraduatedNonConvexity, Graph, InformationRepair, IterationRecord, LevenbergMarquardt,
+    OptimizationResult, OptimizerParams, RobustKernel, Robustify, Surrogate, Values, init, marginals,
 };
 
 /// What `--robust` asks for.
@@ -139,11 +139,17 @@ pub fn execute(args: &Args) -> Result<(), String> {
         io::read_any(&args.file, format, g2o::ReadOptions { repair }).map_err(|e| e.to_string())?;
     let load_seconds = t0.elapsed().as_secs_f64();
     // With --json, stdout holds only the JSON object; the report goes to stderr.
-    let say = |line: String| {
+    let show = |line: String| {
         if args.json {
             eprintln!("{line}");
         } else {
             println!("{line}");
+        }
+    };
+    // The report around the result; `--quiet` keeps only the summary line.
+    let say = |line: String| {
+        if !crate::cli::progress::quiet() {
+            show(line);
         }
     };
     for w in &file.warnings {
@@ -208,7 +214,7 @@ pub fn execute(args: &Args) -> Result<(), String> {
     }
     let vertices = file.values.len();
     let edges = file.graph.len();
-    say(format!(
+    show(format!(
         "{}: {vertices} vertices, {edges} edges; chi2 {initial_chi2:.9e} -> {final_chi2:.9e} in {} iterations, {:.4} s ({}{})",
         args.file.display(),
         result.iterations,
@@ -349,13 +355,22 @@ fn solve(
             );
             Ok((result.optimization, Some(GncReport { rejected, summary })))
         }
-        _ if args.solver == "gn" => GaussNewton::new(params)
-            .optimize(graph, initial)
-            .map(|r| (r, None))
-            .map_err(|e| e.to_string()),
-        _ => LevenbergMarquardt::new(params)
-            .optimize(graph, initial)
-            .map(|r| (r, None))
-            .map_err(|e| e.to_string()),
+        _ => {
+            let spinner = crate::cli::progress::iterations();
+            let mut observer = |r: &IterationRecord| {
+                spinner.set_message(format!(
+                    "{} iteration {}: cost {:.9e}, lambda {:.2e}",
+                    args.solver, r.iteration, r.cost, r.lambda
+                ));
+                spinner.tick();
+            };
+            let result = if args.solver == "gn" {
+                GaussNewton::new(params).optimize_observed(graph, initial, &mut observer)
+            } else {
+                LevenbergMarquardt::new(params).optimize_observed(graph, initial, &mut observer)
+            };
+            spinner.finish_and_clear();
+            result.map(|r| (r, None)).map_err(|e| e.to_string())
+        }
     }
 }

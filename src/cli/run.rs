@@ -230,7 +230,7 @@ pub fn execute(args: &Args) -> Result<(), String> {
                 path.display()
             );
         }
-        if let Some(dir) = &args.out {
+        if let Some(dir) = args.out.as_ref().filter(|_| !crate::cli::progress::quiet()) {
             println!(
                 "wrote {}/{{estimate.json,estimate.csv,landmarks.csv,estimate.tum,plot.svg,plot.png,errors.csv,errors.svg,errors.png,metrics.json}}",
                 dir.display()
@@ -253,7 +253,7 @@ fn run_steps(
     mut after: impl FnMut(usize, &dyn DynOnlineSlam) -> Result<(), String>,
 ) -> Result<Estimate, String> {
     let bar = if show {
-        indicatif::ProgressBar::new(log.steps.len() as u64)
+        crate::cli::progress::steps(log.steps.len() as u64)
     } else {
         indicatif::ProgressBar::hidden()
     };

@@ -38,11 +38,16 @@ pub fn execute(args: &Args) -> Result<(), String> {
     );
     if let Some(out) = &args.out {
         write_log_json(out, &log).map_err(|e| e.to_string())?;
-        println!("{counts} -> {}", out.display());
+        if !crate::cli::progress::quiet() {
+            println!("{counts} -> {}", out.display());
+        }
     }
     if let Some(dir) = &args.tables {
         let (motion, sensor) = write_csv_pair(&log, dir).map_err(|e| e.to_string())?;
         let d = dir.display();
+        if crate::cli::progress::quiet() {
+            return Ok(());
+        }
         println!(
             "{counts} -> {d}/{{odometry,observations,reference,landmarks}}.csv\nread them with: \
              slam run --odometry {d}/odometry.csv --observations {d}/observations.csv --motion {motion} \
