@@ -115,7 +115,16 @@ fn simulate_run_and_eval_agree() {
 #[test]
 fn bad_arguments_are_clear_errors() {
     let (ok, _, err) = slam(&["run", "--scenario", "nowhere"]);
-    assert!(!ok && err.contains("unknown scenario `nowhere`"), "{err}");
+    assert!(!ok && err.contains("invalid value 'nowhere' for '--scenario"), "{err}");
+    assert!(
+        err.contains("`nowhere` is none of classroom, loop") && !err.contains("did you mean"),
+        "{err}"
+    );
+    // Scenario and dataset names are checked when the arguments are parsed, with a suggestion.
+    let (ok, _, err) = slam(&["simulate", "--scenario", "lop", "--out", "/tmp/never.json"]);
+    assert!(!ok && err.contains("did you mean `loop`?"), "{err}");
+    let (ok, _, err) = slam(&["run", "--backend", "ekf", "--dataset", "victoria-prk"]);
+    assert!(!ok && err.contains("did you mean `victoria-park`?"), "{err}");
     let (ok, _, err) = slam(&["run", "--backend", "magic", "--scenario", "loop"]);
     assert!(
         !ok && err.contains("invalid value 'magic' for '--backend") && err.contains("possible values: odometry, ekf"),

@@ -15,13 +15,14 @@ pub struct Input {
         long,
         value_name = "NAME",
         required_unless_present_any = ["dataset", "log", "odometry"],
-        conflicts_with_all = ["dataset", "log", "odometry"]
+        conflicts_with_all = ["dataset", "log", "odometry"],
+        value_parser = scenario_name
     )]
     pub scenario: Option<String>,
     /// Load a dataset: KIND[:PATH], KIND one of victoria-park, victoria-park-isam, utias,
     /// freiburg, city-trees; PATH defaults to the kind's folder under $SLAM_DATA_DIR
     /// (for utias: robot 1 of MRCLAM Dataset 1; utias:robot2 ... utias:robot5 pick another).
-    #[arg(long, value_name = "KIND[:PATH]", conflicts_with_all = ["log", "odometry"])]
+    #[arg(long, value_name = "KIND[:PATH]", conflicts_with_all = ["log", "odometry"], value_parser = dataset_spec)]
     pub dataset: Option<String>,
     /// Read a log from a JSON file in the format `slam simulate --out` writes (`slam::core::Log`:
     /// the motion and measurement models with their noise, the start, the steps with their
@@ -68,6 +69,20 @@ pub struct Input {
     /// Keep only the steps up to this time, seconds (e.g. the first minute of a dataset).
     #[arg(long, value_name = "SECONDS")]
     pub until: Option<f64>,
+}
+
+/// A scenario name, checked when the arguments are parsed (with a suggestion for a typo).
+pub fn scenario_name(text: &str) -> Result<String, String> {
+    text.parse::<Scenario>()
+        .map(|_| text.to_string())
+        .map_err(|e| e.to_string())
+}
+
+/// A `KIND[:PATH]` dataset, its kind checked when the arguments are parsed.
+fn dataset_spec(text: &str) -> Result<String, String> {
+    text.parse::<Dataset>()
+        .map(|_| text.to_string())
+        .map_err(|e| e.to_string())
 }
 
 /// `X,Y,THETA` as a pose.

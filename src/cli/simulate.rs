@@ -10,7 +10,7 @@ use slam::sim::datasets::{write_csv_pair, write_log_json};
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Scenario: classroom, loop, clutter, city[:LANDMARKS].
-    #[arg(long, value_name = "NAME")]
+    #[arg(long, value_name = "NAME", value_parser = crate::cli::input::scenario_name)]
     pub scenario: String,
     /// Seed; the same seed gives the same log byte for byte.
     #[arg(long, default_value_t = 0)]

@@ -171,6 +171,19 @@ pub enum ParseErrorKind {
 }
 
 impl SimError {
+    /// An unknown name of a `what` (scenario, dataset kind, ...): the error lists the `known`
+    /// names and suggests the closest one, as clap does for its own values (Jaro similarity
+    /// above 0.7).
+    pub fn unknown(what: &str, given: &str, known: &[&str]) -> Self {
+        let closest = known
+            .iter()
+            .map(|k| (strsim::jaro(given, k.split(['[', ':']).next().unwrap_or(k)), k))
+            .filter(|(similarity, _)| *similarity > 0.7)
+            .max_by(|a, b| a.0.total_cmp(&b.0));
+        let hint = closest.map_or_else(String::new, |(_, k)| format!("; did you mean `{k}`?"));
+        SimError::invalid(what, format!("`{given}` is none of {}{hint}", known.join(", ")))
+    }
+
     /// An [`SimError::InvalidParameter`].
     pub fn invalid(what: impl Into<String>, reason: impl Into<String>) -> Self {
         SimError::InvalidParameter {

@@ -87,10 +87,7 @@ impl FromStr for Scenario {
                 "city" => Ok(Scenario::City {
                     landmarks: CITY_DEFAULT_LANDMARKS,
                 }),
-                _ => Err(SimError::invalid(
-                    "scenario",
-                    format!("unknown scenario `{s}` (known: classroom, loop, clutter, city[:LANDMARKS])"),
-                )),
+                _ => Err(SimError::unknown("scenario", s, Scenario::NAMES)),
             },
             Some(("city", n)) => n
                 .parse::<usize>()

@@ -131,10 +131,7 @@ impl FromStr for Dataset {
             .map(|(_, k)| *k)
             .ok_or_else(|| {
                 let names: Vec<&str> = DatasetKind::ALL.iter().map(|(n, _)| *n).collect();
-                SimError::invalid(
-                    "dataset",
-                    format!("unknown kind `{name}` (known: {})", names.join(", ")),
-                )
+                SimError::unknown("dataset kind", name, &names)
             })?;
         if kind == DatasetKind::Utias {
             if let Some(n) = path.as_deref().and_then(|p| p.to_str()).and_then(robot_selector) {
