@@ -212,21 +212,19 @@ fn info_lists_the_back_ends() {
 /// different K gives a different result.
 #[test]
 fn graph_solve_every_reaches_the_library_result() {
-    use slam::assoc::Mahalanobis;
+    use slam::assoc::{Mahalanobis, Strategy};
     use slam::core::run_log;
-    use slam::graph::online::{Gating, GraphSlam, GraphSlamConfig, ONLINE_SOLVE_EVERY};
+    use slam::graph::online::{GraphSlam, GraphSlamConfig};
     use slam::sim::{Scenario, evaluate};
 
     let log = Scenario::Loop.generate(4).unwrap();
-    let library = |solve_every| {
-        let config = GraphSlamConfig {
-            solve_every,
-            solve_on_loop_closure: true,
-            gating: Gating::SinceLastSighting,
-            ..GraphSlamConfig::default()
-        };
+    let library = |config: GraphSlamConfig| {
         let mut graph = GraphSlam::for_log(&log, Box::new(Mahalanobis::default()), config).unwrap();
         evaluate(&log, &run_log(&mut graph, &log).unwrap()).ate_rmse.unwrap()
+    };
+    let batch = |solve_every| GraphSlamConfig {
+        solve_every: Some(solve_every),
+        ..GraphSlamConfig::batch_for_strategy(Strategy::Mahalanobis)
     };
     let cli = |extra: &[&str]| {
         let mut args = vec![
@@ -246,12 +244,15 @@ fn graph_solve_every_reaches_the_library_result() {
         assert!(ok, "{err}");
         last_json(&stdout)["ate_rmse"].as_f64().unwrap()
     };
-    let (every_50, every_10) = (library(Some(50)), library(Some(10)));
-    println!("graph on loop seed 4: solve every 50 steps {every_50}, every 10 {every_10}");
+    let (every_50, every_10) = (library(batch(50)), library(batch(10)));
+    let incremental = library(GraphSlamConfig::for_strategy(Strategy::Mahalanobis));
+    println!("graph on loop seed 4: solve every 50 steps {every_50}, every 10 {every_10}, incremental {incremental}");
     assert_ne!(every_50, every_10);
     assert_eq!(cli(&["--solve-every", "50"]), every_50);
     assert_eq!(cli(&["--solve-every", "10"]), every_10);
-    assert_eq!(cli(&[]), library(Some(ONLINE_SOLVE_EVERY)));
+    // The default with an unknown association is incremental smoothing.
+    assert_eq!(cli(&[]), incremental);
+    assert_eq!(cli(&["--incremental"]), incremental);
 }
 
 #[test]

@@ -1,8 +1,7 @@
 //! Victoria Park (raw, unknown association) against GPS: the aligned position RMSE over the
 //! whole run must stay below 5 m with the EKF deciding the association (`ekf-graph`), and
 //! for FastSLAM 1.0 and 2.0 with maximum likelihood per particle (100 particles, seeds 0-4).
-//! Graph SLAM with its own online front end does not reach it yet: its test is an expected
-//! failure, which fails (asking to be flipped) once the front end gets below 5 m. Positions are those of the GPS
+//! and for graph SLAM with its own front end (incremental smoothing). Positions are those of the GPS
 //! antenna (the laser mount, `GPS_ANTENNA`). Skips, saying why, when the dataset
 //! folder is absent. Run with `cargo test --release --test victoria_park -- --nocapture
 //! --include-ignored`.
@@ -15,36 +14,40 @@ use slam::assoc::by_name;
 use slam::core::{OnlineSlam, run_log};
 use slam::ekf::EkfConfig;
 use slam::fastslam::{AssociatorFactory, CandidateSearch, FastSlam, FastSlamConfig, Variant};
-use slam::graph::online::{GraphSlam, GraphSlamConfig, ONLINE_SOLVE_EVERY};
+use slam::graph::online::{GraphSlam, GraphSlamConfig};
 use slam::sim::datasets::DatasetKind;
 use slam::sim::evaluate;
 use slam::smoothing::EkfAssociatedGraph;
 
+/// The graph back end as `slam run --backend graph --dataset victoria-park` runs it: its
+/// own front end with the default association for a log without ids (JCBB), incremental
+/// smoothing, keyframes at the scans, Huber on the landmark factors. About 90 s in release.
 #[test]
-#[ignore = "minutes in release; run with --include-ignored"]
-fn expected_failure_the_graph_front_end_is_not_yet_below_five_metres() {
+#[ignore = "about 90 s in release; run with --include-ignored"]
+fn the_graph_front_end_on_victoria_park_is_below_five_metres() {
     let Some(log) = common::dataset(DatasetKind::VictoriaPark) else {
         return;
     };
-    let config = GraphSlamConfig::for_strategy(slam::assoc::Strategy::Mahalanobis);
+    let strategy = slam::assoc::Strategy::default_for(&log, false);
+    assert_eq!(strategy, slam::assoc::Strategy::Jcbb);
+    let config = GraphSlamConfig::for_strategy(strategy);
+    assert!(config.incremental.is_some());
     let started = std::time::Instant::now();
-    let mut graph = GraphSlam::for_log(&log, by_name("mahalanobis", 0).unwrap(), config).unwrap();
+    let mut graph = GraphSlam::for_log(&log, strategy.build(0), config).unwrap();
     let estimate = run_log(&mut graph, &log).unwrap();
     let ate = evaluate(&log, &estimate).ate_rmse.unwrap();
     println!(
-        "victoria park, graph (mahalanobis, solve every {ONLINE_SOLVE_EVERY} and on loop closures): {} steps in {:.1} s, \
-         aligned ATE {ate:.3} m, {} landmarks",
+        "victoria park, graph (jcbb, incremental): {} steps, {} keyframes, in {:.1} s, aligned ATE {ate:.3} m, {} landmarks",
         log.steps.len(),
+        graph.values().num_poses(),
         started.elapsed().as_secs_f64(),
         estimate.landmarks.len()
     );
-    // What is left: wrong associations after the first loop closure (step ~5200) that the
-    // re-solves do not undo. When this assertion fails, the front end has reached the bound:
-    // assert `ate < 5.0` instead and rename the test.
-    assert!(
-        ate >= 5.0,
-        "the graph front end now reaches {ate:.3} m < 5 m: flip this expected failure"
+    assert_eq!(
+        estimate.poses.len(),
+        log.steps.iter().filter(|s| s.control.is_some()).count() + 1
     );
+    assert!(ate < 5.0, "aligned ATE {ate:.3} m");
 }
 
 #[test]

@@ -16,7 +16,7 @@ pub struct BackendOptions {
     /// FastSLAM resamples when the effective sample size falls below this fraction of the
     /// particles; `None`: the variant's default ([`slam::fastslam::Variant::default_resample_threshold`]).
     pub resample_threshold: Option<f64>,
-    /// Re-solve interval of the graph back end, in steps; `None`: [`slam::graph::online::ONLINE_SOLVE_EVERY`]
+    /// Batch re-solve interval of the graph back end, in steps; `None`: incremental smoothing
     /// when association is unknown, a single solve at the end with known ids.
     pub solve_every: Option<usize>,
     /// Graph back end: incremental smoothing at every step (iSAM2,
@@ -53,10 +53,11 @@ impl BackendOptions {
     }
 
     /// The graph back end's settings for the strategy
-    /// ([`slam::graph::online::GraphSlamConfig::for_strategy`], or
+    /// ([`slam::graph::online::GraphSlamConfig::for_strategy`]: incremental with an unknown
+    /// association, one batch solve with known ids;
     /// [`slam::graph::online::GraphSlamConfig::incremental_for_strategy`] with
-    /// [`BackendOptions::incremental`]), re-solving every [`BackendOptions::solve_every`]
-    /// steps when that is given.
+    /// [`BackendOptions::incremental`]; batch re-solves every [`BackendOptions::solve_every`]
+    /// steps, [`slam::graph::online::GraphSlamConfig::batch_for_strategy`], when that is given).
     pub fn graph_config(&self) -> Result<slam::graph::online::GraphSlamConfig, String> {
         let strategy = self.strategy()?;
         if self.incremental {
@@ -65,11 +66,13 @@ impl BackendOptions {
             }
             return Ok(slam::graph::online::GraphSlamConfig::incremental_for_strategy(strategy));
         }
-        let mut config = slam::graph::online::GraphSlamConfig::for_strategy(strategy);
-        if self.solve_every.is_some() {
-            config.solve_every = self.solve_every;
-        }
-        Ok(config)
+        Ok(match self.solve_every {
+            Some(k) => slam::graph::online::GraphSlamConfig {
+                solve_every: Some(k),
+                ..slam::graph::online::GraphSlamConfig::batch_for_strategy(strategy)
+            },
+            None => slam::graph::online::GraphSlamConfig::for_strategy(strategy),
+        })
     }
 }
 

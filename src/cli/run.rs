@@ -37,12 +37,13 @@ pub struct Args {
     /// particles, 0 to 1 (default: 0.5 for fastslam1, 0.1 for fastslam2).
     #[arg(long, value_name = "FRACTION", value_parser = crate::cli::ranges::fraction)]
     pub resample_threshold: Option<f64>,
-    /// Graph back end: re-solve the whole graph every K steps (default: 1000 with an
-    /// unknown association, once at the end with known ids).
+    /// Graph back end: batch re-solves of the whole graph every K steps (and after each loop
+    /// closure) instead of the default: incremental smoothing with an unknown association,
+    /// one solve at the end with known ids.
     #[arg(long, value_name = "K", value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     pub solve_every: Option<usize>,
     /// Graph back end: incremental smoothing (iSAM2 on a Bayes tree), the estimate updated
-    /// at every step, instead of batch solves.
+    /// at every step, also with known ids (the default with an unknown association).
     #[arg(long)]
     pub incremental: bool,
     /// The log to process.

@@ -82,7 +82,7 @@ pub(crate) const UTIAS_UNKNOWN: [(&str, &str); 5] = [
 pub(crate) const UTIAS_DECISIONS: [(&str, &str); 3] = [("ekf", "mahalanobis"), ("ekf", "jcbb"), ("fastslam2", "ml")];
 
 /// Victoria Park raw rows: (back end, strategy).
-pub(crate) const VICTORIA_PARK: [(&str, Option<&str>); 7] = [
+pub(crate) const VICTORIA_PARK: [(&str, Option<&str>); 8] = [
     ("odometry", None),
     ("ekf", Some("mahalanobis")),
     ("ekf", Some("jcbb")),
@@ -90,6 +90,7 @@ pub(crate) const VICTORIA_PARK: [(&str, Option<&str>); 7] = [
     ("fastslam2", Some("ml")),
     ("ekf-graph", Some("mahalanobis")),
     ("ekf-graph", Some("jcbb")),
+    ("graph", Some("jcbb")),
 ];
 
 /// Seeds of the FastSLAM table on Victoria Park raw.

@@ -14,10 +14,19 @@ use crate::problem::{Association, AssociationProblem, Associator, MEASUREMENT_DI
 /// pairings, ties broken by the smallest `D^2_H`. `S_H` comes from the back end's
 /// [`crate::JointInnovation`] (EKF: the correlations through the pose), or block-diagonal
 /// when absent. Unpaired observations are decided by [`Gate::unpaired`].
+///
+/// The search is exponential in the worst case: where every observation is individually
+/// compatible with tens of landmarks (a gate as wide as the odometry drift of a long loop),
+/// one step can take hundreds of thousands of nodes. It therefore stops after
+/// [`DEFAULT_MAX_NODES`] nodes (see [`Jcbb::with_max_nodes`]) and returns the best hypothesis
+/// found so far: the search is depth first with each observation's nearest candidate first,
+/// so the first complete hypothesis is the joint-compatible nearest neighbour, and the budget
+/// only cuts the comparison against less likely ones.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Jcbb {
     gate: Gate,
     joint_probability: f64,
+    max_nodes: usize,
     /// `chi2_p(2k)` for k = 1, 2, ..., filled on demand.
     joint_thresholds: Vec<f64>,
 }
@@ -28,12 +37,18 @@ pub struct Jcbb {
 /// hypothesis in twenty that every individual test accepts.
 pub const DEFAULT_JOINT_PROBABILITY: f64 = 0.99;
 
+/// Nodes of the interpretation tree one search may visit. The EKF on Victoria Park raw
+/// (68,890 steps) needs at most 1,052, so it never reaches the budget; the graph front end's
+/// wider odometry-drift gates needed up to 360,000 on the same data before the budget.
+pub const DEFAULT_MAX_NODES: usize = 10_000;
+
 impl Default for Jcbb {
     /// [`Gate::default`] and [`DEFAULT_JOINT_PROBABILITY`].
     fn default() -> Self {
         Self {
             gate: Gate::default(),
             joint_probability: DEFAULT_JOINT_PROBABILITY,
+            max_nodes: DEFAULT_MAX_NODES,
             joint_thresholds: Vec::new(),
         }
     }
@@ -47,8 +62,16 @@ impl Jcbb {
         Ok(Self {
             gate,
             joint_probability,
+            max_nodes: DEFAULT_MAX_NODES,
             joint_thresholds: Vec::new(),
         })
+    }
+
+    /// The same strategy with a search budget of `max_nodes` interpretation-tree nodes per
+    /// step (at least 1; `usize::MAX`: the exhaustive search of the paper).
+    pub fn with_max_nodes(mut self, max_nodes: usize) -> Self {
+        self.max_nodes = max_nodes.max(1);
+        self
     }
 
     /// The joint gate for `pairs` pairings, `chi2_p(2 pairs)`.
@@ -71,12 +94,24 @@ struct Search<'p, 'a> {
     hypothesis: Vec<Pairing>,
     best: Vec<Pairing>,
     best_distance: f64,
+    /// Nodes visited so far.
+    nodes: usize,
+    /// The budget ([`Jcbb::with_max_nodes`]).
+    max_nodes: usize,
+    /// Whether a complete hypothesis (every observation decided) has been reached.
+    found: bool,
 }
 
 impl Search<'_, '_> {
     fn explore(&mut self, jcbb: &mut Jcbb, observation: usize, distance: f64) -> Result<()> {
         let n = self.problem.observations.len();
+        self.nodes += 1;
+        // Over budget, only the first complete hypothesis is still sought.
+        if self.nodes > self.max_nodes && self.found {
+            return Ok(());
+        }
         if observation == n {
+            self.found = true;
             let better = self.hypothesis.len() > self.best.len()
                 || (self.hypothesis.len() == self.best.len() && distance < self.best_distance);
             if better {
@@ -134,6 +169,9 @@ impl Associator for Jcbb {
             hypothesis: Vec::with_capacity(n),
             best: Vec::new(),
             best_distance: 0.0,
+            nodes: 0,
+            max_nodes: self.max_nodes,
+            found: false,
         };
         search.explore(self, 0, 0.0)?;
         let mut out: Vec<Association> = (0..n).map(|i| self.gate.unpaired(&d, i)).collect();

@@ -123,6 +123,34 @@ fn brute_force(p: &AssociationProblem<'_>, gate: &Gate, joint_p: f64) -> Vec<Opt
     best.2
 }
 
+/// The first hypothesis of JCBB's depth-first, nearest-first search: each observation in
+/// order takes its nearest unused individually compatible candidate that keeps the prefix
+/// jointly compatible, or none.
+fn greedy(p: &AssociationProblem<'_>, gate: &Gate, joint_p: f64) -> Vec<Option<usize>> {
+    let d = p.distances().unwrap();
+    let mut pairs: Vec<Pairing> = Vec::new();
+    let mut out = vec![None; p.observations.len()];
+    for (i, slot) in out.iter_mut().enumerate() {
+        let mut order: Vec<usize> = (0..p.candidates.len()).filter(|&j| gate.accepts(d.get(i, j))).collect();
+        order.sort_by(|&a, &b| d.get(i, a).total_cmp(&d.get(i, b)));
+        for j in order {
+            if pairs.iter().any(|q| q.candidate == j) {
+                continue;
+            }
+            pairs.push(Pairing {
+                observation: i,
+                candidate: j,
+            });
+            if p.joint_distance(&pairs).unwrap() < chi_square_quantile(joint_p, 2 * pairs.len()).unwrap() {
+                *slot = Some(j);
+                break;
+            }
+            pairs.pop();
+        }
+    }
+    out
+}
+
 fn point() -> impl Strategy<Value = (f64, f64)> {
     (0.0f64..3.0, 0.0f64..3.0)
 }
@@ -166,6 +194,42 @@ proptest! {
                 (Association::Landmark(l), Some(j)) => prop_assert_eq!(*l, c.candidates[*j].landmark, "observation {}", i),
                 (Association::Landmark(_), None) | (Association::New | Association::Rejected, Some(_)) => {
                     prop_assert!(false, "observation {}: jcbb {:?}, brute force {:?}", i, g, e)
+                }
+                _ => {}
+            }
+        }
+    }
+
+    /// Out of budget, JCBB returns the first complete hypothesis it reached.
+    #[test]
+    fn jcbb_over_its_node_budget_returns_its_first_hypothesis(
+        landmarks in proptest::collection::vec(point(), 1..5),
+        picks in proptest::collection::vec((0usize..5, -0.3f64..0.3, -0.3f64..0.3), 1..5),
+        pose_sd in 0.2f64..1.0,
+    ) {
+        let obs: Vec<(f64, f64)> = picks
+            .iter()
+            .map(|&(j, nx, ny)| {
+                let (x, y) = landmarks[j % landmarks.len()];
+                (x + nx, y + ny)
+            })
+            .collect();
+        let c = case(landmarks, obs, pose_sd, 0.3);
+        let model = WorldOffset::new(0.1, 0.1).unwrap();
+        let p = AssociationProblem {
+            observations: &c.observations,
+            candidates: &c.candidates,
+            model: &model,
+            joint: Some(&c.joint),
+        };
+        let gate = Gate::from_probabilities(0.99, 0.999).unwrap();
+        let got = Jcbb::new(gate, 0.95).unwrap().with_max_nodes(1).associate(&p).unwrap();
+        let expected = greedy(&p, &gate, 0.95);
+        for (i, (g, e)) in got.iter().zip(&expected).enumerate() {
+            match (g, e) {
+                (Association::Landmark(l), Some(j)) => prop_assert_eq!(*l, c.candidates[*j].landmark, "observation {}", i),
+                (Association::Landmark(_), None) | (Association::New | Association::Rejected, Some(_)) => {
+                    prop_assert!(false, "observation {}: jcbb {:?}, greedy {:?}", i, g, e)
                 }
                 _ => {}
             }

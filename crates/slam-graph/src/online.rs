@@ -1,10 +1,11 @@
 //! Graph SLAM from a [`Log`]: the full-SLAM front end.
 //!
-//! Every control becomes an SE(2) between factor through the log's motion model: the
-//! measured increment is `x_k^-1 g(x_k, u)` and its covariance is the motion model's
-//! state-space noise `R = V M V^T` rotated into the frame of `x_k`
-//! (`Sigma_z = B R B^T`, `B = diag(R(theta_k)^T, 1)`, the Jacobian of `between` with respect
-//! to its second argument). Every observation becomes a landmark factor through the
+//! Every control's increment comes from the log's motion model: `x_k^-1 g(x_k, u)`, with the
+//! motion model's state-space noise `R = V M V^T` rotated into the frame of `x_k`
+//! (`Sigma = B R B^T`, `B = diag(R(theta_k)^T, 1)`, the Jacobian of `between` with respect
+//! to its second argument). Poses are variables only at steps that observe something
+//! ([`keyframes`]): the increments in between are composed into one SE(2) between factor.
+//! Every observation becomes a landmark factor through the
 //! measurement model; new landmarks are initialized from the inverse model. Association
 //! goes through [`slam_assoc::Associator`], with each landmark's predicted measurement and an
 //! innovation covariance `S = H_l Sigma_l H_l^T + H_x P_{j->k} H_x^T + Q`. `Sigma_l` is the
@@ -47,11 +48,13 @@ mod chain;
 mod checkpoint;
 mod config;
 mod joint;
+mod keyframes;
 mod smoothing;
 use chain::ChainPose;
 pub use checkpoint::GraphSlamCheckpoint;
 pub use config::{Gating, GraphSlamConfig, ONLINE_SOLVE_EVERY, Solver};
 use joint::{CandidateTerms, RelativeInnovation};
+use keyframes::{Pending, Waypoint};
 use smoothing::Smoothed;
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -92,7 +95,15 @@ pub struct GraphSlam {
     associator: Box<dyn Associator>,
     graph: Graph,
     values: Values,
+    /// Time of each pose variable (keyframe), by key.
     times: Vec<f64>,
+    /// Every step's pose, from its keyframe (the start, then each step with a control).
+    waypoints: Vec<Waypoint>,
+    /// The motion since the last keyframe.
+    pending: Option<Pending>,
+    /// The composed motion of each keyframe's between factor: `motions[k]` from pose `k` to
+    /// pose `k + 1`.
+    motions: Vec<Pending>,
     landmarks: Vec<LandmarkState>,
     /// The dead-reckoned chain's current pose and covariance `D_k`.
     chain: ChainPose,
@@ -164,6 +175,13 @@ impl GraphSlam {
             graph,
             values,
             times: vec![log.start_time],
+            waypoints: vec![Waypoint {
+                time: log.start_time,
+                key: PoseKey(0),
+                offset: Pending::none(),
+            }],
+            pending: None,
+            motions: Vec::new(),
             landmarks: Vec::new(),
             chain: ChainPose::start(log.initial_pose),
             solved_at: ChainPose::start(log.initial_pose),
@@ -202,22 +220,15 @@ impl GraphSlam {
         Ok((predicted, self.motion.state_noise(pose, control).map_err(core)?))
     }
 
-    /// The between factor and the predicted pose of one control.
-    fn odometry_factor(&self, pose: &Pose2, control: &slam_core::Control) -> Result<(Factor, Pose2)> {
+    /// The increment of one control from `pose`, in its frame, with its covariance
+    /// (floored by [`GraphSlamConfig::odometry_floor`]).
+    fn increment(&self, pose: &Pose2, control: &slam_core::Control) -> Result<(Pose2, Matrix3<f64>)> {
         let (predicted, r) = self.motion(pose, control)?;
-        let (_, _, b) = pose.between_with_jacobians(&predicted);
-        let sigma = b * r * b.transpose() + Matrix3::identity() * self.config.odometry_floor;
-        let info = sigma
-            .try_inverse()
-            .ok_or_else(|| invalid("odometry covariance", "not invertible"))?;
-        let key = self.current_key();
-        let factor = Factor::between(
-            key,
-            PoseKey(key.0 + 1),
-            pose.between(&predicted),
-            Information::pose(&slam_core::symmetrize(&info), "odometry")?,
-        )?;
-        Ok((factor, predicted))
+        let (increment, _, b) = pose.between_with_jacobians(&predicted);
+        Ok((
+            increment,
+            b * r * b.transpose() + Matrix3::identity() * self.config.odometry_floor,
+        ))
     }
 
     /// The chain advanced by one control, from its own dead-reckoned pose.
@@ -323,6 +334,7 @@ impl GraphSlam {
     fn plan(&mut self, step: &Step) -> Result<Plan> {
         step.validate_with(&self.motion, &self.measurement, self.last_time)
             .map_err(|source| core_error("step", source))?;
+        let keyframe = self.current_key();
         let mut plan = Plan {
             factors: Vec::new(),
             new_pose: None,
@@ -330,19 +342,50 @@ impl GraphSlam {
             updates: Vec::new(),
             chain: self.chain,
             closes_loop: false,
+            pending: self.pending,
+            waypoint: None,
+            motion: None,
         };
-        let mut pose = self.current_pose()?;
-        let mut pose_key = self.current_key();
+        let keyframe_pose = self.current_pose()?;
         if let Some(control) = &step.control {
-            let (factor, predicted) = self.odometry_factor(&pose, control)?;
-            plan.factors.push(factor);
+            let from = plan
+                .pending
+                .map_or(keyframe_pose, |p| keyframe_pose.compose(&p.relative));
+            let (increment, covariance) = self.increment(&from, control)?;
+            plan.pending = Some(match plan.pending {
+                Some(pending) => pending.then(&increment, &covariance),
+                None => Pending {
+                    relative: increment,
+                    covariance,
+                },
+            });
             plan.chain = self.advance_chain(control)?;
-            pose = predicted;
-            pose_key = PoseKey(pose_key.0 + 1);
-            plan.new_pose = Some(predicted);
         }
+        let waypoint = |key, offset| Waypoint {
+            time: step.time,
+            key,
+            offset,
+        };
         if step.observations.is_empty() {
+            if step.control.is_some() {
+                plan.waypoint = plan.pending.map(|p| waypoint(keyframe, p));
+            }
             return Ok(plan);
+        }
+        // The step senses: the motion since the keyframe becomes a pose and its factor.
+        let (pose, pose_key) = match plan.pending.take() {
+            Some(pending) => {
+                let key = PoseKey(keyframe.0 + 1);
+                plan.factors.push(pending.factor(keyframe, key)?);
+                let pose = keyframe_pose.compose(&pending.relative);
+                plan.new_pose = Some(pose);
+                plan.motion = Some(pending);
+                (pose, key)
+            }
+            None => (keyframe_pose, keyframe),
+        };
+        if step.control.is_some() {
+            plan.waypoint = Some(waypoint(pose_key, Pending::none()));
         }
         let (candidates, joint) = self.candidates(&pose, &plan.chain);
         let problem = AssociationProblem {
@@ -430,6 +473,9 @@ impl GraphSlam {
             self.values.insert(key, pose);
             self.times.push(step.time);
         }
+        self.pending = plan.pending;
+        self.waypoints.extend(plan.waypoint);
+        self.motions.extend(plan.motion);
         for new in plan.new_landmarks {
             let key = PointKey(self.landmarks.len() as u64);
             self.values.insert(key, new.position);
@@ -513,6 +559,12 @@ struct Plan {
     chain: ChainPose,
     /// Whether an observation was associated across a loop ([`GraphSlamConfig::solve_on_loop_closure`]).
     closes_loop: bool,
+    /// The motion since the keyframe after the step (`None` when the step made a keyframe).
+    pending: Option<Pending>,
+    /// The step's pose, when it moved the robot.
+    waypoint: Option<Waypoint>,
+    /// The composed motion of the keyframe the step made.
+    motion: Option<Pending>,
 }
 
 impl OnlineSlam for GraphSlam {
@@ -535,7 +587,9 @@ impl OnlineSlam for GraphSlam {
             for (i, new) in plan.new_landmarks.iter().enumerate() {
                 values.insert(PointKey((self.landmarks.len() + i) as u64), new.position);
             }
-            smoothed.update(plan.factors.clone(), values, end)?;
+            if !plan.factors.is_empty() {
+                smoothed.update(plan.factors.clone(), values, end)?;
+            }
         }
         self.apply(step, plan);
         Ok(())
@@ -547,13 +601,14 @@ impl OnlineSlam for GraphSlam {
     fn estimate(&self) -> Estimate {
         let values = self.solution().unwrap_or_else(|_| self.values.clone());
         let poses = self
-            .times
+            .waypoints
             .iter()
-            .enumerate()
-            .filter_map(|(k, &time)| {
-                values.get(PoseKey(k as u64)).map(|pose| EstimatedPose {
-                    time,
-                    pose,
+            .filter_map(|w| {
+                let next = values.get(PoseKey(w.key.0 + 1));
+                let motion = self.motions.get(w.key.0 as usize);
+                values.get(w.key).map(|from| EstimatedPose {
+                    time: w.time,
+                    pose: w.pose(&from, next.as_ref().zip(motion)),
                     covariance: None,
                 })
             })

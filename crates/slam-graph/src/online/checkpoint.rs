@@ -1,5 +1,6 @@
 //! Saving and resuming the graph front end ([`slam_core::Checkpoint`]): the factor graph,
-//! the values, the front end's bookkeeping (pose times, landmark information and gating
+//! the values, the front end's bookkeeping (keyframe times, every step's waypoint, the motion
+//! since the last keyframe, landmark information and gating
 //! anchors, the dead-reckoned chain with its covariance, steps since the last solve), the cached batch solution and the
 //! association strategy's own state. The strategy object is passed back in on resume and
 //! checked by name; every factor is re-validated on the way in.
@@ -11,7 +12,7 @@ use slam_assoc::{Associator, AssociatorState};
 use slam_core::{Checkpoint, CoreError, MeasurementModel, MeasurementModelKind, MotionModel, MotionModelKind};
 
 use super::smoothing::{Smoothed, UpdateHistory};
-use super::{ChainPose, GraphSlam, GraphSlamConfig, LandmarkState};
+use super::{ChainPose, GraphSlam, GraphSlamConfig, LandmarkState, Pending, Waypoint};
 use crate::error::{GraphError, Result};
 use crate::factor::Factor;
 use crate::graph::Graph;
@@ -29,6 +30,9 @@ pub struct GraphSlamCheckpoint {
     graph: Graph,
     values: Values,
     times: Vec<f64>,
+    waypoints: Vec<Waypoint>,
+    pending: Option<Pending>,
+    motions: Vec<Pending>,
     landmarks: Vec<LandmarkState>,
     chain: ChainPose,
     solved_at: ChainPose,
@@ -60,6 +64,9 @@ impl GraphSlamCheckpoint {
         if let Some(k) = (0..self.times.len() as u64).find(|&k| self.values.get(PoseKey(k)).is_none()) {
             return Err(GraphError::MissingValue { key: PoseKey(k).into() });
         }
+        if let Some(w) = self.waypoints.iter().find(|w| w.key.0 >= self.times.len() as u64) {
+            return Err(GraphError::MissingValue { key: w.key.into() });
+        }
         if let Some(lm) = self.landmarks.iter().find(|lm| self.values.get(lm.key).is_none()) {
             return Err(GraphError::MissingValue { key: lm.key.into() });
         }
@@ -85,7 +92,7 @@ impl Checkpoint for GraphSlam {
     /// The association strategy, rebuilt (e.g. by [`slam_assoc::by_name`]) with the name it
     /// had when saved.
     type Resources = Box<dyn Associator>;
-    const STATE_VERSION: u32 = 3;
+    const STATE_VERSION: u32 = 4;
     const BACKENDS: &'static [&'static str] = &["graph"];
 
     fn steps_done(&self) -> u64 {
@@ -107,6 +114,9 @@ impl Checkpoint for GraphSlam {
             graph: self.graph.clone(),
             values: self.values.clone(),
             times: self.times.clone(),
+            waypoints: self.waypoints.clone(),
+            pending: self.pending,
+            motions: self.motions.clone(),
             landmarks: self.landmarks.clone(),
             chain: self.chain,
             solved_at: self.solved_at,
@@ -139,6 +149,9 @@ impl Checkpoint for GraphSlam {
             graph: saved.graph,
             values: saved.values,
             times: saved.times,
+            waypoints: saved.waypoints,
+            pending: saved.pending,
+            motions: saved.motions,
             landmarks: saved.landmarks,
             chain: saved.chain,
             solved_at: saved.solved_at,

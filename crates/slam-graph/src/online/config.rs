@@ -81,16 +81,28 @@ impl Default for GraphSlamConfig {
 
 impl GraphSlamConfig {
     /// The settings for a front end associating with `strategy`: with known ids, the
-    /// defaults (one solve at the end); with any other strategy, a solve every
-    /// [`ONLINE_SOLVE_EVERY`] steps and after every loop closure, and gates that carry the
-    /// odometry drift since each landmark was last seen, so that the association the
-    /// estimate rests on is revised as the trajectory is.
+    /// defaults (one batch solve at the end, the exact optimum); with any other strategy,
+    /// incremental smoothing ([`GraphSlamConfig::incremental_for_strategy`]), so every step
+    /// associates against the smoothed estimate. Batch re-solves every k steps remain
+    /// available ([`GraphSlamConfig::batch_for_strategy`]).
     ///
-    /// Incremental smoothing ([`GraphSlamConfig::incremental_for_strategy`]) is not yet
-    /// the default: on Victoria Park raw (68,890 steps, about 750 landmarks seen hundreds
-    /// of times each) its updates summed to over 13 minutes without finishing, against the
-    /// 2 minutes it must reach.
+    /// Measured on Victoria Park raw (68,890 steps, no ids, `slam run --backend graph
+    /// --dataset victoria-park`): the incremental front end ends at 3.81 m ATE against GPS in
+    /// 86 s; the batch one (a solve every 1000 steps and after each loop closure) did not
+    /// finish in 80 minutes.
     pub fn for_strategy(strategy: slam_assoc::Strategy) -> Self {
+        if strategy == slam_assoc::Strategy::Known {
+            return Self::default();
+        }
+        Self::incremental_for_strategy(strategy)
+    }
+
+    /// Batch re-solves for a front end associating with `strategy`: with any strategy but
+    /// known ids, a solve every [`ONLINE_SOLVE_EVERY`] steps and after every loop closure,
+    /// gates that carry the odometry drift since each landmark was last seen, and the
+    /// [`GraphSlamConfig::unknown_association_kernel`] on landmark factors; with known ids, the
+    /// defaults.
+    pub fn batch_for_strategy(strategy: slam_assoc::Strategy) -> Self {
         if strategy == slam_assoc::Strategy::Known {
             return Self::default();
         }
@@ -98,23 +110,36 @@ impl GraphSlamConfig {
             solve_every: Some(ONLINE_SOLVE_EVERY),
             solve_on_loop_closure: true,
             gating: Gating::SinceLastSighting,
+            robust: Some(Self::unknown_association_kernel()),
             ..Self::default()
         }
     }
 
     /// The settings for a front end associating with `strategy` with incremental smoothing:
     /// every step associates against the smoothed estimate (GTSAM's default thresholds);
-    /// gates as [`GraphSlamConfig::for_strategy`].
+    /// with an unknown association, gates and robust kernel as
+    /// [`GraphSlamConfig::batch_for_strategy`].
     pub fn incremental_for_strategy(strategy: slam_assoc::Strategy) -> Self {
-        let gating = if strategy == slam_assoc::Strategy::Known {
-            Gating::SinceLastSolve
-        } else {
-            Gating::SinceLastSighting
-        };
+        let known = strategy == slam_assoc::Strategy::Known;
         Self {
-            gating,
+            gating: if known {
+                Gating::SinceLastSolve
+            } else {
+                Gating::SinceLastSighting
+            },
+            robust: (!known).then(Self::unknown_association_kernel),
             incremental: Some(IncrementalParams::default()),
             ..Self::default()
         }
+    }
+
+    /// The robust kernel on landmark factors when the association is unknown: a wrong
+    /// association is an outlier the graph keeps for good, so it must not pull the whole
+    /// map. Huber at 1.345 (95% efficiency on Gaussian errors, Huber 1964; the default width
+    /// of [`RobustKernel::DEFAULT_WIDTHS`]). Without it the incremental front end on the
+    /// first 1000 s of Victoria Park raw ends at 15.2 m ATE and 567 landmarks; with it at
+    /// 1.37 m and 297.
+    pub fn unknown_association_kernel() -> RobustKernel {
+        RobustKernel::Huber(1.345)
     }
 }

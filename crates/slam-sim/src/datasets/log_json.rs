@@ -31,13 +31,12 @@ struct VersionedRef<'a> {
     log: &'a Log,
 }
 
-/// A log as read: a missing version is version 1.
+/// The version of a log file, read apart from the log (other fields are skipped), so a newer
+/// file is refused by its version rather than by the first field it adds.
 #[derive(Deserialize)]
-struct Versioned {
+struct Version {
     #[serde(default = "first_version")]
     format_version: u32,
-    #[serde(flatten)]
-    log: Log,
 }
 
 fn first_version() -> u32 {
@@ -61,27 +60,40 @@ pub fn log_to_json(log: &Log, path: &Path) -> Result<String> {
     })
 }
 
-/// Read a JSON log from `path` (streamed, not held whole) and validate it.
+/// Read a JSON log from `path` and validate it.
 pub fn read_log_json(path: &Path) -> Result<Log> {
     log_from_json_reader(open(path)?, path)
 }
 
 /// Deserialize a JSON log from `reader` and validate it; `path` names the input in errors.
-pub fn log_from_json_reader(reader: impl Read, path: &Path) -> Result<Log> {
-    let file: Versioned = serde_json::from_reader(reader).map_err(|source| SimError::Json {
+/// The text is read whole and parsed twice: as the [`Log`] itself (which ignores
+/// `format_version`), so a shape error keeps serde_json's line and column, and for its
+/// version alone.
+pub fn log_from_json_reader(mut reader: impl Read, path: &Path) -> Result<Log> {
+    let json = |source| SimError::Json {
+        path: path.to_path_buf(),
+        source,
+    };
+    let mut text = String::new();
+    reader.read_to_string(&mut text).map_err(|source| SimError::Io {
         path: path.to_path_buf(),
         source,
     })?;
-    if file.format_version > LOG_FORMAT_VERSION {
+    let parsed = serde_json::from_str::<Log>(&text);
+    // A newer version is the error to report, whether or not this build can read its fields.
+    if let Ok(version) = serde_json::from_str::<Version>(&text)
+        && version.format_version > LOG_FORMAT_VERSION
+    {
         return Err(SimError::UnsupportedVersion {
             path: path.to_path_buf(),
-            found: file.format_version,
+            found: version.format_version,
             supported: LOG_FORMAT_VERSION,
         });
     }
-    file.log.validate().map_err(|source| SimError::InvalidLog {
+    let log = parsed.map_err(json)?;
+    log.validate().map_err(|source| SimError::InvalidLog {
         path: path.to_path_buf(),
         source,
     })?;
-    Ok(file.log)
+    Ok(log)
 }
