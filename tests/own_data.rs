@@ -1,5 +1,5 @@
-//! A user's own data through the CLI: a simulated log written as JSON (`slam simulate --out`)
-//! and as tables (`--tables`), its ids removed as a user's data would come, run by every back
+//! A user's own data through the CLI: a log written by `slam simulate --out` (JSON) and
+//! `--tables`, its ids then removed as a user's data would come, run by every back
 //! end with `slam run --log` and with `slam run --odometry ... --observations ...`. Both must
 //! give the library's estimate on the same log to 1e-12.
 
@@ -109,11 +109,57 @@ fn assert_close(what: &str, a: &Estimate, b: &Estimate) {
 #[test]
 fn every_back_end_runs_a_users_log_without_ids_as_json_and_as_tables() {
     let dir = scratch("data");
-    let log = anonymous_loop();
     let json = dir.join("log.json");
-    slam::sim::datasets::write_log_json(&json, &log).unwrap();
     let tables = dir.join("tables");
-    let (motion, sensor) = slam::sim::datasets::write_csv_pair(&log, &tables).unwrap();
+    let seed = SEED.to_string();
+    let (ok, stdout, err) = slam(&[
+        "simulate",
+        "--scenario",
+        "loop",
+        "--seed",
+        &seed,
+        "--out",
+        json.to_str().unwrap(),
+        "--tables",
+        tables.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    // The ids removed, as a user's own data would come: null in the JSON, an empty `id`
+    // column in the observation table.
+    let mut value: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    for o in value["steps"]
+        .as_array_mut()
+        .unwrap()
+        .iter_mut()
+        .flat_map(|s| s["observations"].as_array_mut().unwrap())
+    {
+        o["id"] = serde_json::Value::Null;
+    }
+    std::fs::write(&json, serde_json::to_string(&value).unwrap()).unwrap();
+    let observations = tables.join("observations.csv");
+    let text = std::fs::read_to_string(&observations).unwrap();
+    let anonymous: String = text
+        .lines()
+        .map(|l| format!("{},\n", l.rsplit_once(',').unwrap().0))
+        .collect::<String>()
+        .replacen("time,range,bearing,\n", "time,range,bearing,id\n", 1);
+    std::fs::write(&observations, anonymous).unwrap();
+    let flags = |name: &str| {
+        let line = stdout
+            .lines()
+            .find_map(|l| l.strip_prefix("read them with: slam run "))
+            .unwrap();
+        let words: Vec<&str> = line.split(' ').collect();
+        let at = words.iter().position(|w| *w == name).unwrap();
+        words[at + 1].to_string()
+    };
+    let (motion, sensor) = (flags("--motion"), flags("--sensor"));
+    let log = anonymous_loop();
+    assert_eq!(
+        slam::sim::datasets::read_log_json(&json).unwrap(),
+        log,
+        "the CLI's log without ids"
+    );
     let table = |name: &str| tables.join(name).to_str().unwrap().to_string();
     let (odometry, observations, reference, landmarks) = (
         table("odometry.csv"),
