@@ -151,6 +151,20 @@ fn greedy(p: &AssociationProblem<'_>, gate: &Gate, joint_p: f64) -> Vec<Option<u
     out
 }
 
+/// The first observation on which JCBB's decisions and a reference's pairings (candidate
+/// indices, `None` for unpaired) disagree.
+fn first_difference(got: &[Association], expected: &[Option<usize>], candidates: &[Candidate]) -> Option<String> {
+    got.iter()
+        .zip(expected)
+        .enumerate()
+        .find(|(_, (g, e))| match (g, e) {
+            (Association::Landmark(l), Some(j)) => *l != candidates[*j].landmark,
+            (Association::Landmark(_), None) | (Association::New | Association::Rejected, Some(_)) => true,
+            _ => false,
+        })
+        .map(|(i, (g, e))| format!("observation {i}: jcbb {g:?}, reference {e:?}"))
+}
+
 fn point() -> impl Strategy<Value = (f64, f64)> {
     (0.0f64..3.0, 0.0f64..3.0)
 }
@@ -189,15 +203,8 @@ proptest! {
         let gate = Gate::from_probabilities(0.99, 0.999).unwrap();
         let got = Jcbb::new(gate, 0.95).unwrap().associate(&p).unwrap();
         let expected = brute_force(&p, &gate, 0.95);
-        for (i, (g, e)) in got.iter().zip(&expected).enumerate() {
-            match (g, e) {
-                (Association::Landmark(l), Some(j)) => prop_assert_eq!(*l, c.candidates[*j].landmark, "observation {}", i),
-                (Association::Landmark(_), None) | (Association::New | Association::Rejected, Some(_)) => {
-                    prop_assert!(false, "observation {}: jcbb {:?}, brute force {:?}", i, g, e)
-                }
-                _ => {}
-            }
-        }
+        let differs = first_difference(&got, &expected, &c.candidates);
+        prop_assert!(differs.is_none(), "jcbb against brute force: {}", differs.unwrap_or_default());
     }
 
     /// Out of budget, JCBB returns the first complete hypothesis it reached.
@@ -225,15 +232,8 @@ proptest! {
         let gate = Gate::from_probabilities(0.99, 0.999).unwrap();
         let got = Jcbb::new(gate, 0.95).unwrap().with_max_nodes(1).associate(&p).unwrap();
         let expected = greedy(&p, &gate, 0.95);
-        for (i, (g, e)) in got.iter().zip(&expected).enumerate() {
-            match (g, e) {
-                (Association::Landmark(l), Some(j)) => prop_assert_eq!(*l, c.candidates[*j].landmark, "observation {}", i),
-                (Association::Landmark(_), None) | (Association::New | Association::Rejected, Some(_)) => {
-                    prop_assert!(false, "observation {}: jcbb {:?}, greedy {:?}", i, g, e)
-                }
-                _ => {}
-            }
-        }
+        let differs = first_difference(&got, &expected, &c.candidates);
+        prop_assert!(differs.is_none(), "jcbb against greedy: {}", differs.unwrap_or_default());
     }
 
     #[test]

@@ -30,7 +30,7 @@ use std::sync::Mutex;
 
 use nalgebra::{Matrix2, Matrix3};
 use serde::{Deserialize, Serialize};
-use slam_assoc::{Association, AssociationProblem, Associator, Candidate};
+use slam_assoc::{Association, AssociationProblem, Associator};
 use slam_core::{
     Estimate, EstimatedLandmark, EstimatedPose, LandmarkId, Log, MeasurementModel, MeasurementModelKind, MotionModel,
     MotionModelKind, OnlineSlam, Point2, Pose2, Step,
@@ -44,6 +44,7 @@ use crate::noise::Information;
 use crate::optimizer::{GaussNewton, LevenbergMarquardt, Optimizer};
 use crate::values::Values;
 
+mod association;
 mod chain;
 mod checkpoint;
 mod config;
@@ -53,7 +54,6 @@ mod smoothing;
 use chain::ChainPose;
 pub use checkpoint::GraphSlamCheckpoint;
 pub use config::{Gating, GraphSlamConfig, ONLINE_SOLVE_EVERY, Solver};
-use joint::{CandidateTerms, RelativeInnovation};
 use keyframes::{Pending, Waypoint};
 use smoothing::Smoothed;
 
@@ -235,81 +235,6 @@ impl GraphSlam {
     fn advance_chain(&self, control: &slam_core::Control) -> Result<ChainPose> {
         let (predicted, r) = self.motion(&self.chain.pose, control)?;
         Ok(self.chain.advance(&self.chain.pose.between(&predicted), &r))
-    }
-
-    /// The landmark factor of one observation from pose `pose` of landmark `point`.
-    fn landmark_factor(&self, pose: PoseKey, point: PointKey, z: &nalgebra::Vector2<f64>) -> Result<Factor> {
-        let factor = match &self.measurement {
-            MeasurementModelKind::RangeBearing(rb) => {
-                let q = self.measurement.noise();
-                let info = q
-                    .try_inverse()
-                    .ok_or_else(|| invalid("measurement noise", "not invertible"))?;
-                let info = Information::point(&info, "range-bearing")?;
-                Factor::range_bearing_from(pose, point, z[0], z[1], rb.sensor_offset, info)?
-            }
-            MeasurementModelKind::RobotFrameOffset(_) => {
-                let q = self.measurement.noise();
-                let info = q
-                    .try_inverse()
-                    .ok_or_else(|| invalid("measurement noise", "not invertible"))?;
-                Factor::pose_point(
-                    pose,
-                    point,
-                    Point2::new(z[0], z[1]),
-                    Information::point(&info, "pose-point")?,
-                )?
-            }
-            other => {
-                return Err(invalid(
-                    "measurement model",
-                    format!(
-                        "the graph front end has no factor for `{}` measurements yet",
-                        MeasurementModel::name(other)
-                    ),
-                ));
-            }
-        };
-        Ok(factor.with_robust(self.config.robust))
-    }
-
-    /// Candidates for association: every landmark, linearized at `pose` (the estimate of
-    /// the chain pose `chain`), with their single and joint innovation covariances
-    /// ([`joint`]).
-    fn candidates(&self, pose: &Pose2, chain: &ChainPose) -> (Vec<Candidate>, RelativeInnovation) {
-        let mut joint = RelativeInnovation {
-            chain: *chain,
-            turn: pose.theta - chain.pose.theta,
-            noise: self.measurement.noise(),
-            terms: Vec::with_capacity(self.landmarks.len()),
-        };
-        let mut candidates = Vec::with_capacity(self.landmarks.len());
-        for (index, lm) in self.landmarks.iter().enumerate() {
-            let Some(position) = self.value(lm.key) else {
-                continue;
-            };
-            let Ok(lin) = self.measurement.linearize(pose, &position) else {
-                continue;
-            };
-            let Some(sigma_l) = lm.information.try_inverse() else {
-                continue;
-            };
-            joint.terms.push(CandidateTerms {
-                jac_pose: lin.jac_pose,
-                landmark: lin.jac_landmark * sigma_l * lin.jac_landmark.transpose(),
-                anchor: match self.config.gating {
-                    Gating::SinceLastSolve => self.solved_at,
-                    Gating::SinceLastSighting => lm.anchor,
-                },
-            });
-            candidates.push(Candidate {
-                landmark: index,
-                id: lm.id,
-                predicted: lin.z,
-                innovation_covariance: joint.innovation_covariance(candidates.len()),
-            });
-        }
-        (candidates, joint)
     }
 
     /// Solve the whole graph from the current values.

@@ -1,0 +1,90 @@
+//! What the graph front end hands its associator: each landmark's predicted measurement and
+//! innovation covariances ([`super::joint`]), and the factor of an associated observation.
+
+use slam_assoc::Candidate;
+use slam_core::{MeasurementModel, MeasurementModelKind, Point2, Pose2};
+
+use super::chain::ChainPose;
+use super::joint::{CandidateTerms, RelativeInnovation};
+use super::{Gating, GraphSlam, invalid};
+use crate::error::Result;
+use crate::factor::Factor;
+use crate::key::{PointKey, PoseKey};
+use crate::noise::Information;
+
+impl GraphSlam {
+    /// The landmark factor of one observation from pose `pose` of landmark `point`.
+    pub(super) fn landmark_factor(&self, pose: PoseKey, point: PointKey, z: &nalgebra::Vector2<f64>) -> Result<Factor> {
+        let factor = match &self.measurement {
+            MeasurementModelKind::RangeBearing(rb) => {
+                let q = self.measurement.noise();
+                let info = q
+                    .try_inverse()
+                    .ok_or_else(|| invalid("measurement noise", "not invertible"))?;
+                let info = Information::point(&info, "range-bearing")?;
+                Factor::range_bearing_from(pose, point, z[0], z[1], rb.sensor_offset, info)?
+            }
+            MeasurementModelKind::RobotFrameOffset(_) => {
+                let q = self.measurement.noise();
+                let info = q
+                    .try_inverse()
+                    .ok_or_else(|| invalid("measurement noise", "not invertible"))?;
+                Factor::pose_point(
+                    pose,
+                    point,
+                    Point2::new(z[0], z[1]),
+                    Information::point(&info, "pose-point")?,
+                )?
+            }
+            other => {
+                return Err(invalid(
+                    "measurement model",
+                    format!(
+                        "the graph front end has no factor for `{}` measurements yet",
+                        MeasurementModel::name(other)
+                    ),
+                ));
+            }
+        };
+        Ok(factor.with_robust(self.config.robust))
+    }
+
+    /// Candidates for association: every landmark, linearized at `pose` (the estimate of
+    /// the chain pose `chain`), with their single and joint innovation covariances
+    /// ([`joint`]).
+    pub(super) fn candidates(&self, pose: &Pose2, chain: &ChainPose) -> (Vec<Candidate>, RelativeInnovation) {
+        let mut joint = RelativeInnovation {
+            chain: *chain,
+            turn: pose.theta - chain.pose.theta,
+            noise: self.measurement.noise(),
+            terms: Vec::with_capacity(self.landmarks.len()),
+        };
+        let mut candidates = Vec::with_capacity(self.landmarks.len());
+        for (index, lm) in self.landmarks.iter().enumerate() {
+            let Some(position) = self.value(lm.key) else {
+                continue;
+            };
+            let Ok(lin) = self.measurement.linearize(pose, &position) else {
+                continue;
+            };
+            let Some(sigma_l) = lm.information.try_inverse() else {
+                continue;
+            };
+            joint.terms.push(CandidateTerms {
+                jac_pose: lin.jac_pose,
+                landmark: lin.jac_landmark * sigma_l * lin.jac_landmark.transpose(),
+                anchor: match self.config.gating {
+                    Gating::SinceLastSolve => self.solved_at,
+                    Gating::SinceLastSighting => lm.anchor,
+                },
+            });
+            candidates.push(Candidate {
+                landmark: index,
+                id: lm.id,
+                predicted: lin.z,
+                innovation_covariance: joint.innovation_covariance(candidates.len()),
+            });
+        }
+        (candidates, joint)
+    }
+}
