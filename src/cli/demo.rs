@@ -78,7 +78,7 @@ pub fn execute() -> Result<(), String> {
         "time: wall clock of the back end's one run in this process, first step to estimate, per step (graph back ends: the whole run)."
     );
     println!(
-        "wrote {OUT_DIR}/<backend>/{{estimate.json,estimate.csv,landmarks.csv,estimate.tum,reference.tum,plot.svg}} and {}",
+        "wrote {OUT_DIR}/<backend>/{{estimate.json,estimate.csv,landmarks.csv,estimate.tum,reference.tum,plot.svg,plot.png}} and {}",
         overlay.display()
     );
     Ok(())
