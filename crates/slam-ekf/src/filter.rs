@@ -1,98 +1,26 @@
-//! The EKF SLAM filter: state, construction, and the step (predict, associate, augment,
-//! update) that either applies completely or leaves the state untouched.
+//! The EKF SLAM filter: construction, and the step (predict, associate, augment,
+//! update) that either applies completely or leaves the state untouched; the state types are
+//! in `state`, the writing of a planned step in `commit`.
 
 use nalgebra::{DMatrix, DVector, Matrix2, Matrix3};
-use serde::{Deserialize, Serialize};
-use slam_assoc::{Association, AssociationProblem, Associator, Candidate, CandidateTracker, Pairing, TrackStatus};
+use slam_assoc::{Association, AssociationProblem, Associator, Candidate, CandidateTracker, Pairing};
 use slam_core::{
     Control, Decision, Estimate, EstimatedLandmark, EstimatedPose, InverseMeasurement, LandmarkId, LandmarkPosition,
     Log, MeasurementLinearization, MeasurementModel, MeasurementModelKind, MotionModel, MotionModelKind, OnlineSlam,
-    Point2, Pose2, Step, wrap_angle,
+    Point2, Pose2, Step,
 };
 
-use crate::config::{EkfConfig, Linearization, Mode, UpdateMode};
+use crate::config::{EkfConfig, Linearization, Mode};
 use crate::covariance::Covariance;
 use crate::error::{EkfError, Result, at};
 use crate::innovation::{LinearizedLandmark, PredictedBlocks};
 use crate::noise::{check_definite, check_semidefinite};
-use crate::predict::{PredictedPose, commit, known, predict, unchanged};
-use crate::update::{SparseJacobian, UpdateScratch, apply, augment};
+use crate::predict::{PredictedPose, known, predict, unchanged};
+use crate::update::{SparseJacobian, UpdateScratch, augment};
 
-/// A landmark in the state vector.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct LandmarkSlot {
-    /// The filter's stable key (what associators return).
-    pub key: usize,
-    /// The id of the observation that created it, or of the known map.
-    pub id: Option<LandmarkId>,
-    /// The landmark's position when it was initialized: the linearization point of its
-    /// measurement Jacobians under [`Linearization::FirstEstimates`].
-    pub first_estimate: Point2,
-}
-
-/// The result of one observation in the last update.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct ObservationOutcome {
-    /// Index of the observation in its step.
-    pub observation: usize,
-    /// What association decided (for `Landmark`, the key).
-    pub association: Association,
-    /// Normalized innovation squared `nu^T S^-1 nu` of an associated observation.
-    pub nis: Option<f64>,
-    /// The key of the landmark the observation updated (`Landmark`) or created (`New`);
-    /// `None` when it was rejected. With these keys as ids, a log carries the filter's
-    /// data association to another back end (e.g. a graph smoother).
-    #[serde(default)]
-    pub landmark: Option<usize>,
-}
-
-/// What the last step did: per-observation outcomes and the joint NIS of the batched
-/// update (chi-square with `dof` degrees of freedom when the filter is consistent).
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct UpdateReport {
-    /// One entry per observation.
-    pub outcomes: Vec<ObservationOutcome>,
-    /// `nu^T S^-1 nu` of all associated observations together.
-    pub joint_nis: f64,
-    /// Degrees of freedom of `joint_nis` (2 per associated observation).
-    pub dof: usize,
-}
-
-/// Everything that changes as the filter runs; compared bit for bit by the tests that
-/// check a rejected step changes nothing.
-#[derive(Debug, Clone, PartialEq)]
-pub struct EkfState {
-    pub(crate) mean: Vec<f64>,
-    pub(crate) cov: Covariance,
-    pub(crate) landmarks: Vec<LandmarkSlot>,
-    pub(crate) next_key: usize,
-    pub(crate) time: f64,
-    pub(crate) steps: usize,
-    /// The pose predicted for the last step before its update (`x_k|k-1`), the first
-    /// estimate of the next motion Jacobian.
-    pub(crate) prior_pose: Pose2,
-    pub(crate) path: Vec<EstimatedPose>,
-    pub(crate) report: UpdateReport,
-    pub(crate) tracker: Option<CandidateTracker>,
-    pub(crate) scratch: UpdateScratch,
-}
-
-impl EkfState {
-    /// The state mean `(x, y, theta, l1x, l1y, ...)`.
-    pub fn mean(&self) -> &[f64] {
-        &self.mean
-    }
-
-    /// The joint covariance.
-    pub fn covariance(&self) -> &Covariance {
-        &self.cov
-    }
-
-    /// The landmarks, in state order.
-    pub fn landmarks(&self) -> &[LandmarkSlot] {
-        &self.landmarks
-    }
-}
+mod commit;
+mod state;
+pub use state::{EkfState, LandmarkSlot, ObservationOutcome, UpdateReport};
 
 /// EKF SLAM (Smith, Self & Cheeseman, 1990; *Probabilistic Robotics* ch. 10): the robot
 /// pose and every landmark in one Gaussian with dense covariance. Prediction is O(n),
@@ -523,120 +451,6 @@ impl EkfSlam {
             seen,
         })
     }
-
-    /// Write a plan into the state. Cannot fail.
-    fn commit(&mut self, step: &Step, plan: StepPlan) {
-        let noise = self.measurement.noise();
-        let k = self.state.steps;
-        let st = &mut self.state;
-        commit(&mut st.mean, &mut st.cov, &plan.predicted);
-        st.prior_pose = plan.predicted.pose;
-        let mut outcomes = plan.outcomes;
-        for (i, inv) in &plan.new_landmarks {
-            augment(&mut st.mean, &mut st.cov, inv, &noise);
-            let key = st.next_key;
-            st.next_key += 1;
-            st.landmarks.push(LandmarkSlot {
-                key,
-                id: step.observations[*i].id,
-                first_estimate: inv.landmark,
-            });
-            if let Some(t) = st.tracker.as_mut() {
-                t.start(key, k as u64);
-            }
-            outcomes[*i].association = Association::New;
-        }
-        let mut joint_nis = plan.joint_nis;
-        match self.config.update {
-            UpdateMode::Batched if !plan.rows.is_empty() => {
-                apply(
-                    &mut st.mean,
-                    &mut st.cov,
-                    &plan.rows,
-                    &plan.chol_l,
-                    &plan.nu,
-                    &mut st.scratch,
-                );
-                st.mean[2] = wrap_angle(st.mean[2]);
-            }
-            UpdateMode::Batched => {}
-            UpdateMode::Sequential => {
-                joint_nis = 0.0;
-                for (row, &i) in plan.rows.iter().zip(&plan.paired) {
-                    let nis = sequential_update(
-                        st,
-                        self.measurement.as_ref(),
-                        self.config.linearization,
-                        row.slot,
-                        &step.observations[i].z,
-                        &noise,
-                    );
-                    outcomes[i].nis = nis;
-                    joint_nis += nis.unwrap_or(0.0);
-                }
-            }
-        }
-        st.time = step.time;
-        st.steps += 1;
-        st.report = UpdateReport {
-            outcomes,
-            joint_nis,
-            dof: plan.nu.len(),
-        };
-        self.track_candidates(k, &plan.seen, !step.observations.is_empty());
-        let st = &mut self.state;
-        st.path.push(EstimatedPose {
-            time: step.time,
-            pose: Pose2::new(st.mean[0], st.mean[1], st.mean[2]),
-            covariance: Some(st.cov.block::<3, 3>(0, 0)),
-        });
-    }
-
-    /// Candidate bookkeeping after an update: count sightings, and misses in view at a step
-    /// whose sensor reported (`sensed`: the step has observations; a log does not tell an
-    /// empty scan from no scan, and a camera at a lower rate than the odometry would
-    /// otherwise miss every landmark at every step in between); remove dropped landmarks (the
-    /// last landmark is swapped into the freed slot).
-    fn track_candidates(&mut self, k: usize, seen: &[usize], sensed: bool) {
-        let Some(mut tracker) = self.state.tracker.take() else {
-            return;
-        };
-        let pose = self.pose();
-        let in_view: Vec<usize> = match self.config.view.filter(|_| sensed) {
-            Some(view) => (0..self.state.landmarks.len())
-                .filter(|&s| {
-                    let q = pose.transform_to(&self.landmark_point(s));
-                    q.coords.norm() <= view.max_range && q.y.atan2(q.x).abs() <= view.half_angle
-                })
-                .map(|s| self.state.landmarks[s].key)
-                .collect(),
-            None => Vec::new(),
-        };
-        let events = tracker.update(k as u64, seen, &in_view);
-        for key in events.dropped {
-            if let Some(slot) = self.state.landmarks.iter().position(|l| l.key == key) {
-                self.remove_slot(slot);
-            }
-        }
-        self.state.tracker = Some(tracker);
-    }
-
-    fn remove_slot(&mut self, slot: usize) {
-        let st = &mut self.state;
-        let last = st.landmarks.len() - 1;
-        st.cov.swap_remove_pair(3 + 2 * slot, 3 + 2 * last);
-        st.mean.swap(3 + 2 * slot, 3 + 2 * last);
-        st.mean.swap(4 + 2 * slot, 4 + 2 * last);
-        st.mean.truncate(st.mean.len() - 2);
-        st.landmarks.swap_remove(slot);
-    }
-
-    fn is_confirmed(&self, key: usize) -> bool {
-        self.state
-            .tracker
-            .as_ref()
-            .is_none_or(|t| t.status(key) == Some(TrackStatus::Confirmed))
-    }
 }
 
 /// The measurement of landmark `slot` predicted from `pose` and the current landmark mean,
@@ -656,44 +470,6 @@ fn linearize_at(
         lin.jac_landmark = first.jac_landmark;
     }
     Some(lin)
-}
-
-/// One observation's update relinearized at the current state (the iterated alternative to
-/// the batched update: each observation sees the estimate its predecessors corrected).
-/// Returns its NIS, or `None` when the landmark cannot be linearized now (it is skipped,
-/// which keeps the commit infallible).
-fn sequential_update(
-    st: &mut EkfState,
-    model: &dyn MeasurementModel,
-    linearization: Linearization,
-    slot: usize,
-    z: &nalgebra::Vector2<f64>,
-    noise: &Matrix2<f64>,
-) -> Option<f64> {
-    let pose = Pose2::new(st.mean[0], st.mean[1], st.mean[2]);
-    let l = 3 + 2 * slot;
-    let lin = linearize_at(model, linearization, &pose, st, slot)?;
-    let (hx, hl) = (lin.jac_pose, lin.jac_landmark);
-    let pxl = st.cov.block::<3, 2>(0, l);
-    let s = hx * st.cov.block::<3, 3>(0, 0) * hx.transpose()
-        + hx * pxl * hl.transpose()
-        + hl * pxl.transpose() * hx.transpose()
-        + hl * st.cov.block::<2, 2>(l, l) * hl.transpose()
-        + noise;
-    let s = slam_core::symmetrize(&s);
-    let chol = nalgebra::Cholesky::new(s)?;
-    let nu = model.innovation(z, &lin.z);
-    let nis = nu.dot(&chol.solve(&nu));
-    let chol_l = DMatrix::from_column_slice(2, 2, chol.l().as_slice());
-    let nu = DVector::from_column_slice(nu.as_slice());
-    let row = SparseJacobian {
-        slot,
-        jac_pose: hx,
-        jac_landmark: hl,
-    };
-    apply(&mut st.mean, &mut st.cov, &[row], &chol_l, &nu, &mut st.scratch);
-    st.mean[2] = wrap_angle(st.mean[2]);
-    Some(nis)
 }
 
 impl OnlineSlam for EkfSlam {
