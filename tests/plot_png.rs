@@ -5,34 +5,12 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::path::Path;
-use std::process::Command;
+#[path = "common/rendering.rs"]
+mod rendering;
 
+use rendering::{decode, run_ekf_on_the_loop};
 use slam::sim::export::png::tiny_skia::Pixmap;
 use slam::sim::export::svg::{Rect, estimate_plot};
-
-fn run_loop(out: &Path) {
-    let status = Command::new(env!("CARGO_BIN_EXE_slam"))
-        .args([
-            "run",
-            "--backend",
-            "ekf",
-            "--scenario",
-            "loop",
-            "--seed",
-            "3",
-            "--json",
-            "--out",
-        ])
-        .arg(out)
-        .output()
-        .unwrap();
-    assert!(status.status.success(), "{}", String::from_utf8_lossy(&status.stderr));
-}
-
-fn decode(path: &Path) -> Pixmap {
-    Pixmap::decode_png(&std::fs::read(path).unwrap()).unwrap()
-}
 
 /// The pixel at `(x, y)` as RGB (the canvas is opaque: a white background).
 fn rgb(image: &Pixmap, x: u32, y: u32) -> [u8; 3] {
@@ -59,7 +37,7 @@ fn inside(r: &Rect, x: u32, y: u32) -> bool {
 #[test]
 fn the_run_plot_renders_with_the_data_in_its_area_and_the_legend_beside_it() {
     let out = std::env::temp_dir().join(format!("slam-plot-png-{}", std::process::id()));
-    run_loop(&out);
+    run_ekf_on_the_loop("--out", &out);
     // The same plot through the library, for its layout.
     let log = slam::sim::Scenario::Loop.generate(3).unwrap();
     let mut ekf =

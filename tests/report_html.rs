@@ -10,6 +10,10 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+#[path = "common/rendering.rs"]
+mod rendering;
+
+use rendering::{decode, run_ekf_on_the_loop};
 use slam::sim::export::png::tiny_skia::Pixmap;
 
 fn chromium() -> Option<PathBuf> {
@@ -50,7 +54,7 @@ fn screenshot(browser: &Path, page: &Path, step: usize, dir: &Path) -> Pixmap {
         "no screenshot: {}",
         String::from_utf8_lossy(&out.stderr)
     );
-    Pixmap::decode_png(&std::fs::read(&shot).unwrap()).unwrap()
+    decode(&shot)
 }
 
 /// The centre of the marker's filled dot: the median of the magenta pixels (the dot holds
@@ -75,22 +79,7 @@ fn marker(image: &Pixmap) -> (f64, f64) {
 fn the_report_is_one_file_and_its_slider_moves_the_robot() {
     let dir = std::env::temp_dir().join(format!("slam-report-{}", std::process::id()));
     let page = dir.join("nested").join("report.html");
-    let out = Command::new(env!("CARGO_BIN_EXE_slam"))
-        .args([
-            "run",
-            "--backend",
-            "ekf",
-            "--scenario",
-            "loop",
-            "--seed",
-            "3",
-            "--json",
-            "--report",
-        ])
-        .arg(&page)
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    run_ekf_on_the_loop("--report", &page);
     let html = std::fs::read_to_string(&page).unwrap();
     // Self-contained: no external script, style, image or font.
     for external in ["<script src", "<link", "<img", "url(http", "@import"] {

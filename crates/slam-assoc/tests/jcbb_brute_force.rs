@@ -48,6 +48,18 @@ struct Case {
     joint: SharedPose,
 }
 
+impl Case {
+    /// The association problem of this case, with the shared-pose joint covariance.
+    fn problem<'a>(&'a self, model: &'a WorldOffset) -> AssociationProblem<'a> {
+        AssociationProblem {
+            observations: &self.observations,
+            candidates: &self.candidates,
+            model,
+            joint: Some(&self.joint),
+        }
+    }
+}
+
 fn case(landmarks: Vec<(f64, f64)>, obs: Vec<(f64, f64)>, pose_sd: f64, rho: f64) -> Case {
     let pv = pose_sd * pose_sd;
     let joint = SharedPose {
@@ -194,13 +206,7 @@ proptest! {
             .collect();
         let c = case(landmarks, obs, pose_sd, rho);
         let model = WorldOffset::new(0.1, 0.1).unwrap();
-        let p = AssociationProblem {
-            observations: &c.observations,
-            candidates: &c.candidates,
-            model: &model,
-            joint: Some(&c.joint),
-        };
-        let gate = Gate::from_probabilities(0.99, 0.999).unwrap();
+        let (p, gate) = (c.problem(&model), Gate::from_probabilities(0.99, 0.999).unwrap());
         let got = Jcbb::new(gate, 0.95).unwrap().associate(&p).unwrap();
         let expected = brute_force(&p, &gate, 0.95);
         let differs = first_difference(&got, &expected, &c.candidates);
@@ -223,13 +229,7 @@ proptest! {
             .collect();
         let c = case(landmarks, obs, pose_sd, 0.3);
         let model = WorldOffset::new(0.1, 0.1).unwrap();
-        let p = AssociationProblem {
-            observations: &c.observations,
-            candidates: &c.candidates,
-            model: &model,
-            joint: Some(&c.joint),
-        };
-        let gate = Gate::from_probabilities(0.99, 0.999).unwrap();
+        let (p, gate) = (c.problem(&model), Gate::from_probabilities(0.99, 0.999).unwrap());
         let got = Jcbb::new(gate, 0.95).unwrap().with_max_nodes(1).associate(&p).unwrap();
         let expected = greedy(&p, &gate, 0.95);
         let differs = first_difference(&got, &expected, &c.candidates);

@@ -36,8 +36,7 @@ pub fn html_report(title: &str, plot: &Plot, estimate: &Estimate, metrics: &Eval
         .enumerate()
         .filter(|(i, _)| i % stride == 0 || *i == last)
         .map(|(_, p)| {
-            let px = layout.data.x + (p.pose.x - layout.min.x) * layout.scale;
-            let py = layout.height - layout.data.y - (p.pose.y - layout.min.y) * layout.scale;
+            let (px, py) = layout.pixel(&p.pose.position());
             let (a, b, angle) = p
                 .covariance
                 .and_then(|c| ellipse_95(&c.fixed_view::<2, 2>(0, 0).into_owned()))

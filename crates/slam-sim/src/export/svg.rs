@@ -84,6 +84,16 @@ pub struct PlotLayout {
     pub scale: f64,
 }
 
+impl PlotLayout {
+    /// The canvas pixel of the world point `p` (x right, y down; equal scale on both axes).
+    pub fn pixel(&self, p: &Point2) -> (f64, f64) {
+        (
+            self.data.x + (p.x - self.min.x) * self.scale,
+            self.height - self.data.y - (p.y - self.min.y) * self.scale,
+        )
+    }
+}
+
 /// A plot under construction.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Plot {
@@ -228,7 +238,7 @@ impl Plot {
             scale,
             ..
         } = layout;
-        let px = |p: &Point2| (data.x + (p.x - min.x) * scale, height - data.y - (p.y - min.y) * scale);
+        let px = |p: &Point2| layout.pixel(p);
         let mut out = String::new();
         let _ = writeln!(
             out,
