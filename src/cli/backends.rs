@@ -1,7 +1,9 @@
 //! The back ends `slam run --backend NAME` can build. Each back-end crate adds one arm to
 //! [`build`] and its name to [`BACKENDS`].
 
-use slam::core::{DynOnlineSlam, Log};
+use std::path::Path;
+
+use slam::core::{DynCheckpoint, DynOnlineSlam, Log};
 
 /// Settings shared by every back end's constructor; each back end adds the knobs it takes
 /// (a seed for particle sampling, an association strategy, ...). Dead reckoning takes none.
@@ -84,14 +86,6 @@ pub const BACKENDS: &[&str] = &["odometry", "ekf", "fastslam1", "fastslam2", "gr
 pub fn build(name: &str, log: &Log, options: &BackendOptions) -> Result<Box<dyn DynOnlineSlam>, String> {
     match name {
         "odometry" => Ok(Box::new(slam::sim::DeadReckoning::for_log(log))),
-        "ekf" => slam::ekf::EkfSlam::for_log(log, options.associator()?, slam::ekf::EkfConfig::default())
-            .map(|f| Box::new(f) as Box<dyn DynOnlineSlam>)
-            .map_err(|e| e.to_string()),
-        "fastslam1" => fastslam(slam::fastslam::Variant::V1, log, options),
-        "fastslam2" => fastslam(slam::fastslam::Variant::V2, log, options),
-        "graph" => slam::graph::online::GraphSlam::for_log(log, options.associator()?, options.graph_config()?)
-            .map(|g| Box::new(g) as Box<dyn DynOnlineSlam>)
-            .map_err(|e| e.to_string()),
         "ekf-graph" => slam::smoothing::EkfAssociatedGraph::for_log(
             log,
             options.associator()?,
@@ -103,7 +97,68 @@ pub fn build(name: &str, log: &Log, options: &BackendOptions) -> Result<Box<dyn 
         )
         .map(|g| Box::new(g) as Box<dyn DynOnlineSlam>)
         .map_err(|e| e.to_string()),
-        other => Err(format!("unknown back end `{other}` (known: {})", BACKENDS.join(", "))),
+        other => build_checkpointed(other, log, options).map(|b| b as Box<dyn DynOnlineSlam>),
+    }
+}
+
+/// The back ends whose whole state `slam run --save-state` writes and `--resume` reads
+/// ([`slam::core::Checkpoint`]).
+pub const CHECKPOINTED: &[&str] = &["ekf", "fastslam1", "fastslam2", "graph"];
+
+/// Why `name` cannot be saved and resumed.
+fn not_checkpointed(name: &str) -> String {
+    if BACKENDS.contains(&name) {
+        format!(
+            "back end `{name}` has no state file to save or resume (those that do: {})",
+            CHECKPOINTED.join(", ")
+        )
+    } else {
+        format!("unknown back end `{name}` (known: {})", BACKENDS.join(", "))
+    }
+}
+
+/// Build one of the [`CHECKPOINTED`] back ends for `log`, as [`build`] does.
+pub fn build_checkpointed(name: &str, log: &Log, options: &BackendOptions) -> Result<Box<dyn DynCheckpoint>, String> {
+    match name {
+        "ekf" => slam::ekf::EkfSlam::for_log(log, options.associator()?, slam::ekf::EkfConfig::default())
+            .map(|f| Box::new(f) as Box<dyn DynCheckpoint>)
+            .map_err(|e| e.to_string()),
+        "fastslam1" => fastslam(slam::fastslam::Variant::V1, log, options),
+        "fastslam2" => fastslam(slam::fastslam::Variant::V2, log, options),
+        "graph" => slam::graph::online::GraphSlam::for_log(log, options.associator()?, options.graph_config()?)
+            .map(|g| Box::new(g) as Box<dyn DynCheckpoint>)
+            .map_err(|e| e.to_string()),
+        other => Err(not_checkpointed(other)),
+    }
+}
+
+/// Resume back end `name` from the state file at `path`, rebuilding what the file cannot
+/// hold (the associator) from `options`. A file that is not a state file, is of another
+/// back end or layout version, or does not read back whole is refused with the reason.
+pub fn resume(path: &Path, name: &str, options: &BackendOptions) -> Result<Box<dyn DynCheckpoint>, String> {
+    use slam::core::Checkpoint;
+    if !CHECKPOINTED.contains(&name) {
+        return Err(not_checkpointed(name));
+    }
+    let source = path.display().to_string();
+    let bytes = slam::core::persist::read_file(path).map_err(|e| e.to_string())?;
+    let header = slam::core::persist::StateHeader::parse(&bytes, &source).map_err(|e| e.to_string())?;
+    if header.backend != name {
+        return Err(format!(
+            "{source}: the state file is of back end `{}`, not `{name}`: resume it with --backend {}",
+            header.backend, header.backend
+        ));
+    }
+    match name {
+        "ekf" => slam::ekf::EkfSlam::resume_bytes(&bytes, &source, options.associator()?)
+            .map(|f| Box::new(f) as Box<dyn DynCheckpoint>)
+            .map_err(|e| e.to_string()),
+        "graph" => slam::graph::online::GraphSlam::resume_bytes(&bytes, &source, options.associator()?)
+            .map(|g| Box::new(g) as Box<dyn DynCheckpoint>)
+            .map_err(|e| e.to_string()),
+        _ => slam::fastslam::FastSlam::resume_bytes(&bytes, &source, fastslam_associators(options)?)
+            .map(|f| Box::new(f) as Box<dyn DynCheckpoint>)
+            .map_err(|e| e.to_string()),
     }
 }
 
@@ -113,16 +168,21 @@ fn fastslam(
     variant: slam::fastslam::Variant,
     log: &Log,
     options: &BackendOptions,
-) -> Result<Box<dyn DynOnlineSlam>, String> {
-    use slam::fastslam::{AssociatorFactory, CandidateSearch, FastSlam, FastSlamConfig};
-    let strategy = options.strategy()?;
+) -> Result<Box<dyn DynCheckpoint>, String> {
+    use slam::fastslam::{CandidateSearch, FastSlam, FastSlamConfig};
     let mut config = FastSlamConfig::new(variant, options.particles, options.seed);
     if let Some(threshold) = options.resample_threshold {
         config.resample_threshold = threshold;
     }
-    config.candidates = CandidateSearch::for_strategy(strategy);
-    let factory: AssociatorFactory = std::sync::Arc::new(move |seed| strategy.build(seed));
-    FastSlam::for_log(log, config, factory)
-        .map(|f| Box::new(f) as Box<dyn DynOnlineSlam>)
+    config.candidates = CandidateSearch::for_strategy(options.strategy()?);
+    FastSlam::for_log(log, config, fastslam_associators(options)?)
+        .map(|f| Box::new(f) as Box<dyn DynCheckpoint>)
         .map_err(|e| e.to_string())
+}
+
+/// FastSLAM's associators: the strategy of `options`, one per particle and step, built from
+/// a seed.
+fn fastslam_associators(options: &BackendOptions) -> Result<slam::fastslam::AssociatorFactory, String> {
+    let strategy = options.strategy()?;
+    Ok(std::sync::Arc::new(move |seed| strategy.build(seed)))
 }

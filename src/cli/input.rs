@@ -3,6 +3,8 @@
 //! tables `--odometry FILE --observations FILE --motion SPEC --sensor SPEC`
 //! ([`slam::sim::datasets::csv_pair`]).
 
+use std::path::Path;
+
 use slam::core::Log;
 use slam::sim::datasets::{ModelSpec, load_csv_pair, read_log_json};
 use slam::sim::{Dataset, Scenario};
@@ -98,7 +100,41 @@ fn initial_pose(text: &str) -> Result<slam::core::Pose2, String> {
     }
 }
 
+/// True when `a` and `b` name the same existing file.
+pub(crate) fn same_file(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    }
+}
+
+/// Refuse to write `output` over `input`, before any work.
+pub(crate) fn refuse_overwrite(output: &Path, input: &Path) -> Result<(), String> {
+    if same_file(output, input) {
+        return Err(format!(
+            "{}: the output would overwrite the input; write it elsewhere",
+            output.display()
+        ));
+    }
+    Ok(())
+}
+
 impl Input {
+    /// Refuse `output` when it names one of the files this input reads.
+    pub fn refuse_overwrite(&self, output: &Path) -> Result<(), String> {
+        let files = [
+            &self.log,
+            &self.odometry,
+            &self.observations,
+            &self.reference,
+            &self.landmarks,
+        ];
+        files
+            .into_iter()
+            .flatten()
+            .try_for_each(|input| refuse_overwrite(output, input))
+    }
+
     /// The log of `--odometry` and its companions.
     fn tables(&self) -> Result<Log, String> {
         let (Some(odometry), Some(observations), Some(motion), Some(sensor)) =

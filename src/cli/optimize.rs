@@ -119,12 +119,7 @@ pub fn execute(args: &Args) -> Result<(), String> {
         .chain(&args.rejected)
         .chain(&args.plot)
     {
-        if same_file(out, &args.file) {
-            return Err(format!(
-                "{}: the output would overwrite the input; write it elsewhere",
-                out.display()
-            ));
-        }
+        crate::cli::input::refuse_overwrite(out, &args.file)?;
     }
     let format = match args.format.as_str() {
         "auto" => None,
@@ -308,14 +303,6 @@ pub fn execute(args: &Args) -> Result<(), String> {
         println!("{json}");
     }
     Ok(())
-}
-
-/// True when `a` and `b` name the same existing file.
-fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
-    match (a.canonicalize(), b.canonicalize()) {
-        (Ok(a), Ok(b)) => a == b,
-        _ => false,
-    }
 }
 
 /// What GNC rejected: each factor (graph index) with its final weight, and a summary line.

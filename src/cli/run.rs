@@ -63,10 +63,28 @@ pub struct Args {
     /// ids, to FILE (CSV), and print the verdicts over time and per true id.
     #[arg(long, value_name = "FILE")]
     pub decisions: Option<PathBuf>,
+    /// Save the back end's whole state to FILE every `--save-every` steps and after the
+    /// last one (atomically: an interrupted save leaves the previous file), for `--resume`.
+    /// Back ends ekf, fastslam1, fastslam2 and graph.
+    #[arg(long, value_name = "FILE")]
+    pub save_state: Option<PathBuf>,
+    /// With --save-state: the steps between two saves.
+    #[arg(long, value_name = "K", default_value_t = DEFAULT_SAVE_EVERY, requires = "save_state",
+          value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
+    pub save_every: usize,
+    /// Continue the run a `--save-state` FILE was saved from, at the step after it, with the
+    /// same --backend, input and --assoc: the result is bit-identical to the uninterrupted run.
+    /// A file that is not a state file, is of another back end or version, is truncated or is
+    /// past the end of the log is refused with the reason.
+    #[arg(long, value_name = "FILE", conflicts_with = "decisions")]
+    pub resume: Option<PathBuf>,
     /// Print one JSON object with the metrics as the last line.
     #[arg(long)]
     pub json: bool,
 }
+
+/// Steps between two saves of `--save-state` unless `--save-every` says otherwise.
+pub const DEFAULT_SAVE_EVERY: usize = 1000;
 
 /// Time windows of the printed decision table.
 const DECISION_WINDOWS: usize = 5;
@@ -98,17 +116,38 @@ fn run(args: &Args, log: &Log) -> Result<Outcome, String> {
     } else {
         (std::borrow::Cow::Borrowed(log), None)
     };
-    let mut slam = backends::build(&args.backend, &input, &options)?;
     let mut decisions = withheld.as_ref().map(|_| DecisionLog::new());
-    let started = Instant::now();
-    let estimate = run_steps(slam.as_mut(), &input, !args.json, |i, slam| {
+    let mut record = |i: usize, slam: &dyn DynOnlineSlam| {
         let (Some(ids), Some(log)) = (&withheld, decisions.as_mut()) else {
             return Ok(());
         };
         let Some(d) = slam.dyn_decisions() else { return Ok(()) };
         log.record(i, input.steps[i].time, &ids[i], &d)
             .map_err(|e| e.to_string())
-    })?;
+    };
+    let show = !args.json;
+    let started = Instant::now();
+    let (estimate, reports) = if args.save_state.is_some() || args.resume.is_some() {
+        let (mut slam, first) = match &args.resume {
+            Some(path) => resumed(path, args, &options, input.steps.len())?,
+            None => (backends::build_checkpointed(&args.backend, &input, &options)?, 0),
+        };
+        let last = input.steps.len().saturating_sub(1);
+        let estimate = run_steps(slam.as_mut(), &input, first, show, |i, slam| {
+            record(i, slam)?;
+            match &args.save_state {
+                Some(path) if (i + 1) % args.save_every == 0 || i == last => slam
+                    .dyn_save_state(path)
+                    .map_err(|e| format!("--save-state after {} steps: {e}", i + 1)),
+                _ => Ok(()),
+            }
+        })?;
+        (estimate, slam.dyn_decisions().is_some())
+    } else {
+        let mut slam = backends::build(&args.backend, &input, &options)?;
+        let estimate = run_steps(slam.as_mut(), &input, 0, show, |i, slam| record(i, slam))?;
+        (estimate, slam.dyn_decisions().is_some())
+    };
     let seconds = started.elapsed().as_secs_f64();
     let matching = if unknown {
         LandmarkMatching::Assigned {
@@ -117,13 +156,31 @@ fn run(args: &Args, log: &Log) -> Result<Outcome, String> {
     } else {
         LandmarkMatching::ById
     };
-    let reports = slam.dyn_decisions().is_some();
     Ok(Outcome {
         metrics: evaluate_with(log, &estimate, matching),
         estimate,
         decisions: decisions.filter(|_| reports),
         seconds,
     })
+}
+
+/// The back end of `--resume FILE` and the number of steps it has done: the next step of
+/// the log to give it.
+fn resumed(
+    path: &Path,
+    args: &Args,
+    options: &BackendOptions,
+    steps: usize,
+) -> Result<(Box<dyn slam::core::DynCheckpoint>, usize), String> {
+    let slam = backends::resume(path, &args.backend, options)?;
+    let done = slam.dyn_steps_done();
+    match usize::try_from(done) {
+        Ok(first) if first <= steps => Ok((slam, first)),
+        _ => Err(format!(
+            "{}: the state was saved after {done} steps, and the log has only {steps}: it is not a state of a run on this log",
+            path.display()
+        )),
+    }
 }
 
 /// The association strategy of the run: `--assoc`, else the log's default for the back end
@@ -178,6 +235,9 @@ fn fnv1a(bytes: &[u8]) -> u64 {
 
 /// Run the command.
 pub fn execute(args: &Args) -> Result<(), String> {
+    for output in args.report.iter().chain(&args.decisions).chain(&args.save_state) {
+        args.input.refuse_overwrite(output)?;
+    }
     let log = args.input.load()?;
     let Outcome {
         estimate,
@@ -243,22 +303,23 @@ pub fn execute(args: &Args) -> Result<(), String> {
 
 /// Step through the log, with a progress bar on a terminal.
 pub(crate) fn run_with_progress(slam: &mut dyn DynOnlineSlam, log: &Log, show: bool) -> Result<Estimate, String> {
-    run_steps(slam, log, show, |_, _| Ok(()))
+    run_steps(slam, log, 0, show, |_, _| Ok(()))
 }
 
-/// [`run_with_progress`], calling `after(i, slam)` after step `i`.
-fn run_steps(
-    slam: &mut dyn DynOnlineSlam,
+/// [`run_with_progress`] from step `first` on, calling `after(i, slam)` after step `i`.
+fn run_steps<S: DynOnlineSlam + ?Sized>(
+    slam: &mut S,
     log: &Log,
+    first: usize,
     show: bool,
-    mut after: impl FnMut(usize, &dyn DynOnlineSlam) -> Result<(), String>,
+    mut after: impl FnMut(usize, &S) -> Result<(), String>,
 ) -> Result<Estimate, String> {
     let bar = if show {
         crate::cli::progress::steps(log.steps.len() as u64)
     } else {
         indicatif::ProgressBar::hidden()
     };
-    let estimate = slam::core::run_log_with(slam, log, |i, slam| {
+    let estimate = slam::core::run_log_from(slam, log, first, |i, slam| {
         after(i, slam)?;
         if i % 1024 == 0 {
             bar.set_position(i as u64);
@@ -375,6 +436,9 @@ mod tests {
             out: None,
             report: None,
             decisions: None,
+            save_state: None,
+            save_every: DEFAULT_SAVE_EVERY,
+            resume: None,
             json: true,
         }
     }

@@ -81,12 +81,23 @@ pub fn run_log<S: DynOnlineSlam + ?Sized>(slam: &mut S, log: &Log) -> Result<Est
 
 /// [`run_log`], calling `after(i, slam)` once step `i` is done (a progress bar, a decision
 /// log, a checkpoint every k steps); an error from `after` stops the run.
-pub fn run_log_with<S, F>(slam: &mut S, log: &Log, mut after: F) -> Result<Estimate, BoxError>
+pub fn run_log_with<S, F>(slam: &mut S, log: &Log, after: F) -> Result<Estimate, BoxError>
 where
     S: DynOnlineSlam + ?Sized,
     F: FnMut(usize, &S) -> Result<(), BoxError>,
 {
-    for (i, step) in log.steps.iter().enumerate() {
+    run_log_from(slam, log, 0, after)
+}
+
+/// [`run_log_with`] from step `first` on: for an estimator resumed from a state file saved
+/// after `first` steps of `log` ([`Checkpoint::steps_done`]). A `first` past the end runs
+/// no step.
+pub fn run_log_from<S, F>(slam: &mut S, log: &Log, first: usize, mut after: F) -> Result<Estimate, BoxError>
+where
+    S: DynOnlineSlam + ?Sized,
+    F: FnMut(usize, &S) -> Result<(), BoxError>,
+{
+    for (i, step) in log.steps.iter().enumerate().skip(first) {
         slam.dyn_step(step)
             .map_err(|e| -> BoxError { format!("{}: step {i} (t = {}): {e}", slam.dyn_name(), step.time).into() })?;
         after(i, slam)?;
