@@ -50,13 +50,13 @@ def last_json(text):
 def solver_command(name, path, out, chordal):
     py = sys.executable
     if name == "slam":
-        cmd = [SLAM, "optimize", path, "--json", "--out", out]
+        cmd = [SLAM, "optimize", path, "--json", "--allow-unconverged", "--out", out]
         return cmd + (["--init", "chordal"] if chordal else [])
     if name == "slam-gn":
-        return [SLAM, "optimize", path, "--json", "--solver", "gn", "--out", out]
+        return [SLAM, "optimize", path, "--json", "--allow-unconverged", "--solver", "gn", "--out", out]
     if name == "slam-1e-5":
         # GTSAM's default stopping rule: relative decrease below 1e-5.
-        cmd = [SLAM, "optimize", path, "--json", "--relative-tolerance", "1e-5", "--out", out]
+        cmd = [SLAM, "optimize", path, "--json", "--allow-unconverged", "--relative-tolerance", "1e-5", "--out", out]
         return cmd + (["--init", "chordal"] if chordal else [])
     if name == "gtsam":
         return [py, os.path.join(PEERS_DIR, "gtsam_bench.py"), path, "--out", out]

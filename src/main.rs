@@ -7,6 +7,7 @@ mod cli {
     pub mod backends;
     pub mod demo;
     pub mod eval;
+    pub mod failure;
     pub mod graph_plot;
     pub mod input;
     pub mod optimize;
@@ -68,7 +69,7 @@ fn main() -> std::process::ExitCode {
         Some(Command::Simulate(args)) => cli::simulate::execute(&args),
         Some(Command::Eval(args)) => cli::eval::execute(&args),
         Some(Command::Run(args)) => cli::run::execute(&args),
-        Some(Command::Optimize(args)) => cli::optimize::execute(&args),
+        Some(Command::Optimize(args)) => return exit(cli::optimize::execute(&args)),
         Some(Command::Outliers(args)) => cli::outliers::execute(&args),
         Some(Command::Replay(args)) => cli::replay::execute(&args),
         Some(Command::Completions { shell }) => {
@@ -84,11 +85,16 @@ fn main() -> std::process::ExitCode {
                 .and_then(|()| write_stdout(&page))
         }
     };
+    exit(result.map_err(cli::failure::Failure::Error))
+}
+
+/// The exit status of a command's result ([`cli::failure`]), its error printed.
+fn exit(result: Result<(), cli::failure::Failure>) -> std::process::ExitCode {
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(message) => {
-            eprintln!("error: {message}");
-            std::process::ExitCode::FAILURE
+        Err(failure) => {
+            eprintln!("error: {failure}");
+            std::process::ExitCode::from(failure.status())
         }
     }
 }

@@ -1,6 +1,6 @@
 //! Every numeric flag of every subcommand, fed extreme values (0, -1, NaN, inf, 1e308,
-//! 2^64 - 1, huge counts): the tool exits with status 1 or 2 (or 0 where the value is
-//! valid) and never panics or aborts. Runs on small built-in inputs (a simulated scenario
+//! 2^64 - 1, huge counts): the tool exits with status 1 or 2 (0 where the value is valid,
+//! 3 where a valid cap stops the optimizer before convergence) and never panics or aborts. Runs on small built-in inputs (a simulated scenario
 //! and a g2o file written here), so no dataset is needed.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic
@@ -79,7 +79,7 @@ fn no_numeric_argument_panics() {
             let output = Command::new(env!("CARGO_BIN_EXE_slam")).args(&args).output().unwrap();
             let stderr = String::from_utf8_lossy(&output.stderr);
             let code = output.status.code();
-            if stderr.contains("panicked at") || !matches!(code, Some(0..=2)) {
+            if stderr.contains("panicked at") || !matches!(code, Some(0..=3)) {
                 failures.push(format!(
                     "slam {} -> {code:?}: {}",
                     args.join(" "),

@@ -462,3 +462,91 @@ fn a_landmark_graph_is_refused_naming_the_variable() {
         "{stderr}"
     );
 }
+
+/// A 2-D pose graph of `n` poses around a circle of radius 10 m, its vertices at dead
+/// reckoning with a 0.05 rad heading bias per step (so the loop closures pull them far), the
+/// odometry exact, loop closures from pose 0 to every fifth pose, and one wrong loop
+/// closure (8 m off).
+fn biased_circle(n: usize) -> String {
+    let step = std::f64::consts::TAU / n as f64;
+    let chord = 2.0 * 10.0 * (step / 2.0).sin();
+    let mut text = String::new();
+    let (mut x, mut y, mut theta) = (0.0f64, 0.0f64, 0.0f64);
+    for i in 0..n {
+        text.push_str(&format!("VERTEX_SE2 {i} {x} {y} {theta}\n"));
+        x += chord * theta.cos();
+        y += chord * theta.sin();
+        theta += step + 0.05;
+    }
+    let info = "100 0 0 100 0 1000";
+    for i in 1..n {
+        text.push_str(&format!("EDGE_SE2 {} {i} {chord} 0 {step} {info}\n", i - 1));
+    }
+    // The truth: pose i at angle i * step on the circle, heading tangent.
+    let truth = |i: usize| {
+        let a = i as f64 * step;
+        (10.0 * a.sin(), 10.0 * (1.0 - a.cos()), a)
+    };
+    for j in (5..n).step_by(5) {
+        let ((x0, y0, t0), (xj, yj, tj)) = (truth(0), truth(j));
+        let (dx, dy) = (xj - x0, yj - y0);
+        let (c, s) = (t0.cos(), t0.sin());
+        let dt = (tj - t0).sin().atan2((tj - t0).cos());
+        text.push_str(&format!(
+            "EDGE_SE2 0 {j} {} {} {dt} {info}\n",
+            c * dx + s * dy,
+            -s * dx + c * dy
+        ));
+    }
+    text.push_str(&format!("EDGE_SE2 3 {} 8 8 0 {info}\n", n / 2));
+    text
+}
+
+/// `slam optimize ARGS...`: the exit status, and stdout followed by stderr.
+fn optimize_status(args: &[&str]) -> (Option<i32>, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_slam"))
+        .arg("optimize")
+        .args(args)
+        .output()
+        .unwrap();
+    let text = [out.stdout, out.stderr].concat();
+    (out.status.code(), String::from_utf8(text).unwrap())
+}
+
+#[test]
+fn a_run_that_does_not_converge_exits_with_status_3_unless_allowed() {
+    let dir = std::env::temp_dir().join(format!("slam-unconverged-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (file, out) = (dir.join("circle.g2o"), dir.join("out.g2o"));
+    std::fs::write(&file, biased_circle(40)).unwrap();
+    let (file, out) = (file.to_str().unwrap(), out.to_str().unwrap());
+    for solver in ["gn", "lm"] {
+        // Converged with the default cap: status 0.
+        let (status, stderr) = optimize_status(&[file, "--solver", solver, "-q"]);
+        assert_eq!(status, Some(0), "{solver}: {stderr}");
+        // One iteration is not enough: status 3, the reason, and the output still written.
+        let _ = std::fs::remove_file(out);
+        let (status, stderr) = optimize_status(&[file, "--solver", solver, "--max-iterations", "1", "--out", out]);
+        assert_eq!(status, Some(3), "{solver}: {stderr}");
+        assert!(
+            stderr.contains("not converged: iteration cap reached after 1 iterations"),
+            "{stderr}"
+        );
+        assert!(std::fs::read_to_string(out).unwrap().contains("EDGE_SE2"));
+        let (status, stderr) =
+            optimize_status(&[file, "--solver", solver, "--max-iterations", "1", "--allow-unconverged"]);
+        assert_eq!(status, Some(0), "{solver}: {stderr}");
+    }
+    // GNC: --max-iterations caps its least-squares solves too (and its outer loop: the
+    // unit test `the_outer_cap_ends_gnc_unconverged`); with the default cap it converges and
+    // rejects the wrong loop closure.
+    let (status, stderr) = optimize_status(&[file, "--robust", "gnc", "--max-iterations", "2"]);
+    assert_eq!(status, Some(3), "{stderr}");
+    let (status, stderr) = optimize_status(&[file, "--robust", "gnc"]);
+    assert!(
+        stderr.contains("1 of 8 robustified factors classified outliers"),
+        "{stderr}"
+    );
+    assert_eq!(status, Some(0), "{stderr}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

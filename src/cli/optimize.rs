@@ -4,6 +4,7 @@
 //! [--plot FILE.svg|FILE.png] [--json]`: batch
 //! graph SLAM on a 2-D or 3-D pose graph or landmark graph.
 
+use crate::cli::failure::Failure;
 use slam::graph::Optimizer;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -11,7 +12,7 @@ use std::time::Instant;
 use slam::graph::io::{self, Format, g2o};
 use slam::graph::{
     GaussNewton, GncParams, GraduatedNonConvexity, Graph, InformationRepair, IterationRecord, LevenbergMarquardt,
-    OptimizationResult, OptimizerParams, RobustKernel, Robustify, Surrogate, Values, init, marginals,
+    OptimizationResult, OptimizerParams, RobustKernel, Robustify, Surrogate, Termination, Values, init, marginals,
 };
 
 /// What `--robust` asks for.
@@ -64,7 +65,8 @@ pub struct Args {
     /// non-consecutive poses; odometry is kept as is) or every factor.
     #[arg(long, default_value = "loop-closures", value_parser = ["loop-closures", "all"])]
     pub robust_factors: String,
-    /// Iteration cap.
+    /// Iteration cap, of GNC's outer steps and of each of its solves too; 0 evaluates the
+    /// start (and writes it with --out) without optimizing.
     #[arg(long, default_value_t = 100)]
     pub max_iterations: usize,
     /// Stop when an accepted step lowers the cost by less than this fraction (GTSAM's
@@ -94,13 +96,18 @@ pub struct Args {
     /// factors it rejected in red: SVG, or PNG when FILE ends in `.png`.
     #[arg(long, value_name = "FILE.svg|FILE.png")]
     pub plot: Option<PathBuf>,
+    /// Exit with status 0 when the optimizer stops before convergence (its iteration cap,
+    /// the damping limit, GNC's outer cap) instead of 3. The outputs are written either way.
+    #[arg(long)]
+    pub allow_unconverged: bool,
     /// End with one JSON object on the last line.
     #[arg(long)]
     pub json: bool,
 }
 
-/// Run the command.
-pub fn execute(args: &Args) -> Result<(), String> {
+/// Run the command: [`Failure::NotConverged`] after the outputs are written when the
+/// optimizer stopped before convergence and `--allow-unconverged` is not given.
+pub fn execute(args: &Args) -> Result<(), Failure> {
     let robust = args.robust.as_deref().map(Robust::parse).transpose()?;
     let scope = if args.robust_factors == "all" {
         Robustify::All
@@ -109,7 +116,9 @@ pub fn execute(args: &Args) -> Result<(), String> {
     };
     let t0 = Instant::now();
     if args.rejected.is_some() && !matches!(robust, Some(Robust::Gnc(_))) {
-        return Err("--rejected lists the factors GNC rejects: it needs --robust gnc or gnc-tls".into());
+        return Err(Failure::Error(
+            "--rejected lists the factors GNC rejects: it needs --robust gnc or gnc-tls".into(),
+        ));
     }
     for out in args
         .out
@@ -184,7 +193,7 @@ pub fn execute(args: &Args) -> Result<(), String> {
     let init_seconds = t1.elapsed().as_secs_f64();
     let initial_chi2 = file.graph.chi2(&initial).map_err(|e| e.to_string())?;
     if args.relative_tolerance.is_nan() || args.relative_tolerance < 0.0 {
-        return Err(format!("--relative-tolerance {} must be >= 0", args.relative_tolerance));
+        return Err(format!("--relative-tolerance {} must be >= 0", args.relative_tolerance).into());
     }
     let params = OptimizerParams {
         max_iterations: args.max_iterations,
@@ -302,7 +311,15 @@ pub fn execute(args: &Args) -> Result<(), String> {
         });
         println!("{json}");
     }
-    Ok(())
+    // `--max-iterations 0` asks for no iteration (the chi2 of the start, or the start
+    // itself with --init): nothing was meant to converge.
+    if result.converged || args.allow_unconverged || args.max_iterations == 0 {
+        return Ok(());
+    }
+    Err(Failure::NotConverged(format!(
+        "{} after {} iterations (--max-iterations {})",
+        result.termination, result.iterations, args.max_iterations
+    )))
 }
 
 /// What GNC rejected: each factor (graph index) with its final weight, and a summary line.
@@ -323,9 +340,15 @@ fn solve(
     match robust {
         Some(Robust::Gnc(surrogate)) => {
             let defaults = GncParams::default();
+            // --max-iterations caps every loop: the outer steps, and the iterations of each.
             let gnc = GraduatedNonConvexity::new(GncParams {
                 surrogate,
                 robustify,
+                max_outer_iterations: params.max_iterations,
+                inner: OptimizerParams {
+                    max_iterations: defaults.inner.max_iterations.min(params.max_iterations),
+                    ..defaults.inner
+                },
                 outer: params,
                 ..defaults
             });
@@ -340,7 +363,12 @@ fn solve(
                 result.solve_seconds,
                 result.termination
             );
-            Ok((result.optimization, Some(GncReport { rejected, summary })))
+            let mut optimization = result.optimization;
+            if !result.converged && optimization.converged {
+                optimization.converged = false;
+                optimization.termination = Termination::IterationCap;
+            }
+            Ok((optimization, Some(GncReport { rejected, summary })))
         }
         _ => {
             let spinner = crate::cli::progress::iterations();

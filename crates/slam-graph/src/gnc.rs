@@ -263,6 +263,10 @@ pub struct GncResult {
     pub outer_iterations: usize,
     /// Why the outer loop stopped.
     pub termination: String,
+    /// The outer loop ended on one of its tests (`mu` at its limit, binary weights, a
+    /// settled surrogate cost) before [`GncParams::max_outer_iterations`], and the last
+    /// least-squares run converged ([`OptimizationResult::converged`]).
+    pub converged: bool,
     /// Wall-clock seconds of the whole run.
     pub solve_seconds: f64,
 }
@@ -444,6 +448,7 @@ impl GraduatedNonConvexity {
             None if screened => 1.0,
             None => {
                 return Ok(GncResult {
+                    converged: result.converged,
                     optimization: result,
                     weights: vec![1.0; graph.len()],
                     robustified,
@@ -457,6 +462,7 @@ impl GraduatedNonConvexity {
         let mut mu = mu0;
         let mut outer_iterations = 0;
         let mut previous_cost: Option<f64> = None;
+        let mut capped = false;
         let termination = loop {
             outer_iterations += 1;
             attach(&mut working, Some(mu));
@@ -482,6 +488,7 @@ impl GraduatedNonConvexity {
                 );
             }
             if outer_iterations >= p.max_outer_iterations {
+                capped = true;
                 break format!("outer iteration cap {} reached at mu {mu:e}", p.max_outer_iterations);
             }
             mu = p.surrogate.next_mu(mu, p.mu_step);
@@ -506,6 +513,7 @@ impl GraduatedNonConvexity {
             }
         }
         Ok(GncResult {
+            converged: !capped && result.converged,
             weights,
             optimization: result,
             robustified,

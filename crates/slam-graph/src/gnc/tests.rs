@@ -174,6 +174,40 @@ fn gnc_recovers_the_outlier_free_optimum_and_zeroes_the_outliers() {
 }
 
 #[test]
+fn the_outer_cap_ends_gnc_unconverged() {
+    let (graph, initial) = square_laps(3);
+    let injected = inject_outliers(
+        &graph,
+        &OutlierParams {
+            count: OutlierCount::FractionOfLoopClosures(0.5),
+            max_translation: 5.0,
+            seed: 11,
+        },
+    )
+    .unwrap();
+    let run = |max_outer_iterations| {
+        GraduatedNonConvexity::new(GncParams {
+            start: GncStart::LeastSquares,
+            max_outer_iterations,
+            ..GncParams::default()
+        })
+        .optimize(&injected.graph, initial.clone())
+        .unwrap()
+    };
+    let full = run(GncParams::default().max_outer_iterations);
+    assert!(full.converged, "{}", full.termination);
+    assert!(full.outer_iterations > 2, "{} outer steps", full.outer_iterations);
+    let capped = run(2);
+    assert_eq!(capped.outer_iterations, 2);
+    assert!(!capped.converged);
+    assert!(
+        capped.termination.contains("outer iteration cap 2 reached"),
+        "{}",
+        capped.termination
+    );
+}
+
+#[test]
 fn without_outliers_gnc_is_least_squares() {
     let (graph, initial) = square_laps(5);
     let reference = LevenbergMarquardt::default().optimize(&graph, initial.clone()).unwrap();
