@@ -98,6 +98,53 @@ fn simulate_run_and_eval_agree() {
     let eval = last_json(&stdout);
     assert_eq!(eval["ate_rmse"], run["ate_rmse"]);
     assert_eq!(eval["nees_mean"], run["nees_mean"]);
+    // Against another seed's log, or the same log cut short, `eval` refuses: the estimate
+    // records the fingerprint of its input.
+    let other = dir.join("loop-seed5.json");
+    let (ok, _, err) = slam(&[
+        "simulate",
+        "--scenario",
+        "loop",
+        "--seed",
+        "5",
+        "--out",
+        other.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let (ok, _, err) = slam(&[
+        "eval",
+        "--estimate",
+        out.join("estimate.json").to_str().unwrap(),
+        "--truth",
+        other.to_str().unwrap(),
+    ]);
+    assert!(!ok && err.contains("not the same input"), "{err}");
+    let short = dir.join("short");
+    let (ok, _, err) = slam(&[
+        "run",
+        "--backend",
+        "odometry",
+        "--scenario",
+        "loop",
+        "--seed",
+        "4",
+        "--until",
+        "10",
+        "--out",
+        short.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let (ok, _, err) = slam(&[
+        "eval",
+        "--estimate",
+        short.join("estimate.json").to_str().unwrap(),
+        "--truth",
+        log_path.to_str().unwrap(),
+    ]);
+    assert!(
+        !ok && err.contains("(100 steps,") && err.contains("(500 steps,"),
+        "{err}"
+    );
     // The reference TUM file holds the simulated truth.
     let reference = slam::sim::export::tum::read_tum(&out.join("reference.tum")).unwrap();
     let log: slam::core::Log = slam::sim::export::json::read_json(&log_path).unwrap();

@@ -1,11 +1,13 @@
 //! `slam eval --estimate EST.json --truth LOG.json [--json]`: metrics of a saved estimate.
+//! An estimate written by `slam run --out` records what it was run on
+//! ([`slam::sim::export::json::InputRecord`]); scoring it against another log is refused.
 
 use std::path::PathBuf;
 
-use slam::core::{Estimate, Log};
+use slam::core::Log;
 use slam::sim::datasets::read_log_json;
 use slam::sim::evaluate;
-use slam::sim::export::json::read_json;
+use slam::sim::export::json::{EstimateFile, read_json};
 
 /// Arguments of `slam eval`.
 #[derive(Debug, clap::Args)]
@@ -23,7 +25,7 @@ pub struct Args {
 
 /// Run the command.
 pub fn execute(args: &Args) -> Result<(), String> {
-    let estimate: Estimate = read_json(&args.estimate).map_err(|e| e.to_string())?;
+    let file: EstimateFile = read_json(&args.estimate).map_err(|e| e.to_string())?;
     let log: Log = read_log_json(&args.truth).map_err(|e| e.to_string())?;
     if log.truth.is_none() {
         return Err(format!(
@@ -31,7 +33,17 @@ pub fn execute(args: &Args) -> Result<(), String> {
             args.truth.display()
         ));
     }
-    let metrics = evaluate(&log, &estimate);
+    match &file.input {
+        Some(input) => input
+            .check(&log, &args.truth.display().to_string())
+            .map_err(|e| format!("{}: {e}", args.estimate.display()))?,
+        None => eprintln!(
+            "warning: {} does not record the input it was run on (not written by `slam run --out`): it is scored as if it were {}",
+            args.estimate.display(),
+            args.truth.display()
+        ),
+    }
+    let metrics = evaluate(&log, &file.estimate);
     if args.json {
         println!("{}", serde_json::to_string(&metrics).map_err(|e| e.to_string())?);
     } else {

@@ -200,7 +200,9 @@ fn run_description(args: &Args, assoc: &str) -> serde_json::Value {
     let input = &args.input;
     let file = |path: &Option<PathBuf>| {
         path.as_ref().map(|p| {
-            let hash = std::fs::read(p).map(|bytes| format!("{:016x}", fnv1a(&bytes))).ok();
+            let hash = std::fs::read(p)
+                .map(|bytes| format!("{:016x}", slam::core::fingerprint::fnv1a64(&bytes)))
+                .ok();
             serde_json::json!({ "path": p.display().to_string(), "fnv1a64": hash })
         })
     };
@@ -223,13 +225,6 @@ fn run_description(args: &Args, assoc: &str) -> serde_json::Value {
         "sensor": input.sensor,
         "until": input.until,
         "version": env!("CARGO_PKG_VERSION"),
-    })
-}
-
-/// FNV-1a, 64 bits (Fowler, Noll & Vo): a fingerprint of an input file, not a cryptographic hash.
-fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
     })
 }
 
@@ -356,7 +351,11 @@ fn summary_json(
 pub(crate) fn write_outputs(dir: &Path, log: &Log, estimate: &Estimate) -> Result<(), String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let err = |e: slam::sim::SimError| e.to_string();
-    json::write_json(&dir.join("estimate.json"), estimate).map_err(err)?;
+    let file = json::EstimateFile {
+        estimate: estimate.clone(),
+        input: Some(json::InputRecord::of(log)),
+    };
+    json::write_json(&dir.join("estimate.json"), &file).map_err(err)?;
     csv::write_poses_csv(&dir.join("estimate.csv"), &estimate.poses).map_err(err)?;
     csv::write_landmarks_csv(&dir.join("landmarks.csv"), &estimate.landmarks).map_err(err)?;
     // The TUM pair is for external scoring (evo): the estimate goes at the point the

@@ -20,6 +20,7 @@
 //!   [`Checkpoint`] for the ones that save and resume their state;
 //! - [`persist`]: versioned state files ([`persist::StateFile`]) and atomic file replacement;
 //! - [`datasets`]: where the public benchmark files are (`$SLAM_DATA_DIR`);
+//! - [`fingerprint`]: FNV-1a hashes of files and of a [`Log`]'s content ([`Log::fingerprint`]);
 //! - [`numdiff`]: the central-difference Jacobian checker used by every test.
 //!
 //! Angles are radians, wrapped to (-pi, pi]; covariances are symmetric positive definite;
@@ -30,6 +31,7 @@ pub mod control_noise;
 pub mod data;
 pub mod datasets;
 pub mod error;
+pub mod fingerprint;
 pub mod gaussian;
 pub mod measurement;
 pub mod motion;
