@@ -39,10 +39,37 @@ fn every_simulated_log_survives_the_tables_bit_for_bit() {
             assert_eq!(back.measurement, log.measurement, "{name}");
             assert_eq!(back.start_time, log.start_time, "{name}");
             assert_eq!(back.steps, log.steps, "{name} seed {seed}");
+            assert!(
+                back.metadata.warnings.is_empty(),
+                "{name}: {:?}",
+                back.metadata.warnings
+            );
             let (t, u) = (back.truth.unwrap(), log.truth.clone().unwrap());
             assert_eq!((t.poses, t.landmarks), (u.poses, u.landmarks), "{name}");
         }
     }
+    // A reference table cut at a line boundary, to its first half: warned about.
+    let log = "city:200".parse::<Scenario>().unwrap().generate(3).unwrap();
+    let (motion, sensor) = write_csv_pair(&log, &dir).unwrap();
+    let text = std::fs::read_to_string(dir.join("reference.csv")).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let cut: String = lines[..lines.len() / 2].iter().map(|l| format!("{l}\n")).collect();
+    std::fs::write(dir.join("reference.csv"), cut).unwrap();
+    let back = load_csv_pair(
+        &dir.join("odometry.csv"),
+        &dir.join("observations.csv"),
+        Some(&dir.join("reference.csv")),
+        None,
+        models(&motion, &sensor),
+        log.initial_pose,
+    )
+    .unwrap();
+    let warnings = &back.metadata.warnings;
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    assert!(
+        warnings[0].contains("reference.csv: its") && warnings[0].contains("reference poses end at"),
+        "{warnings:?}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -402,3 +402,76 @@ fn malformed_files_are_reported_as_file_and_line() {
         "{err}"
     );
 }
+
+/// The first `share` of the lines of `file`, as a file cut at a line boundary would be.
+fn first_lines(file: &std::path::Path, share: f64) -> String {
+    let text = std::fs::read_to_string(file).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let keep = (lines.len() as f64 * share) as usize;
+    lines[..keep].iter().map(|l| format!("{l}\n")).collect()
+}
+
+#[test]
+fn a_dataset_file_cut_at_a_line_boundary_is_warned_about() {
+    let (Some(vp), Some(utias)) = (folder("landmark_2d/victoria_park"), folder(&utias_robot_folder(1))) else {
+        return;
+    };
+    // The published files cover their runs: no warning.
+    assert!(load_victoria_park(&vp).unwrap().metadata.warnings.is_empty());
+    assert!(load_utias(&utias).unwrap().metadata.warnings.is_empty());
+    // Victoria Park with gps.dat cut to its first 60% of lines.
+    let raw = vp.join("raw");
+    let read = |name: &str| std::fs::read_to_string(raw.join(name)).unwrap();
+    let dir = scratch(
+        "vp-cut",
+        &[
+            ("inputs.dat", &read("inputs.dat")),
+            ("measurements.dat", &read("measurements.dat")),
+            ("gps.dat", &first_lines(&raw.join("gps.dat"), 0.6)),
+        ],
+    );
+    let warnings = load_victoria_park(&dir).unwrap().metadata.warnings;
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    assert!(
+        warnings[0].contains("gps.dat: its 2679 GPS fixes end at") && warnings[0].contains("the file may be cut short"),
+        "{}",
+        warnings[0]
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+    // UTIAS robot 1 with its odometry cut to the first half: 37,500 rows for 750 s, while
+    // the measurements and the ground truth go on to 1500 s. The measurements after the
+    // odometry are skipped and counted.
+    let names = [
+        "Barcodes.dat",
+        "Landmark_Groundtruth.dat",
+        "Robot1_Groundtruth.dat",
+        "Robot1_Measurement.dat",
+    ];
+    let mut files: Vec<(&str, String)> = names
+        .iter()
+        .map(|n| (*n, std::fs::read_to_string(utias.join(n)).unwrap()))
+        .collect();
+    files.push((
+        "Robot1_Odometry.dat",
+        first_lines(&utias.join("Robot1_Odometry.dat"), 0.5),
+    ));
+    let refs: Vec<(&str, &str)> = files.iter().map(|(n, t)| (*n, t.as_str())).collect();
+    let dir = scratch("utias-cut", &refs);
+    let log = load_utias(&dir).unwrap();
+    let warnings = &log.metadata.warnings;
+    assert!(
+        warnings
+            .iter()
+            .any(|w| w.contains("Robot1_Odometry.dat: its") && w.contains("odometry rows end at")),
+        "{warnings:?}"
+    );
+    let skipped: usize = log.metadata.extra["skipped_after_odometry"].parse().unwrap();
+    assert!(skipped > 1000, "{skipped} measurements skipped");
+    assert!(
+        warnings
+            .iter()
+            .any(|w| w.contains(&format!("{skipped} landmark measurements after the last odometry row"))),
+        "{warnings:?}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -41,6 +41,7 @@ use slam_core::{
     RotTransRotOdometry, Step, VelocityMotion, WorldOffset, WorldTranslation,
 };
 
+use crate::datasets::coverage::{Stream, coverage_warnings};
 use crate::datasets::parse::{Line, Lines, empty, open};
 use crate::error::{ParseErrorKind, Result, SimError};
 use crate::export::write_text;
@@ -394,7 +395,25 @@ pub fn csv_pair_from_readers<R: BufRead>(
     early.sort_by(|a, b| a.time.total_cmp(&b.time));
     let start_time = early.first().map_or(first_motion, |s| s.time.min(first_motion));
     early.append(&mut steps);
+    let reference_path = pair.reference.as_ref().map(|(_, p)| *p);
     let truth = truth(pair.reference, pair.landmarks)?;
+    let with_observations = early.iter().filter(|s| !s.observations.is_empty());
+    let streams = [
+        Stream::spanning(
+            odometry_path,
+            "odometry rows",
+            early.iter().filter(|s| s.control.is_some()).map(|s| s.time),
+        ),
+        Stream::spanning(
+            observations_path,
+            "observation times",
+            with_observations.map(|s| s.time),
+        ),
+        reference_path
+            .zip(truth.as_ref())
+            .and_then(|(path, t)| Stream::spanning(path, "reference poses", t.poses.iter().map(|p| p.time))),
+    ];
+    let warnings = coverage_warnings(&streams.into_iter().flatten().collect::<Vec<_>>());
     let mut extra = BTreeMap::new();
     extra.insert("motion".into(), ModelSpec::Motion(motion).to_string());
     extra.insert("sensor".into(), ModelSpec::Measurement(measurement).to_string());
@@ -405,7 +424,7 @@ pub fn csv_pair_from_readers<R: BufRead>(
                 .map_or_else(|| "csv".into(), |s| s.to_string_lossy().into_owned()),
             source: format!("tables {} and {}", odometry_path.display(), observations_path.display()),
             extra,
-            warnings: Vec::new(),
+            warnings,
         },
         motion,
         measurement,

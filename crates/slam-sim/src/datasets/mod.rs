@@ -7,6 +7,7 @@
 
 #![deny(clippy::indexing_slicing)]
 
+pub mod coverage;
 pub mod csv_pair;
 pub mod freiburg;
 pub mod isam;
@@ -22,6 +23,7 @@ use slam_core::Log;
 
 use crate::error::{Result, SimError};
 
+pub use coverage::{Stream, coverage_warnings};
 pub use csv_pair::{CsvPair, ModelSpec, csv_pair_from_readers, load_csv_pair, write_csv_pair};
 pub use freiburg::{freiburg_from_readers, load_freiburg};
 pub use isam::{IsamGraph, isam_from_reader, load_isam, parse_isam};

@@ -38,6 +38,7 @@ use slam_core::{
     Observation, Point2, Pose2, RangeBearing, ReferencePose, Step, VelocityMotion,
 };
 
+use crate::datasets::coverage::{Stream, coverage_warnings};
 use crate::datasets::parse::{Line, Lines, empty, open, rows};
 use crate::error::{ParseErrorKind, Result, SimError};
 
@@ -226,6 +227,9 @@ pub fn utias_from_readers<R: BufRead>(dir: &Path, robot: &str, files: UtiasReade
     // Measurements skipped per unknown barcode, and the first one's line and barcode.
     let mut unknown: BTreeMap<usize, usize> = BTreeMap::new();
     let mut first_unknown: Option<(usize, usize)> = None;
+    // Times of the landmark measurements, and how many come after the last odometry step.
+    let mut measurement_times = Vec::new();
+    let mut after_odometry = 0usize;
     for l in Lines::new(files.measurements, &names.measurements) {
         let l = l?;
         let [t, _, range, bearing] = l.numbers(0)?;
@@ -240,12 +244,14 @@ pub fn utias_from_readers<R: BufRead>(dir: &Path, robot: &str, files: UtiasReade
             dropped += 1;
             continue;
         }
-        let k = ((t / UTIAS_DT).round().max(0.0) as usize).min(steps.len().saturating_sub(1));
-        if let Some(step) = steps.get_mut(k) {
-            step.observations.push(Observation {
+        measurement_times.push(t);
+        let k = (t / UTIAS_DT).round().max(0.0) as usize;
+        match steps.get_mut(k) {
+            Some(step) => step.observations.push(Observation {
                 z: Vector2::new(range, bearing),
                 id: Some(LandmarkId(subject)),
-            });
+            }),
+            None => after_odometry += 1,
         }
     }
     let skipped: usize = unknown.values().sum();
@@ -264,9 +270,28 @@ pub fn utias_from_readers<R: BufRead>(dir: &Path, robot: &str, files: UtiasReade
         }
         warnings.extend(skipped_warning(&names.measurements, &unknown, line));
     }
+    let step_time = |k: usize| UTIAS_DT * k as f64;
+    let streams = [
+        Stream::spanning(&names.odometry, "odometry rows", (0..steps.len()).map(step_time)),
+        Stream::spanning(&names.measurements, "landmark measurements", measurement_times),
+        Stream::spanning(
+            &names.groundtruth,
+            "ground-truth poses",
+            truth_poses.iter().map(|p| p.time),
+        ),
+    ];
+    warnings.extend(coverage_warnings(&streams.into_iter().flatten().collect::<Vec<_>>()));
+    if after_odometry > 0 {
+        warnings.push(format!(
+            "{}: {after_odometry} landmark measurements after the last odometry row (t = {:.2} s) are skipped",
+            names.measurements.display(),
+            step_time(steps.len().saturating_sub(1))
+        ));
+    }
     let mut extra = BTreeMap::new();
     extra.insert("dropped_robot_observations".into(), dropped.to_string());
     extra.insert("skipped_unknown_barcodes".into(), skipped.to_string());
+    extra.insert("skipped_after_odometry".into(), after_odometry.to_string());
     if erratum {
         extra.insert(
             "barcode_erratum".into(),

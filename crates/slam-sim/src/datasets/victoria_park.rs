@@ -24,6 +24,7 @@ use slam_core::{
     Pose2, RangeBearing, ReferencePose, Step,
 };
 
+use crate::datasets::coverage::{Stream, coverage_warnings};
 use crate::datasets::parse::{Lines, empty, open};
 use crate::error::{ParseErrorKind, Result};
 
@@ -105,9 +106,11 @@ pub fn victoria_park_from_readers(
     measurements: impl BufRead,
     gps: impl BufRead,
 ) -> Result<Log> {
-    let inputs = timed_rows::<3>(inputs, &dir.join("inputs.dat"), Some(START_TIME))?;
-    let detections = timed_rows::<4>(measurements, &dir.join("measurements.dat"), Some(START_TIME))?;
-    let mut gps: Vec<ReferencePose> = timed_rows::<3>(gps, &dir.join("gps.dat"), None)?
+    let (inputs_path, measurements_path) = (dir.join("inputs.dat"), dir.join("measurements.dat"));
+    let inputs = timed_rows::<3>(inputs, &inputs_path, Some(START_TIME))?;
+    let detections = timed_rows::<4>(measurements, &measurements_path, Some(START_TIME))?;
+    let gps_path = dir.join("gps.dat");
+    let mut gps: Vec<ReferencePose> = timed_rows::<3>(gps, &gps_path, None)?
         .into_iter()
         .map(|[time, x, y]| ReferencePose {
             time,
@@ -115,6 +118,17 @@ pub fn victoria_park_from_readers(
             heading: None,
         })
         .collect();
+    let time = |row: &[f64]| row.first().copied().unwrap_or(START_TIME);
+    let streams = [
+        Stream::spanning(&inputs_path, "encoder rows", inputs.iter().map(|r| time(r))),
+        Stream::spanning(
+            &measurements_path,
+            "tree detections",
+            detections.iter().map(|r| time(r)),
+        ),
+        Stream::spanning(&gps_path, "GPS fixes", gps.iter().map(|g| g.time)),
+    ];
+    let warnings = coverage_warnings(&streams.into_iter().flatten().collect::<Vec<_>>());
     let jumps = gps_jumps(&gps, GPS_MAX_SPEED, GPS_SLACK);
     let mut index = 0;
     gps.retain(|_| {
@@ -129,7 +143,7 @@ pub fn victoria_park_from_readers(
             name: "victoria-park".into(),
             source: format!("{} (Victoria Park, Guivant & Nebot, ACFR)", dir.display()),
             extra,
-            warnings: Vec::new(),
+            warnings,
         },
         motion: MotionModelKind::Ackermann(AckermannMotion::new(
             WHEELBASE,
