@@ -106,12 +106,23 @@ pub enum Termination {
     /// Levenberg-Marquardt's damping passed [`OptimizerParams::max_lambda`] without a
     /// step that lowers the cost.
     DampingLimit,
+    /// Gauss-Newton's Hessian stopped being positive definite at `variable` after the
+    /// start (which passed the check): the steps diverged (from a start far from the
+    /// optimum the linearized step can be kilometres, and at the wild point it leads to,
+    /// round-off makes the Hessian indefinite). The result is the lowest-cost iterate.
+    Diverged {
+        /// The variable at the failing pivot.
+        variable: crate::key::Key,
+    },
 }
 
 impl Termination {
     /// True for the convergence tests (not the cap or the damping limit).
     pub fn converged(&self) -> bool {
-        !matches!(self, Termination::IterationCap | Termination::DampingLimit)
+        !matches!(
+            self,
+            Termination::IterationCap | Termination::DampingLimit | Termination::Diverged { .. }
+        )
     }
 }
 
@@ -126,6 +137,10 @@ impl std::fmt::Display for Termination {
             Termination::SmallStep { step_norm } => write!(f, "step norm {step_norm:e} below tolerance"),
             Termination::IterationCap => write!(f, "iteration cap reached"),
             Termination::DampingLimit => write!(f, "damping limit reached without decrease"),
+            Termination::Diverged { variable } => write!(
+                f,
+                "diverged: the Hessian is not positive definite at {variable} after the steps raised the cost (the lowest-cost iterate is kept)"
+            ),
         }
     }
 }
@@ -354,6 +369,10 @@ fn run<O: Optimizer + ?Sized>(
         }
     }
     let mut factored_lambda = Some(damping.lambda);
+    // The lowest-cost iterate left for a costlier one (Gauss-Newton takes every step), and
+    // the variable at which the Hessian failed after it.
+    let mut lowest: Option<(Vec<crate::key::Var>, f64)> = None;
+    let mut diverged = None;
     while termination == Termination::IterationCap && iterations < params.max_iterations && n > 0 {
         iterations += 1;
         let mut rejected = 0;
@@ -367,6 +386,13 @@ fn run<O: Optimizer + ?Sized>(
                     rejected += 1;
                     match optimizer.on_singular(&mut damping) {
                         Verdict::Accept | Verdict::Reject => continue,
+                        // Not at the start, which passed the check: after a step that raised
+                        // the cost this is divergence, reported as such with the lowest-cost
+                        // iterate; after steps that only lowered it, a singular system.
+                        Verdict::GiveUp if damping.lambda == 0.0 && lowest.is_some() => {
+                            diverged = Some(e.variable);
+                            break None;
+                        }
                         Verdict::GiveUp if damping.lambda == 0.0 => return Err(singular(&problem, e.variable)),
                         Verdict::GiveUp => break None,
                     }
@@ -400,7 +426,16 @@ fn run<O: Optimizer + ?Sized>(
         };
         let step_norm = norm(&dx);
         let Some((trial, trial_cost)) = accepted else {
-            termination = Termination::DampingLimit;
+            termination = match (diverged, lowest.take()) {
+                (Some(variable), Some((state, lowest_cost))) => {
+                    problem.state = state;
+                    cost = lowest_cost;
+                    Termination::Diverged {
+                        variable: problem.key_of_free(variable),
+                    }
+                }
+                _ => Termination::DampingLimit,
+            };
             let record = IterationRecord {
                 iteration: iterations,
                 cost,
@@ -415,6 +450,9 @@ fn run<O: Optimizer + ?Sized>(
         };
         let decrease = cost - trial_cost;
         let x_norm = state_norm(&problem);
+        if trial_cost > cost && lowest.as_ref().is_none_or(|(_, c)| cost < *c) {
+            lowest = Some((problem.state.clone(), cost));
+        }
         problem.state = trial;
         let old_cost = cost;
         let record = IterationRecord {
