@@ -21,6 +21,9 @@
 //! assert!((seen.x - 3.0).abs() < 1e-12 && seen.y.abs() < 1e-12);
 //! ```
 
+// `slam::...` paths resolve inside this crate too, as in the command-line tool's modules.
+extern crate self as slam;
+
 pub use slam_assoc as assoc;
 pub use slam_core as core;
 pub use slam_ekf as ekf;
@@ -31,6 +34,12 @@ pub use slam_sim as sim;
 pub use slam_core::datasets;
 
 pub mod smoothing;
+
+/// The `slam` command-line tool (feature `cli`): public for the binary and the fuzz target
+/// of its argument parser, not a stable API.
+#[cfg(feature = "cli")]
+#[doc(hidden)]
+pub mod cli;
 
 #[doc = include_str!("../README.md")]
 #[cfg(doctest)]
