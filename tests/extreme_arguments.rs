@@ -49,9 +49,14 @@ fn no_numeric_argument_panics() {
     // (subcommand and its other arguments, the numeric flag)
     let cases: Vec<(Vec<String>, &str)> = vec![
         (run("fastslam2"), "--particles"),
+        (run("fastslam2"), "--resample-threshold"),
         (run("graph"), "--solve-every"),
         (run("ekf"), "--seed"),
         (run("ekf"), "--until"),
+        (
+            [run("ekf"), vec!["--save-state".into(), out("state.json")]].concat(),
+            "--save-every",
+        ),
         (
             vec![
                 "simulate".into(),
@@ -65,6 +70,9 @@ fn no_numeric_argument_panics() {
         (vec!["optimize".into(), graph.clone()], "--max-iterations"),
         (vec!["optimize".into(), graph.clone()], "--relative-tolerance"),
         (vec!["optimize".into(), graph.clone()], "--threads"),
+        (vec!["replay".into(), graph.clone()], "--relinearize-threshold"),
+        (vec!["replay".into(), graph.clone()], "--relinearize-skip"),
+        (vec!["replay".into(), graph.clone()], "--wildfire-threshold"),
         (outliers(&["--count", "1"]), "--seed"),
         (outliers(&[]), "--fraction"),
         (outliers(&[]), "--count"),

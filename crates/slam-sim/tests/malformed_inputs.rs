@@ -419,6 +419,32 @@ fn json_error(text: &str) -> (usize, String) {
 }
 
 #[test]
+fn text_is_read_as_people_write_it() {
+    // A log JSON saved by a Windows editor: a byte-order mark and CRLF line ends.
+    let good = classroom_json();
+    let log = log_from_json_reader(good.as_bytes(), Path::new("log.json")).unwrap();
+    let windows = format!("\u{feff}{}", good.replace('\n', "\r\n"));
+    assert_eq!(
+        log_from_json_reader(windows.as_bytes(), Path::new("log.json")).unwrap(),
+        log
+    );
+    // Dataset rows with a byte-order mark, tabs, trailing blanks and CRLF.
+    let plain = victoria_park_from_readers(
+        Path::new(DIR),
+        &b"0 1 0\n1 1 0\n"[..],
+        &b"0.5 20 1.5 0.3\n"[..],
+        &b"0 0 0\n"[..],
+    );
+    let written = victoria_park_from_readers(
+        Path::new(DIR),
+        &b"\xef\xbb\xbf0\t1 0 \r\n1 1\t0\r\n"[..],
+        &b"\xef\xbb\xbf0.5 20 1.5 0.3  \r\n"[..],
+        &b"\xef\xbb\xbf# GPS\r\n0 0 0\r\n"[..],
+    );
+    assert_eq!(written.unwrap().steps, plain.unwrap().steps);
+}
+
+#[test]
 fn log_json_errors_name_the_file_and_line() {
     let good = classroom_json();
     let log = log_from_json_reader(good.as_bytes(), Path::new("log.json")).unwrap();

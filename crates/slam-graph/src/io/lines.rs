@@ -168,6 +168,12 @@ pub(crate) fn scan_lines<R: BufRead, T>(
             ReadLine::Line => {}
         }
         let text = std::str::from_utf8(&buf).map_err(|_| at(ParseErrorKind::NotUtf8))?;
+        // A UTF-8 byte-order mark (editors on Windows write one) is not part of the data.
+        let text = if number == 1 {
+            text.strip_prefix('\u{feff}').unwrap_or(text)
+        } else {
+            text
+        };
         let fields: Vec<&str> = text.split_whitespace().collect();
         if fields.first().is_some_and(|tag| !tag.starts_with('#'))
             && let ControlFlow::Break(found) = each(&Line { file, number, fields })?
@@ -194,6 +200,9 @@ mod tests {
     fn numbers_lines_and_skips_comments_and_blanks() {
         let got = tags(b"# c\n\nA 1\r\n  B\nC").unwrap();
         assert_eq!(got, vec![(3, "A".into()), (4, "B".into()), (5, "C".into())]);
+        // A byte-order mark starts the first line; tabs and trailing blanks separate fields.
+        let got = tags(b"\xef\xbb\xbfA\t1 \t\r\nB 2  \n").unwrap();
+        assert_eq!(got, vec![(1, "A".into()), (2, "B".into())]);
     }
 
     #[test]

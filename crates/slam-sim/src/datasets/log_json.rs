@@ -79,9 +79,11 @@ pub fn log_from_json_reader(mut reader: impl Read, path: &Path) -> Result<Log> {
         path: path.to_path_buf(),
         source,
     })?;
-    let parsed = serde_json::from_str::<Log>(&text);
+    // A UTF-8 byte-order mark (editors on Windows write one) is not JSON.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
+    let parsed = serde_json::from_str::<Log>(text);
     // A newer version is the error to report, whether or not this build can read its fields.
-    if let Ok(version) = serde_json::from_str::<Version>(&text)
+    if let Ok(version) = serde_json::from_str::<Version>(text)
         && version.format_version > LOG_FORMAT_VERSION
     {
         return Err(SimError::UnsupportedVersion {

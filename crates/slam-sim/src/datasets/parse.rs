@@ -128,6 +128,8 @@ impl<'a, R: BufRead> Lines<'a, R> {
             return Some(Err(self.error(ParseErrorKind::LineTooLong { limit: MAX_LINE_BYTES })));
         }
         match std::str::from_utf8(&self.buf) {
+            // A UTF-8 byte-order mark (editors on Windows write one) is not part of the data.
+            Ok(t) if self.number == 1 => Some(Ok(t.strip_prefix('\u{feff}').unwrap_or(t).trim().to_string())),
             Ok(t) => Some(Ok(t.trim().to_string())),
             Err(_) => Some(Err(self.error(ParseErrorKind::NotUtf8))),
         }
@@ -193,6 +195,9 @@ mod tests {
             .map(|l| l.unwrap().number)
             .collect();
         assert_eq!(got, vec![3, 4]);
+        // A byte-order mark before the first line is not part of it.
+        let first = Lines::new(&b"\xef\xbb\xbf1 2\t3 \r\n"[..], p).next().unwrap().unwrap();
+        assert_eq!(first.numbers::<3>(0).unwrap(), [1.0, 2.0, 3.0]);
         let mut over = b"1\n".to_vec();
         over.extend(std::iter::repeat_n(b'7', MAX_LINE_BYTES + 1));
         let mut it = Lines::new(&over[..], p);
