@@ -99,9 +99,9 @@ fn gauss_newton_and_levenberg_marquardt_converge_on_a_200000_pose_chain() {
 /// linearization point round-off makes the next Hessian indefinite. That was reported as
 /// an "indeterminate system" (a missing constraint), which it is not: Gauss-Newton now
 /// reports divergence and returns its lowest-cost iterate, the start. Levenberg-Marquardt
-/// descends.
+/// descends, and from the chordal initialization converges at once.
 #[test]
-#[ignore = "about 15 s in release: cargo test --release -p slam-graph --test long_chain -- --ignored"]
+#[ignore = "about 20 s in release: cargo test --release -p slam-graph --test long_chain -- --ignored"]
 fn a_far_start_of_the_200000_pose_chain_is_not_called_indeterminate() {
     let (graph, initial) = chain(false);
     let gn = GaussNewton::new(OptimizerParams::default())
@@ -117,8 +117,16 @@ fn a_far_start_of_the_200000_pose_chain_is_not_called_indeterminate() {
     assert_eq!(gn.final_cost, gn.initial_cost, "the start is the lowest-cost iterate");
     assert_eq!(graph.chi2(&gn.values).unwrap(), gn.initial_cost);
     let lm = LevenbergMarquardt::new(OptimizerParams::default())
-        .optimize(&graph, initial)
+        .optimize(&graph, initial.clone())
         .unwrap();
     report("LM from the far start", &lm);
     assert!(lm.final_cost < 1e-3 * lm.initial_cost, "chi2 {}", lm.final_cost);
+    // The chordal (LAGO-style) initialization removes the far start's heading errors first.
+    let chordal = slam_graph::init::chordal_initialization(&graph, &initial).unwrap();
+    let lm = LevenbergMarquardt::new(OptimizerParams::default())
+        .optimize(&graph, chordal)
+        .unwrap();
+    report("LM from the chordal initialization of the far start", &lm);
+    assert!(lm.converged, "{}", lm.termination);
+    assert!(lm.final_cost < 1e-12, "chi2 {}", lm.final_cost);
 }
