@@ -72,6 +72,16 @@ pub trait MeasurementModel: std::fmt::Debug + Send + Sync {
         let _ = z;
         Ok(())
     }
+
+    /// Range and bearing of `landmark` from the sensor at `pose`, for field-of-view tests
+    /// (is it in view?), or `None` where they are undefined (the landmark at the sensor).
+    /// The default measures them in the robot frame; a model whose sensor is mounted away
+    /// from the robot origin overrides it with the sensor's own frame, so that every back
+    /// end agrees on what is in view.
+    fn range_and_bearing(&self, pose: &Pose2, landmark: &Point2) -> Option<(f64, f64)> {
+        let local = pose.transform_to(landmark);
+        Some((local.coords.norm(), local.y.atan2(local.x)))
+    }
 }
 
 fn ensure_inputs_finite(pose: &Pose2, second: &Vector2<f64>, what: &str) -> Result<()> {
@@ -124,6 +134,10 @@ impl MeasurementModel for RangeBearing {
     /// A range must be positive: a range-bearing sensor measures a distance, and at zero
     /// range the bearing (and the inverse model's Jacobian) is undefined. Bearings are
     /// angles and are wrapped, so none is out of range.
+    /// In the sensor's frame: the measurement itself.
+    fn range_and_bearing(&self, pose: &Pose2, landmark: &Point2) -> Option<(f64, f64)> {
+        self.predict(pose, landmark).ok().map(|z| (z[0], z[1]))
+    }
     fn check_measurement(&self, z: &Vector2<f64>) -> Result<()> {
         if z[0] > 0.0 {
             Ok(())
@@ -357,6 +371,9 @@ impl MeasurementModel for MeasurementModelKind {
     }
     fn check_measurement(&self, z: &Vector2<f64>) -> Result<()> {
         self.as_model().check_measurement(z)
+    }
+    fn range_and_bearing(&self, pose: &Pose2, landmark: &Point2) -> Option<(f64, f64)> {
+        self.as_model().range_and_bearing(pose, landmark)
     }
 }
 

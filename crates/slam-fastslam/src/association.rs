@@ -3,7 +3,7 @@
 
 use nalgebra::Matrix3;
 use slam_assoc::{Association, AssociationProblem, Associator, Candidate, SharedPoseTerm};
-use slam_core::{MeasurementModel, Observation, Pose2, symmetrize};
+use slam_core::{Observation, Pose2, symmetrize};
 
 use crate::config::CandidateSearch;
 use crate::error::Result;
@@ -93,7 +93,7 @@ impl FastSlam {
         let problem = AssociationProblem {
             observations,
             candidates: &set.candidates,
-            model: &self.measurement,
+            model: self.measurement.as_ref(),
             joint: Some(&set.joint),
         };
         let associations = associator.associate(&problem)?;

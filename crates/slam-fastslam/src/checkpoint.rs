@@ -109,10 +109,17 @@ impl Checkpoint for FastSlam {
                 next_key: p.next_key,
             })
             .collect();
+        let (motion, measurement) = self.model_kinds.ok_or_else(|| {
+            malformed_state(
+                "models",
+                "a filter built from model objects (FastSlam::new) cannot be saved; build it with FastSlam::for_log"
+                    .into(),
+            )
+        })?;
         Ok(FastSlamCheckpoint {
             config: self.config,
-            motion: self.motion,
-            measurement: self.measurement,
+            motion,
+            measurement,
             associator: strategy_name(&self.associator),
             landmark_nodes: landmarks.finish(),
             cell_nodes: cells.finish(),
@@ -164,8 +171,9 @@ impl Checkpoint for FastSlam {
         Ok(FastSlam {
             last_decisions: Vec::new(),
             config: saved.config,
-            motion: saved.motion,
-            measurement: saved.measurement,
+            motion: Box::new(saved.motion),
+            measurement: Box::new(saved.measurement),
+            model_kinds: Some((saved.motion, saved.measurement)),
             associator,
             particles,
             step_index: saved.step_index,

@@ -2,7 +2,7 @@
 //! landmark predicted inside the sensor's range and field of view that is not observed loses
 //! existence evidence, and a landmark whose evidence falls too low leaves the particle's map.
 
-use slam_core::{MeasurementModel, MeasurementModelKind, Point2, Pose2, wrap_angle};
+use slam_core::{Point2, Pose2, wrap_angle};
 
 use crate::config::{CandidateSearch, ExistenceModel};
 use crate::filter::FastSlam;
@@ -52,15 +52,8 @@ impl FastSlam {
     /// Whether a landmark at `l` is inside the sensor's range and field of view from `pose`,
     /// in the sensor's own frame (range-bearing sensors may be mounted off the robot origin).
     fn in_view(&self, pose: &Pose2, l: &Point2, e: &ExistenceModel) -> bool {
-        let (range, bearing) = match &self.measurement {
-            MeasurementModelKind::RangeBearing(rb) => match rb.predict(pose, l) {
-                Ok(z) => (z[0], z[1]),
-                Err(_) => return false,
-            },
-            _ => {
-                let local = pose.transform_to(l);
-                (local.coords.norm(), local.y.atan2(local.x))
-            }
+        let Some((range, bearing)) = self.measurement.range_and_bearing(pose, l) else {
+            return false;
         };
         range <= e.max_range && wrap_angle(bearing).abs() <= e.half_fov
     }

@@ -61,8 +61,11 @@ use crate::tree::{PersistentMap, node_bytes};
 /// The FastSLAM filter.
 pub struct FastSlam {
     pub(crate) config: FastSlamConfig,
-    pub(crate) motion: MotionModelKind,
-    pub(crate) measurement: MeasurementModelKind,
+    pub(crate) motion: Box<dyn MotionModel>,
+    pub(crate) measurement: Box<dyn MeasurementModel>,
+    /// The models as data, when the filter was built from them ([`FastSlam::for_log`]):
+    /// what a checkpoint saves (model objects are code and cannot be written).
+    pub(crate) model_kinds: Option<(MotionModelKind, MeasurementModelKind)>,
     pub(crate) associator: AssociatorFactory,
     pub(crate) particles: Vec<Particle>,
     pub(crate) step_index: u64,
@@ -112,11 +115,13 @@ fn for_each_particle<T: Send>(
 
 impl FastSlam {
     /// A filter with every particle at `initial_pose` (sampled from `initial_covariance`
-    /// when it is not zero).
+    /// when it is not zero), with any motion and measurement model, the crate's or a
+    /// user-written one: the filter uses them only through their traits. A filter built
+    /// this way cannot be saved ([`slam_core::Checkpoint`]); [`FastSlam::for_log`] can.
     pub fn new(
         config: FastSlamConfig,
-        motion: MotionModelKind,
-        measurement: MeasurementModelKind,
+        motion: Box<dyn MotionModel>,
+        measurement: Box<dyn MeasurementModel>,
         initial_pose: Pose2,
         initial_covariance: Matrix3<f64>,
         start_time: f64,
@@ -149,6 +154,7 @@ impl FastSlam {
             config,
             motion,
             measurement,
+            model_kinds: None,
             associator,
             particles,
             step_index: 0,
@@ -164,17 +170,20 @@ impl FastSlam {
         })
     }
 
-    /// A filter for `log`: its models, start pose and start time.
+    /// A filter for `log`: its models (as data, so the filter can be saved), start pose and
+    /// start time.
     pub fn for_log(log: &Log, config: FastSlamConfig, associator: AssociatorFactory) -> Result<Self> {
-        Self::new(
+        let mut filter = Self::new(
             config,
-            log.motion,
-            log.measurement,
+            Box::new(log.motion),
+            Box::new(log.measurement),
             log.initial_pose,
             log.initial_covariance,
             log.start_time,
             associator,
-        )
+        )?;
+        filter.model_kinds = Some((log.motion, log.measurement));
+        Ok(filter)
     }
 
     /// The particles.
@@ -313,7 +322,7 @@ impl FastSlam {
                             &self.measurement.noise(),
                         )?),
                         _ => match plan.landmark(old, key, paired.map(|p| p.filter)) {
-                            Some(lm) => Some(updated_landmark(&self.measurement, &pose, key, &lm, &o.z)?),
+                            Some(lm) => Some(updated_landmark(self.measurement.as_ref(), &pose, key, &lm, &o.z)?),
                             None => None,
                         },
                     };
@@ -334,7 +343,7 @@ impl FastSlam {
                     };
                     let existence = self.config.existence.map_or(1, |e| e.initial);
                     plan.writes
-                        .push((key, initial_landmark(&self.measurement, &pose, o, existence)?));
+                        .push((key, initial_landmark(self.measurement.as_ref(), &pose, o, existence)?));
                     plan.seen.push(key);
                     plan.decisions.push(slam_core::Decision::New(key as usize));
                 }
@@ -424,7 +433,7 @@ impl FastSlam {
     fn plan_and_apply(&mut self, step: &Step) -> Result<()> {
         let noise = step
             .control
-            .map(|c| ControlNoise::new(self.motion.as_model(), &c))
+            .map(|c| ControlNoise::new(self.motion.as_ref(), &c))
             .transpose()?;
         let mut plans = std::mem::take(&mut self.plans);
         plans.resize_with(self.particles.len(), ParticlePlan::default);
@@ -466,7 +475,7 @@ impl OnlineSlam for FastSlam {
 
     /// One step for every particle in parallel; on any error the filter is unchanged.
     fn step(&mut self, step: &Step) -> Result<()> {
-        step.validate_with(&self.motion, &self.measurement, self.last_time)?;
+        step.validate_with(self.motion.as_ref(), self.measurement.as_ref(), self.last_time)?;
         self.plan_and_apply(step)?;
         let mut log_w: Vec<f64> = self.particles.iter().map(|p| p.log_weight).collect();
         normalize_log_weights(&mut log_w);

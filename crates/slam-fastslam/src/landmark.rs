@@ -4,7 +4,7 @@
 
 use nalgebra::{Matrix2, Vector2};
 use serde::{Deserialize, Serialize};
-use slam_core::{LandmarkId, MeasurementModel, MeasurementModelKind, Observation, Point2, Pose2, symmetrize};
+use slam_core::{LandmarkId, MeasurementModel, Observation, Point2, Pose2, symmetrize};
 
 use crate::error::{FastSlamError, Result};
 
@@ -39,7 +39,7 @@ pub(crate) fn log_normal2(nu: &Vector2<f64>, s: &Matrix2<f64>) -> Result<f64> {
 /// `(I - K H) Sigma (I - K H)^T + K Q K^T` (Bucy & Joseph 1968); its existence count goes up
 /// by one.
 pub(crate) fn updated_landmark(
-    measurement: &MeasurementModelKind,
+    measurement: &dyn MeasurementModel,
     pose: &Pose2,
     key: u64,
     lm: &LandmarkFilter,
@@ -81,7 +81,7 @@ pub(crate) fn kalman_update(
 /// A landmark initialised from the inverse measurement model at `pose`: mean `g(x, z)`,
 /// covariance `G_z Q G_z^T`, existence count `existence`.
 pub(crate) fn initial_landmark(
-    measurement: &MeasurementModelKind,
+    measurement: &dyn MeasurementModel,
     pose: &Pose2,
     o: &Observation,
     existence: i32,

@@ -6,7 +6,7 @@
 use nalgebra::{Matrix2x3, Matrix3, Vector3};
 use rand_chacha::ChaCha8Rng;
 use slam_assoc::Association;
-use slam_core::{MeasurementModel, Observation, Pose2, symmetrize};
+use slam_core::{Observation, Pose2, symmetrize};
 
 use crate::error::Result;
 use crate::filter::FastSlam;
