@@ -50,7 +50,7 @@ pub use data::{
 pub use error::{CoreError, Result};
 pub use gaussian::{Gaussian, symmetrize};
 pub use measurement::{
-    InverseMeasurement, MeasurementLinearization, MeasurementModel, MeasurementModelKind, RangeBearing,
+    FieldOfView, InverseMeasurement, MeasurementLinearization, MeasurementModel, MeasurementModelKind, RangeBearing,
     RobotFrameOffset, WorldOffset,
 };
 pub use motion::{

@@ -84,6 +84,41 @@ pub trait MeasurementModel: std::fmt::Debug + Send + Sync {
     }
 }
 
+/// The part of the world a sensor sees: landmarks within `max_range` of it and within
+/// `half_angle` of its axis, measured in the sensor's own frame
+/// ([`MeasurementModel::range_and_bearing`], so a sensor mounted off the robot origin is
+/// judged where it is). One type for every back end's "is this landmark in view?": the
+/// EKF's landmark-candidate tracking and FastSLAM's negative evidence.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FieldOfView {
+    /// Largest range at which a landmark is seen, metres.
+    pub max_range: f64,
+    /// Half the field of view, radians (pi for all around).
+    pub half_angle: f64,
+}
+
+impl FieldOfView {
+    /// Whether `model`'s sensor at `pose` has `landmark` in view.
+    pub fn contains(&self, model: &dyn MeasurementModel, pose: &Pose2, landmark: &Point2) -> bool {
+        model
+            .range_and_bearing(pose, landmark)
+            .is_some_and(|(range, bearing)| range <= self.max_range && wrap_angle(bearing).abs() <= self.half_angle)
+    }
+
+    /// Check the parameters: a finite, positive range and a half-angle in `[0, pi]`.
+    pub fn validate(&self) -> Result<()> {
+        ensure_positive("max_range", self.max_range)?;
+        if !(0.0..=std::f64::consts::PI).contains(&self.half_angle) {
+            return Err(CoreError::InvalidParameter {
+                name: "half_angle",
+                value: self.half_angle,
+                reason: "a field of view's half-angle is in [0, pi]",
+            });
+        }
+        Ok(())
+    }
+}
+
 fn ensure_inputs_finite(pose: &Pose2, second: &Vector2<f64>, what: &str) -> Result<()> {
     ensure_finite("pose", [pose.x, pose.y, pose.theta].iter())?;
     ensure_finite(what, second.iter())

@@ -2,18 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 use slam_assoc::CandidatePolicy;
-use slam_core::Pose2;
-
-/// The part of the world the sensor sees from a pose: landmarks closer than `max_range`
-/// and within `half_angle` of the heading. Used by landmark candidate tracking to count a
-/// landmark as missed.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct ViewRegion {
-    /// Largest range at which a landmark is seen, metres.
-    pub max_range: f64,
-    /// Half the field of view, radians (pi for all around).
-    pub half_angle: f64,
-}
+use slam_core::{FieldOfView, Pose2};
 
 /// What the filter estimates: both pose and map (SLAM), or one of them with the other
 /// known. The same filter handles all three: a known quantity simply has zero covariance
@@ -70,7 +59,7 @@ pub struct EkfConfig {
     /// Landmark candidates: new landmarks provisional until confirmed, dropped when missed.
     pub candidates: Option<CandidatePolicy>,
     /// The sensor's view, for counting misses (needed when `candidates` drops on misses).
-    pub view: Option<ViewRegion>,
+    pub view: Option<FieldOfView>,
     /// Batched or sequential update.
     pub update: UpdateMode,
     /// Where the Jacobians are evaluated.

@@ -30,7 +30,7 @@ mod predict;
 mod update;
 
 pub use checkpoint::{CovarianceRecord, EkfCheckpoint};
-pub use config::{EkfConfig, Linearization, Mode, UpdateMode, ViewRegion};
+pub use config::{EkfConfig, Linearization, Mode, UpdateMode};
 pub use covariance::Covariance;
 pub use error::{EkfError, Result};
 pub use filter::{EkfSlam, EkfState, LandmarkSlot, ObservationOutcome, PreparedStep, UpdateReport};

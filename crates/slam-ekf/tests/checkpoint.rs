@@ -8,7 +8,7 @@ use std::path::PathBuf;
 
 use slam_assoc::{CandidatePolicy, by_name};
 use slam_core::{Checkpoint, Log, OnlineSlam, Pose2};
-use slam_ekf::{EkfConfig, EkfError, EkfSlam, ViewRegion};
+use slam_ekf::{EkfConfig, EkfError, EkfSlam};
 use slam_sim::test_support::{
     BadSteps, assert_rejected_steps_leave_the_state, estimate_bits_with_covariance, loop_log,
 };
@@ -86,7 +86,7 @@ fn a_resumed_run_is_bit_identical_with_candidates_and_covariance_growth() {
             window: 20,
             drop_after_misses: Some(30),
         }),
-        view: Some(ViewRegion {
+        view: Some(slam_core::FieldOfView {
             max_range: 20.0,
             half_angle: std::f64::consts::PI,
         }),

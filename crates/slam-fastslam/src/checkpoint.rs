@@ -85,7 +85,7 @@ impl Checkpoint for FastSlam {
     type Resources = AssociatorFactory;
     /// 2: the trees are 8-ary (base-8 digits in the node tables) and particles carry the
     /// 2.0 pose covariance; files of version 1 are refused.
-    const STATE_VERSION: u32 = 2;
+    const STATE_VERSION: u32 = 3;
     const BACKENDS: &'static [&'static str] = &["fastslam1", "fastslam2"];
 
     fn steps_done(&self) -> u64 {

@@ -2,6 +2,7 @@
 //! landmarks are searched, negative evidence and the weight floor.
 
 use serde::{Deserialize, Serialize};
+use slam_core::FieldOfView;
 
 use crate::error::{FastSlamError, Result};
 use crate::resample::Resampling;
@@ -76,10 +77,9 @@ impl CandidateSearch {
 /// observed loses one count; one that is observed gains one; it is removed below `remove_below`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ExistenceModel {
-    /// Sensor range, metres.
-    pub max_range: f64,
-    /// Half-angle of the field of view, radians (pi for all around).
-    pub half_fov: f64,
+    /// Where the sensor sees.
+    #[serde(flatten)]
+    pub view: FieldOfView,
     /// Count of a new landmark.
     pub initial: i32,
     /// Removal threshold.
@@ -151,10 +151,8 @@ impl FastSlamConfig {
                 return bad("cell_size", cell_size, "must be finite and > 0");
             }
         }
-        if let Some(e) = self.existence
-            && !(e.max_range.is_finite() && e.max_range > 0.0)
-        {
-            return bad("max_range", e.max_range, "must be finite and > 0");
+        if let Some(e) = self.existence {
+            e.view.validate()?;
         }
         Ok(())
     }

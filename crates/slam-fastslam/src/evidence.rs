@@ -2,7 +2,7 @@
 //! landmark predicted inside the sensor's range and field of view that is not observed loses
 //! existence evidence, and a landmark whose evidence falls too low leaves the particle's map.
 
-use slam_core::{Point2, Pose2, wrap_angle};
+use slam_core::{Point2, Pose2};
 
 use crate::config::{CandidateSearch, ExistenceModel};
 use crate::filter::FastSlam;
@@ -17,7 +17,13 @@ impl FastSlam {
         let in_view: Vec<u64> = match self.config.candidates {
             CandidateSearch::Spatial { cell_size, .. } => {
                 let mut keys = Vec::new();
-                query_cells(&particle.cells, &pose.position(), e.max_range, cell_size, &mut keys);
+                query_cells(
+                    &particle.cells,
+                    &pose.position(),
+                    e.view.max_range,
+                    cell_size,
+                    &mut keys,
+                );
                 keys
             }
             CandidateSearch::ById => particle.landmarks.iter().map(|(k, _)| k).collect(),
@@ -52,9 +58,6 @@ impl FastSlam {
     /// Whether a landmark at `l` is inside the sensor's range and field of view from `pose`,
     /// in the sensor's own frame (range-bearing sensors may be mounted off the robot origin).
     fn in_view(&self, pose: &Pose2, l: &Point2, e: &ExistenceModel) -> bool {
-        let Some((range, bearing)) = self.measurement.range_and_bearing(pose, l) else {
-            return false;
-        };
-        range <= e.max_range && wrap_angle(bearing).abs() <= e.half_fov
+        e.view.contains(self.measurement.as_ref(), pose, l)
     }
 }

@@ -104,8 +104,10 @@ fn fastslam1_with_sampled_association_and_negative_evidence_resumes_bit_identica
     let mut config = spatial(FastSlamConfig::new(Variant::V1, 20, 5));
     config.resampling = Resampling::Residual;
     config.existence = Some(ExistenceModel {
-        max_range: 20.0,
-        half_fov: std::f64::consts::PI,
+        view: slam_core::FieldOfView {
+            max_range: 20.0,
+            half_angle: std::f64::consts::PI,
+        },
         initial: 1,
         remove_below: -3,
     });

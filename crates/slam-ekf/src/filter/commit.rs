@@ -92,10 +92,7 @@ impl EkfSlam {
         let pose = self.pose();
         let in_view: Vec<usize> = match self.config.view.filter(|_| sensed) {
             Some(view) => (0..self.state.landmarks.len())
-                .filter(|&s| {
-                    let q = pose.transform_to(&self.landmark_point(s));
-                    q.coords.norm() <= view.max_range && q.y.atan2(q.x).abs() <= view.half_angle
-                })
+                .filter(|&s| view.contains(self.measurement.as_ref(), &pose, &self.landmark_point(s)))
                 .map(|s| self.state.landmarks[s].key)
                 .collect(),
             None => Vec::new(),
