@@ -1,11 +1,12 @@
-//! User-written models through the model seams: the EKF and FastSLAM 1.0/2.0 take any
-//! `MotionModel` and `MeasurementModel` object (`EkfSlam::new`, `FastSlam::new`) and use
-//! it only through its trait.
+//! User-written models through the model seams: every back end takes any `MotionModel` and
+//! `MeasurementModel` object (`EkfSlam::new`, `FastSlam::new`, `GraphSlam::new`,
+//! `EkfAssociatedGraph::new`) and uses it only through its trait (the graph through
+//! `SensorFactor`).
 //!
 //! - Wrappers that delegate to the crate's models give bit-identical estimates to the same
 //!   back ends built from the log's model data (`for_log`): nothing matches on model kinds.
 //! - A sensor the crates do not have, a line stereo camera measuring the image coordinate
-//!   and the disparity of a landmark, runs in all three on a log simulated with it, and beats
+//!   and the disparity of a landmark, runs in all five on a log simulated with it, and beats
 //!   dead reckoning.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -236,6 +237,31 @@ fn wrapped_models_give_the_estimates_of_the_models_as_data() {
         .unwrap();
         assert_eq!(run_log(&mut fastslam, &log).unwrap(), by_data, "{variant:?}");
     }
+    // The graph observes a model object through the generic `SensorFactor`, not its
+    // dedicated range-bearing factor: the same optimum, to round-off.
+    let config = slam::graph::online::GraphSlamConfig::default();
+    let by_data = run_log(
+        &mut slam::graph::online::GraphSlam::for_log(&log, by_name("known", 0).unwrap(), config).unwrap(),
+        &log,
+    )
+    .unwrap();
+    let mut graph = slam::graph::online::GraphSlam::new(
+        Box::new(MyVelocity(motion)),
+        std::sync::Arc::new(MyRangeBearing(sensor)),
+        by_name("known", 0).unwrap(),
+        (start, covariance, time),
+        config,
+    )
+    .unwrap();
+    let by_objects = run_log(&mut graph, &log).unwrap();
+    assert_eq!(by_objects.poses.len(), by_data.poses.len());
+    let worst = by_objects
+        .poses
+        .iter()
+        .zip(&by_data.poses)
+        .map(|(a, b)| (a.pose.position() - b.pose.position()).norm())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-9, "graph: poses differ by up to {worst} m");
 }
 
 #[test]
@@ -302,7 +328,7 @@ fn stereo_log(camera: &LineStereo) -> Log {
 }
 
 #[test]
-fn a_user_written_stereo_sensor_runs_in_the_ekf_and_both_fastslams() {
+fn a_user_written_stereo_sensor_runs_in_all_five_back_ends() {
     // A wide rig: 35 px of disparity at 10 m, so one pixel of noise is 0.3 m of depth there.
     let camera = LineStereo {
         focal: 700.0,
@@ -342,6 +368,38 @@ fn a_user_written_stereo_sensor_runs_in_the_ekf_and_both_fastslams() {
         .unwrap();
         results.push((name, slam::sim::evaluate(&log, &run_log(&mut fastslam, &log).unwrap())));
     }
+    let graph_config = slam::graph::online::GraphSlamConfig::default();
+    let mut graph = slam::graph::online::GraphSlam::new(
+        Box::new(log.motion),
+        std::sync::Arc::new(camera),
+        by_name("known", 0).unwrap(),
+        (start, covariance, time),
+        graph_config,
+    )
+    .unwrap();
+    results.push(("graph", slam::sim::evaluate(&log, &run_log(&mut graph, &log).unwrap())));
+    let filter = EkfSlam::new(
+        Box::new(log.motion),
+        Box::new(camera),
+        by_name("known", 0).unwrap(),
+        start,
+        covariance,
+        time,
+        EkfConfig::default(),
+    )
+    .unwrap();
+    let mut smoothed = slam::smoothing::EkfAssociatedGraph::new(
+        filter,
+        Box::new(log.motion),
+        std::sync::Arc::new(camera),
+        (start, covariance, time),
+        graph_config,
+    )
+    .unwrap();
+    results.push((
+        "ekf-graph",
+        slam::sim::evaluate(&log, &run_log(&mut smoothed, &log).unwrap()),
+    ));
     for (name, metrics) in &results {
         let ate = metrics.ate_rmse.unwrap();
         println!(

@@ -69,6 +69,7 @@ pub mod variable;
 pub use consistency::ConsistencyParams;
 pub use error::{GraphError, Result};
 pub use factor::{CustomFactor, Factor, FactorModel, Linearization, Measurement, Vars};
+pub use factors::sensor::SensorFactor;
 pub use gnc::{GncParams, GncResult, GncStart, GraduatedNonConvexity, InlierThreshold, Robustify, Surrogate};
 pub use graph::Graph;
 pub use incremental::{IncrementalParams, IncrementalSmoother, UpdateResult};

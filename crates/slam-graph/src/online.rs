@@ -90,8 +90,11 @@ struct NewLandmark {
 /// The graph-SLAM front end; see the module documentation.
 pub struct GraphSlam {
     config: GraphSlamConfig,
-    motion: MotionModelKind,
-    measurement: MeasurementModelKind,
+    motion: Box<dyn MotionModel>,
+    measurement: std::sync::Arc<dyn MeasurementModel>,
+    /// The models as data, when the front end was built from them ([`GraphSlam::for_log`]):
+    /// what a checkpoint saves, and which of the graph's dedicated landmark factors applies.
+    model_kinds: Option<(MotionModelKind, MeasurementModelKind)>,
     associator: Box<dyn Associator>,
     graph: Graph,
     values: Values,
@@ -142,51 +145,73 @@ fn invalid(name: &str, reason: impl Into<String>) -> GraphError {
 }
 
 impl GraphSlam {
-    /// A front end for `log`'s models, anchored at its initial pose by a prior with the
-    /// inverse of its initial covariance (or a tight 1e-9 variance when that is zero).
+    /// A front end for `log`'s models (as data, so it can be saved), anchored at its initial
+    /// pose by a prior with the inverse of its initial covariance (or a tight 1e-9 variance
+    /// when that is zero).
     pub fn for_log(log: &Log, associator: Box<dyn Associator>, config: GraphSlamConfig) -> Result<Self> {
-        log.motion
-            .validate()
-            .map_err(|source| core_error("motion model", source))?;
-        log.measurement
+        let mut front_end = Self::new(
+            Box::new(log.motion),
+            std::sync::Arc::new(log.measurement),
+            associator,
+            (log.initial_pose, log.initial_covariance, log.start_time),
+            config,
+        )?;
+        front_end.model_kinds = Some((log.motion, log.measurement));
+        Ok(front_end)
+    }
+
+    /// A front end with any motion and measurement model, the crate's or a user-written
+    /// one, starting at `(pose, covariance, time)`: it uses the models only through their
+    /// traits, and observes landmarks through [`crate::SensorFactor`]. It cannot be saved
+    /// ([`slam_core::Checkpoint`]); [`GraphSlam::for_log`] can.
+    pub fn new(
+        motion: Box<dyn MotionModel>,
+        measurement: std::sync::Arc<dyn MeasurementModel>,
+        associator: Box<dyn Associator>,
+        (initial_pose, initial_covariance, start_time): (Pose2, Matrix3<f64>, f64),
+        config: GraphSlamConfig,
+    ) -> Result<Self> {
+        motion.validate().map_err(|source| core_error("motion model", source))?;
+        measurement
             .validate()
             .map_err(|source| core_error("measurement model", source))?;
         let mut graph = Graph::new();
-        let prior_cov = log.initial_covariance + Matrix3::identity() * 1e-9;
+        let prior_cov = initial_covariance + Matrix3::identity() * 1e-9;
         let prior_info = prior_cov
             .try_inverse()
             .ok_or_else(|| invalid("initial covariance", "not invertible"))?;
         graph.add_factor(Factor::pose_prior(
             PoseKey(0),
-            log.initial_pose,
+            initial_pose,
             Information::pose(&slam_core::symmetrize(&prior_info), "initial pose prior")?,
         )?);
         let mut values = Values::new();
-        values.insert(PoseKey(0), log.initial_pose);
+        values.insert(PoseKey(0), initial_pose);
         let smoothed = config
             .incremental
             .map(|params| Smoothed::start(params, graph.factors().to_vec(), values.clone()))
             .transpose()?;
         Ok(Self {
             config,
-            motion: log.motion,
-            measurement: log.measurement,
+            motion,
+            measurement,
+            model_kinds: None,
             associator,
             graph,
             values,
-            times: vec![log.start_time],
+            times: vec![start_time],
             waypoints: vec![Waypoint {
-                time: log.start_time,
+                time: start_time,
                 key: PoseKey(0),
                 offset: Pending::none(),
             }],
             pending: None,
             motions: Vec::new(),
             landmarks: Vec::new(),
-            chain: ChainPose::start(log.initial_pose),
-            solved_at: ChainPose::start(log.initial_pose),
+            chain: ChainPose::start(initial_pose),
+            solved_at: ChainPose::start(initial_pose),
             steps_since_solve: 0,
-            last_time: log.start_time,
+            last_time: start_time,
             steps: 0,
             solved: Mutex::new(None),
             smoothed,
@@ -257,7 +282,7 @@ impl GraphSlam {
     /// Everything one step adds, computed without touching the graph, so that a step that
     /// fails changes nothing.
     fn plan(&mut self, step: &Step) -> Result<Plan> {
-        step.validate_with(&self.motion, &self.measurement, self.last_time)
+        step.validate_with(self.motion.as_ref(), self.measurement.as_ref(), self.last_time)
             .map_err(|source| core_error("step", source))?;
         let keyframe = self.current_key();
         let mut plan = Plan {
@@ -316,7 +341,7 @@ impl GraphSlam {
         let problem = AssociationProblem {
             observations: &step.observations,
             candidates: &candidates,
-            model: &self.measurement,
+            model: self.measurement.as_ref(),
             joint: Some(&joint),
         };
         let decisions = self.associator.associate(&problem)?;

@@ -12,6 +12,7 @@ pub(crate) mod prior2;
 pub(crate) mod prior3;
 pub(crate) mod range_bearing;
 pub(crate) mod range_bearing_elevation;
+pub(crate) mod sensor;
 
 /// g2o's SE(3) error of a pose `E`, `e = (t(E), q(E).xyz)` with the quaternion taken with
 /// `w >= 0`, and `D = d e(E Exp(xi)) / d xi` at zero: `[[R_E, 0], [0, (w I + [v]x) / 2]]`,

@@ -9,14 +9,25 @@ use super::joint::{CandidateTerms, RelativeInnovation};
 use super::{Gating, GraphSlam, invalid};
 use crate::error::Result;
 use crate::factor::Factor;
+use crate::factors::sensor::SensorFactor;
 use crate::key::{PointKey, PoseKey};
 use crate::noise::Information;
 
 impl GraphSlam {
     /// The landmark factor of one observation from pose `pose` of landmark `point`.
     pub(super) fn landmark_factor(&self, pose: PoseKey, point: PointKey, z: &nalgebra::Vector2<f64>) -> Result<Factor> {
-        let factor = match &self.measurement {
-            MeasurementModelKind::RangeBearing(rb) => {
+        let factor = match self.model_kinds.map(|(_, m)| m) {
+            // A model given as an object: the generic factor of its trait.
+            None => {
+                let info = self
+                    .measurement
+                    .noise()
+                    .try_inverse()
+                    .ok_or_else(|| invalid("measurement noise", "not invertible"))?;
+                let sensor = SensorFactor::new(self.measurement.clone(), pose, point, *z);
+                Factor::custom(std::sync::Arc::new(sensor), Information::point(&info, "sensor")?)?
+            }
+            Some(MeasurementModelKind::RangeBearing(rb)) => {
                 let q = self.measurement.noise();
                 let info = q
                     .try_inverse()
@@ -24,7 +35,7 @@ impl GraphSlam {
                 let info = Information::point(&info, "range-bearing")?;
                 Factor::range_bearing_from(pose, point, z[0], z[1], rb.sensor_offset, info)?
             }
-            MeasurementModelKind::RobotFrameOffset(_) => {
+            Some(MeasurementModelKind::RobotFrameOffset(_)) => {
                 let q = self.measurement.noise();
                 let info = q
                     .try_inverse()
@@ -36,12 +47,12 @@ impl GraphSlam {
                     Information::point(&info, "pose-point")?,
                 )?
             }
-            other => {
+            Some(other) => {
                 return Err(invalid(
                     "measurement model",
                     format!(
                         "the graph front end has no factor for `{}` measurements yet",
-                        MeasurementModel::name(other)
+                        MeasurementModel::name(&other)
                     ),
                 ));
             }

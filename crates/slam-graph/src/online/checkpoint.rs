@@ -105,10 +105,13 @@ impl Checkpoint for GraphSlam {
             .lock()
             .map_err(|_| state_error("the cached solution's lock is poisoned"))?
             .clone();
+        let (motion, measurement) = self.model_kinds.ok_or_else(|| {
+            state_error("a front end built from model objects (GraphSlam::new) cannot be saved; build it with GraphSlam::for_log")
+        })?;
         Ok(GraphSlamCheckpoint {
             config: self.config,
-            motion: self.motion,
-            measurement: self.measurement,
+            motion,
+            measurement,
             associator: self.associator.name().to_string(),
             associator_state: self.associator.state(),
             graph: self.graph.clone(),
@@ -143,8 +146,9 @@ impl Checkpoint for GraphSlam {
         };
         Ok(GraphSlam {
             config: saved.config,
-            motion: saved.motion,
-            measurement: saved.measurement,
+            motion: Box::new(saved.motion),
+            measurement: std::sync::Arc::new(saved.measurement),
+            model_kinds: Some((saved.motion, saved.measurement)),
             associator,
             graph: saved.graph,
             values: saved.values,
