@@ -139,23 +139,15 @@ fn a_kill_during_a_save_leaves_a_whole_state_file() {
     let dir = scratch("kill");
     let state = dir.join("state.json");
     let mut resumable = 0;
+    // The EKF on the city scenario (seed 1), then `extra`.
+    let city = |extra: &[&str]| -> Vec<String> {
+        let run = ["run", "--backend", "ekf", "--scenario", "city", "--seed", "1"];
+        run.iter().chain(extra).map(|s| s.to_string()).collect()
+    };
     for delay_ms in [150, 300, 450, 600, 750, 900, 1050, 1200] {
         let _ = std::fs::remove_file(&state);
         let mut child = Command::new(env!("CARGO_BIN_EXE_slam"))
-            .args([
-                "run",
-                "--backend",
-                "ekf",
-                "--scenario",
-                "city",
-                "--seed",
-                "1",
-                "--json",
-                "--save-state",
-                text(&state),
-                "--save-every",
-                "1",
-            ])
+            .args(city(&["--json", "--save-state", text(&state), "--save-every", "1"]))
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::null())
             .spawn()
@@ -166,19 +158,8 @@ fn a_kill_during_a_save_leaves_a_whole_state_file() {
         if !state.exists() {
             continue;
         }
-        let (ok, err) = slam(&[
-            "run",
-            "--backend",
-            "ekf",
-            "--scenario",
-            "city",
-            "--seed",
-            "1",
-            "--until",
-            "2",
-            "--resume",
-            text(&state),
-        ]);
+        let args = city(&["--until", "2", "--resume", text(&state)]);
+        let (ok, err) = slam(&args.iter().map(String::as_str).collect::<Vec<_>>());
         // Resuming on the first 2 s of the log: a state from later is refused as past the
         // end, which proves it was read whole; one from earlier runs.
         assert!(

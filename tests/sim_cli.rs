@@ -45,18 +45,14 @@ fn simulate_run_and_eval_agree() {
     let log_path = dir.join("loop.json");
     simulate_loop(&log_path);
     let out = dir.join("run");
-    let (ok, stdout, err) = slam(&[
-        "run",
-        "--backend",
-        "odometry",
-        "--scenario",
-        "loop",
-        "--seed",
-        "4",
-        "--out",
-        out.to_str().unwrap(),
-        "--json",
-    ]);
+    // `slam run --backend odometry --scenario loop --seed 4 [--until T] --out DIR --json`.
+    let dead_reckon = |until: Option<&str>, out: &std::path::Path| {
+        let mut args = vec!["run", "--backend", "odometry", "--scenario", "loop", "--seed", "4"];
+        args.extend(until.map(|t| ["--until", t]).into_iter().flatten());
+        args.extend(["--out", out.to_str().unwrap(), "--json"]);
+        slam(&args)
+    };
+    let (ok, stdout, err) = dead_reckon(None, &out);
     assert!(ok, "{err}");
     let run = last_json(&stdout);
     for key in [
@@ -84,20 +80,25 @@ fn simulate_run_and_eval_agree() {
     ] {
         assert!(out.join(file).is_file(), "{file} not written");
     }
+    // `slam eval --estimate DIR/estimate.json --truth LOG --json`.
+    let eval = |dir: &std::path::Path, truth: &std::path::Path| {
+        let estimate = dir.join("estimate.json");
+        slam(&[
+            "eval",
+            "--estimate",
+            estimate.to_str().unwrap(),
+            "--truth",
+            truth.to_str().unwrap(),
+            "--json",
+        ])
+    };
     // `eval` of the saved estimate against the simulated log gives the same metrics: the
     // simulated log is the one `run` used (same scenario and seed).
-    let (ok, stdout, err) = slam(&[
-        "eval",
-        "--estimate",
-        out.join("estimate.json").to_str().unwrap(),
-        "--truth",
-        log_path.to_str().unwrap(),
-        "--json",
-    ]);
+    let (ok, stdout, err) = eval(&out, &log_path);
     assert!(ok, "{err}");
-    let eval = last_json(&stdout);
-    assert_eq!(eval["ate_rmse"], run["ate_rmse"]);
-    assert_eq!(eval["nees_mean"], run["nees_mean"]);
+    let scored = last_json(&stdout);
+    assert_eq!(scored["ate_rmse"], run["ate_rmse"]);
+    assert_eq!(scored["nees_mean"], run["nees_mean"]);
     // Against another seed's log, or the same log cut short, `eval` refuses: the estimate
     // records the fingerprint of its input.
     let other = dir.join("loop-seed5.json");
@@ -111,36 +112,12 @@ fn simulate_run_and_eval_agree() {
         other.to_str().unwrap(),
     ]);
     assert!(ok, "{err}");
-    let (ok, _, err) = slam(&[
-        "eval",
-        "--estimate",
-        out.join("estimate.json").to_str().unwrap(),
-        "--truth",
-        other.to_str().unwrap(),
-    ]);
+    let (ok, _, err) = eval(&out, &other);
     assert!(!ok && err.contains("not the same input"), "{err}");
     let short = dir.join("short");
-    let (ok, _, err) = slam(&[
-        "run",
-        "--backend",
-        "odometry",
-        "--scenario",
-        "loop",
-        "--seed",
-        "4",
-        "--until",
-        "10",
-        "--out",
-        short.to_str().unwrap(),
-    ]);
+    let (ok, _, err) = dead_reckon(Some("10"), &short);
     assert!(ok, "{err}");
-    let (ok, _, err) = slam(&[
-        "eval",
-        "--estimate",
-        short.join("estimate.json").to_str().unwrap(),
-        "--truth",
-        log_path.to_str().unwrap(),
-    ]);
+    let (ok, _, err) = eval(&short, &log_path);
     assert!(
         !ok && err.contains("(100 steps,") && err.contains("(500 steps,"),
         "{err}"

@@ -344,17 +344,19 @@ fn a_user_written_stereo_sensor_runs_in_all_five_back_ends() {
     );
     let baseline = dead_reckoning.ate_rmse.unwrap();
     let (start, covariance, time) = (log.initial_pose, log.initial_covariance, log.start_time);
-    let mut ekf = EkfSlam::new(
-        Box::new(log.motion),
-        Box::new(camera),
-        by_name("known", 0).unwrap(),
-        start,
-        covariance,
-        time,
-        EkfConfig::default(),
-    )
-    .unwrap();
-    let mut results = vec![("ekf", slam::sim::evaluate(&log, &run_log(&mut ekf, &log).unwrap()))];
+    let ekf = || {
+        EkfSlam::new(
+            Box::new(log.motion),
+            Box::new(camera),
+            by_name("known", 0).unwrap(),
+            start,
+            covariance,
+            time,
+            EkfConfig::default(),
+        )
+        .unwrap()
+    };
+    let mut results = vec![("ekf", slam::sim::evaluate(&log, &run_log(&mut ekf(), &log).unwrap()))];
     for (name, variant) in [("fastslam1", Variant::V1), ("fastslam2", Variant::V2)] {
         let mut fastslam = FastSlam::new(
             FastSlamConfig::new(variant, 100, 11),
@@ -378,18 +380,8 @@ fn a_user_written_stereo_sensor_runs_in_all_five_back_ends() {
     )
     .unwrap();
     results.push(("graph", slam::sim::evaluate(&log, &run_log(&mut graph, &log).unwrap())));
-    let filter = EkfSlam::new(
-        Box::new(log.motion),
-        Box::new(camera),
-        by_name("known", 0).unwrap(),
-        start,
-        covariance,
-        time,
-        EkfConfig::default(),
-    )
-    .unwrap();
     let mut smoothed = slam::smoothing::EkfAssociatedGraph::new(
-        filter,
+        ekf(),
         Box::new(log.motion),
         std::sync::Arc::new(camera),
         (start, covariance, time),

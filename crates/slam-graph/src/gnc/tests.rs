@@ -115,19 +115,24 @@ fn square_laps(seed: u64) -> (Graph, Values) {
     (graph, values)
 }
 
-#[test]
-fn gnc_recovers_the_outlier_free_optimum_and_zeroes_the_outliers() {
-    let (graph, initial) = square_laps(3);
-    let reference = LevenbergMarquardt::default().optimize(&graph, initial.clone()).unwrap();
-    let injected = inject_outliers(
-        &graph,
+/// [`square_laps`] with half as many outlier loop closures as loop closures added.
+fn half_outliers(graph: &Graph) -> crate::outliers::InjectedOutliers {
+    inject_outliers(
+        graph,
         &OutlierParams {
             count: OutlierCount::FractionOfLoopClosures(0.5),
             max_translation: 5.0,
             seed: 11,
         },
     )
-    .unwrap();
+    .unwrap()
+}
+
+#[test]
+fn gnc_recovers_the_outlier_free_optimum_and_zeroes_the_outliers() {
+    let (graph, initial) = square_laps(3);
+    let reference = LevenbergMarquardt::default().optimize(&graph, initial.clone()).unwrap();
+    let injected = half_outliers(&graph);
     assert_eq!(injected.outliers.len(), 24);
     // Plain least squares is pulled far off by the outliers.
     let plain = LevenbergMarquardt::default()
@@ -176,15 +181,7 @@ fn gnc_recovers_the_outlier_free_optimum_and_zeroes_the_outliers() {
 #[test]
 fn the_outer_cap_ends_gnc_unconverged() {
     let (graph, initial) = square_laps(3);
-    let injected = inject_outliers(
-        &graph,
-        &OutlierParams {
-            count: OutlierCount::FractionOfLoopClosures(0.5),
-            max_translation: 5.0,
-            seed: 11,
-        },
-    )
-    .unwrap();
+    let injected = half_outliers(&graph);
     let run = |max_outer_iterations| {
         GraduatedNonConvexity::new(GncParams {
             start: GncStart::LeastSquares,
