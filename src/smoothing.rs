@@ -63,13 +63,13 @@ impl EkfAssociatedGraph {
 
     /// Both halves with any models, the crate's or a user-written one: the filter `ekf`
     /// as built by the caller ([`EkfSlam::new`]), and a graph with `motion` and
-    /// `measurement` (the filter's models, as objects) from `start` = (pose, covariance,
-    /// time), with known ids and `graph` ([`GraphSlam::new`]).
+    /// `measurement` (the filter's models, as objects) from `start`, with known ids and
+    /// `graph` ([`GraphSlam::new`]).
     pub fn new(
         ekf: EkfSlam,
         motion: Box<dyn slam_core::MotionModel>,
         measurement: std::sync::Arc<dyn slam_core::MeasurementModel>,
-        start: (slam_core::Pose2, nalgebra::Matrix3<f64>, f64),
+        start: slam_core::Start,
         graph: GraphSlamConfig,
     ) -> Result<Self, SmoothingError> {
         Ok(Self {

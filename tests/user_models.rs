@@ -202,7 +202,7 @@ fn wrapped_models_give_the_estimates_of_the_models_as_data() {
     else {
         panic!("the loop scenario uses the velocity model and range-bearing")
     };
-    let (start, covariance, time) = (log.initial_pose, log.initial_covariance, log.start_time);
+    let start = log.start();
     let by_data = run_log(
         &mut EkfSlam::for_log(&log, by_name("known", 0).unwrap(), EkfConfig::default()).unwrap(),
         &log,
@@ -213,8 +213,6 @@ fn wrapped_models_give_the_estimates_of_the_models_as_data() {
         Box::new(MyRangeBearing(sensor)),
         by_name("known", 0).unwrap(),
         start,
-        covariance,
-        time,
         EkfConfig::default(),
     )
     .unwrap();
@@ -226,13 +224,11 @@ fn wrapped_models_give_the_estimates_of_the_models_as_data() {
         )
         .unwrap();
         let mut fastslam = FastSlam::new(
-            fastslam_config(variant),
             Box::new(MyVelocity(motion)),
             Box::new(MyRangeBearing(sensor)),
-            start,
-            covariance,
-            time,
             known(),
+            start,
+            fastslam_config(variant),
         )
         .unwrap();
         assert_eq!(run_log(&mut fastslam, &log).unwrap(), by_data, "{variant:?}");
@@ -249,7 +245,7 @@ fn wrapped_models_give_the_estimates_of_the_models_as_data() {
         Box::new(MyVelocity(motion)),
         std::sync::Arc::new(MyRangeBearing(sensor)),
         by_name("known", 0).unwrap(),
-        (start, covariance, time),
+        start,
         config,
     )
     .unwrap();
@@ -343,15 +339,13 @@ fn a_user_written_stereo_sensor_runs_in_all_five_back_ends() {
         &run_log(&mut slam::sim::DeadReckoning::for_log(&log), &log).unwrap(),
     );
     let baseline = dead_reckoning.ate_rmse.unwrap();
-    let (start, covariance, time) = (log.initial_pose, log.initial_covariance, log.start_time);
+    let start = log.start();
     let ekf = || {
         EkfSlam::new(
             Box::new(log.motion),
             Box::new(camera),
             by_name("known", 0).unwrap(),
             start,
-            covariance,
-            time,
             EkfConfig::default(),
         )
         .unwrap()
@@ -359,13 +353,11 @@ fn a_user_written_stereo_sensor_runs_in_all_five_back_ends() {
     let mut results = vec![("ekf", slam::sim::evaluate(&log, &run_log(&mut ekf(), &log).unwrap()))];
     for (name, variant) in [("fastslam1", Variant::V1), ("fastslam2", Variant::V2)] {
         let mut fastslam = FastSlam::new(
-            FastSlamConfig::new(variant, 100, 11),
             Box::new(log.motion),
             Box::new(camera),
-            start,
-            covariance,
-            time,
             known(),
+            start,
+            FastSlamConfig::new(variant, 100, 11),
         )
         .unwrap();
         results.push((name, slam::sim::evaluate(&log, &run_log(&mut fastslam, &log).unwrap())));
@@ -375,7 +367,7 @@ fn a_user_written_stereo_sensor_runs_in_all_five_back_ends() {
         Box::new(log.motion),
         std::sync::Arc::new(camera),
         by_name("known", 0).unwrap(),
-        (start, covariance, time),
+        start,
         graph_config,
     )
     .unwrap();
@@ -384,7 +376,7 @@ fn a_user_written_stereo_sensor_runs_in_all_five_back_ends() {
         ekf(),
         Box::new(log.motion),
         std::sync::Arc::new(camera),
-        (start, covariance, time),
+        start,
         graph_config,
     )
     .unwrap();

@@ -225,6 +225,29 @@ pub struct Metadata {
     pub warnings: Vec<String>,
 }
 
+/// Where and when a run starts: the first pose, its covariance (zero when the pose is
+/// known exactly, the usual gauge) and its time. Every back end's `new` takes one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Start {
+    /// The first pose.
+    pub pose: Pose2,
+    /// Its covariance.
+    pub covariance: Matrix3<f64>,
+    /// Time of the first pose, seconds.
+    pub time: f64,
+}
+
+impl Start {
+    /// Exactly at `pose`, at time 0.
+    pub fn at(pose: Pose2) -> Self {
+        Self {
+            pose,
+            covariance: Matrix3::zeros(),
+            time: 0.0,
+        }
+    }
+}
+
 /// A complete run: the models and their noise, the start, the steps, and (optionally)
 /// ground truth. Every back end consumes a `Log`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -294,6 +317,15 @@ impl Estimate {
 }
 
 impl Log {
+    /// Where and when the log starts.
+    pub fn start(&self) -> Start {
+        Start {
+            pose: self.initial_pose,
+            covariance: self.initial_covariance,
+            time: self.start_time,
+        }
+    }
+
     /// Check the whole log before a back end consumes it: model parameters, a finite start,
     /// a symmetric positive semi-definite initial covariance, and for every step a finite,
     /// non-decreasing time, a control of the kind the motion model takes, and finite

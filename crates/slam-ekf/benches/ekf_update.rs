@@ -29,9 +29,10 @@ fn filter_with(n: usize) -> (EkfSlam, Step) {
         Box::new(VelocityMotion::new(0.5, 0.2).unwrap()),
         Box::new(sensor),
         Box::new(KnownIds),
-        Pose2::identity(),
-        Matrix3::from_diagonal(&nalgebra::Vector3::new(0.1, 0.1, 0.01)),
-        0.0,
+        slam_core::Start {
+            covariance: Matrix3::from_diagonal(&nalgebra::Vector3::new(0.1, 0.1, 0.01)),
+            ..slam_core::Start::at(Pose2::identity())
+        },
         EkfConfig {
             reserve_landmarks: n,
             ..EkfConfig::default()

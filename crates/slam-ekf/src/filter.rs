@@ -7,7 +7,7 @@ use slam_assoc::{Association, AssociationProblem, Associator, Candidate, Candida
 use slam_core::{
     Control, Decision, Estimate, EstimatedLandmark, EstimatedPose, InverseMeasurement, LandmarkId, LandmarkPosition,
     Log, MeasurementLinearization, MeasurementModel, MeasurementModelKind, MotionModel, MotionModelKind, OnlineSlam,
-    Point2, Pose2, Step,
+    Point2, Pose2, Start, Step,
 };
 
 use crate::config::{EkfConfig, Linearization, Mode};
@@ -91,17 +91,22 @@ struct StepPlan {
 }
 
 impl EkfSlam {
-    /// A filter starting at `initial_pose` with covariance `initial_covariance` (zero is
-    /// allowed: the start then defines the frame) at time `start_time`.
+    /// A filter with any motion and measurement model, the crate's or a user-written one,
+    /// starting at `start` (a zero covariance is allowed: the start then defines the
+    /// frame). It cannot be saved ([`slam_core::Checkpoint`]); [`EkfSlam::for_log`] can.
+    /// Every back end's `new` takes the same arguments in this order.
     pub fn new(
         motion: Box<dyn MotionModel>,
         measurement: Box<dyn MeasurementModel>,
         associator: Box<dyn Associator>,
-        initial_pose: Pose2,
-        initial_covariance: Matrix3<f64>,
-        start_time: f64,
+        start: Start,
         config: EkfConfig,
     ) -> Result<Self> {
+        let Start {
+            pose: initial_pose,
+            covariance: initial_covariance,
+            time: start_time,
+        } = start;
         motion.validate().map_err(at("motion model"))?;
         measurement.validate().map_err(at("measurement model"))?;
         check_definite(|| "measurement noise".into(), &measurement.noise())?;
@@ -157,9 +162,7 @@ impl EkfSlam {
             Box::new(log.motion),
             Box::new(log.measurement),
             associator,
-            log.initial_pose,
-            log.initial_covariance,
-            log.start_time,
+            log.start(),
             config,
         )?;
         filter.model_kinds = Some((log.motion, log.measurement));

@@ -121,9 +121,7 @@ fn rejected_steps_leave_the_state_unchanged() {
             broken: sensor_broken.clone(),
         }),
         Box::new(KnownIds),
-        Pose2::identity(),
-        nalgebra::Matrix3::zeros(),
-        0.0,
+        slam_core::Start::at(Pose2::identity()),
         EkfConfig::default(),
     )
     .unwrap();

@@ -153,9 +153,7 @@ fn files_of_another_version_or_strategy_are_refused() {
         Box::new(log.motion),
         Box::new(log.measurement),
         by_name("known", 0).unwrap(),
-        Pose2::identity(),
-        nalgebra::Matrix3::zeros(),
-        0.0,
+        slam_core::Start::at(Pose2::identity()),
         EkfConfig::default(),
     )
     .unwrap();

@@ -45,7 +45,7 @@ use rayon::prelude::*;
 use slam_assoc::Association;
 use slam_core::{
     ControlNoise, Estimate, EstimatedLandmark, EstimatedPose, LandmarkId, Log, MeasurementModel, MeasurementModelKind,
-    MotionModel, MotionModelKind, OnlineSlam, Pose2, Step, symmetrize,
+    MotionModel, MotionModelKind, OnlineSlam, Pose2, Start, Step, symmetrize,
 };
 
 use crate::config::{CandidateSearch, FastSlamConfig, Variant};
@@ -118,15 +118,19 @@ impl FastSlam {
     /// when it is not zero), with any motion and measurement model, the crate's or a
     /// user-written one: the filter uses them only through their traits. A filter built
     /// this way cannot be saved ([`slam_core::Checkpoint`]); [`FastSlam::for_log`] can.
+    /// The arguments are those of every back end's `new`, in the same order.
     pub fn new(
-        config: FastSlamConfig,
         motion: Box<dyn MotionModel>,
         measurement: Box<dyn MeasurementModel>,
-        initial_pose: Pose2,
-        initial_covariance: Matrix3<f64>,
-        start_time: f64,
         associator: AssociatorFactory,
+        start: Start,
+        config: FastSlamConfig,
     ) -> Result<Self> {
+        let Start {
+            pose: initial_pose,
+            covariance: initial_covariance,
+            time: start_time,
+        } = start;
         config.validate()?;
         motion.validate()?;
         measurement.validate()?;
@@ -174,13 +178,11 @@ impl FastSlam {
     /// start time.
     pub fn for_log(log: &Log, config: FastSlamConfig, associator: AssociatorFactory) -> Result<Self> {
         let mut filter = Self::new(
-            config,
             Box::new(log.motion),
             Box::new(log.measurement),
-            log.initial_pose,
-            log.initial_covariance,
-            log.start_time,
             associator,
+            log.start(),
+            config,
         )?;
         filter.model_kinds = Some((log.motion, log.measurement));
         Ok(filter)

@@ -33,7 +33,7 @@ use serde::{Deserialize, Serialize};
 use slam_assoc::{Association, AssociationProblem, Associator};
 use slam_core::{
     Estimate, EstimatedLandmark, EstimatedPose, LandmarkId, Log, MeasurementModel, MeasurementModelKind, MotionModel,
-    MotionModelKind, OnlineSlam, Point2, Pose2, Step,
+    MotionModelKind, OnlineSlam, Point2, Pose2, Start, Step,
 };
 
 use crate::error::{GraphError, Result};
@@ -153,7 +153,7 @@ impl GraphSlam {
             Box::new(log.motion),
             std::sync::Arc::new(log.measurement),
             associator,
-            (log.initial_pose, log.initial_covariance, log.start_time),
+            log.start(),
             config,
         )?;
         front_end.model_kinds = Some((log.motion, log.measurement));
@@ -161,16 +161,22 @@ impl GraphSlam {
     }
 
     /// A front end with any motion and measurement model, the crate's or a user-written
-    /// one, starting at `(pose, covariance, time)`: it uses the models only through their
-    /// traits, and observes landmarks through [`crate::SensorFactor`]. It cannot be saved
-    /// ([`slam_core::Checkpoint`]); [`GraphSlam::for_log`] can.
+    /// one, starting at `start`: it uses the models only through their traits, and observes
+    /// landmarks through [`crate::SensorFactor`]. It cannot be saved
+    /// ([`slam_core::Checkpoint`]); [`GraphSlam::for_log`] can. The arguments are those of
+    /// every back end's `new`, in the same order.
     pub fn new(
         motion: Box<dyn MotionModel>,
         measurement: std::sync::Arc<dyn MeasurementModel>,
         associator: Box<dyn Associator>,
-        (initial_pose, initial_covariance, start_time): (Pose2, Matrix3<f64>, f64),
+        start: Start,
         config: GraphSlamConfig,
     ) -> Result<Self> {
+        let Start {
+            pose: initial_pose,
+            covariance: initial_covariance,
+            time: start_time,
+        } = start;
         motion.validate().map_err(|source| core_error("motion model", source))?;
         measurement
             .validate()
