@@ -124,3 +124,40 @@ fn eval_reports_the_file_and_line_of_malformed_json() {
     assert!(stderr.contains(&format!("{bad_estimate}:2: invalid JSON")), "{stderr}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// One odometry row with v = 1e200 (finite, but its motion noise overflows): every back
+/// end refuses the log, naming the step, and writes nothing.
+#[test]
+fn an_overflowing_control_is_refused_by_every_back_end_and_nothing_is_written() {
+    let dir = scratch("overflow");
+    let odometry = write(
+        &dir,
+        "odo.csv",
+        b"time,v,omega\n0.1,1,0\n0.2,1,0\n0.3,1e200,0\n0.4,1,0\n",
+    );
+    let observations = write(&dir, "obs.csv", b"time,range,bearing,id\n0.1,5,0.1,1\n0.4,4.7,0.1,1\n");
+    for backend in ["odometry", "ekf", "fastslam1", "fastslam2", "graph", "ekf-graph"] {
+        let out = dir.join(backend);
+        let stderr = fails(&[
+            "run",
+            "--backend",
+            backend,
+            "--odometry",
+            &odometry,
+            "--observations",
+            &observations,
+            "--motion",
+            "velocity:0.1,0.1",
+            "--sensor",
+            "range_bearing:0.1,0.1",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(
+            stderr.contains("step 2: motion noise of the control"),
+            "{backend}: {stderr}"
+        );
+        assert!(!out.exists(), "{backend} wrote {}", out.display());
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
