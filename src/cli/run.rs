@@ -75,7 +75,8 @@ pub struct Args {
     /// Continue the run a `--save-state` FILE was saved from, at the step after it, with the
     /// same --backend, input and --assoc: the result is bit-identical to the uninterrupted run.
     /// A file that is not a state file, is of another back end or version, is truncated or is
-    /// past the end of the log is refused with the reason.
+    /// past the end of the log is refused with the reason. With an unknown association, the
+    /// decision counts printed cover the resumed steps only.
     #[arg(long, value_name = "FILE", conflicts_with = "decisions")]
     pub resume: Option<PathBuf>,
     /// Print one JSON object with the metrics as the last line.
