@@ -18,7 +18,7 @@ use rand_distr::{Distribution, Normal};
 use slam::assoc::by_name;
 use slam::core::{
     Control, CoreError, InverseMeasurement, Log, MeasurementLinearization, MeasurementModel, MotionLinearization,
-    MotionModel, Point2, Pose2, RangeBearing, VelocityMotion, run_log,
+    MotionModel, Point2, Pose2, RangeBearing, Start, VelocityMotion, run_log,
 };
 use slam::ekf::{EkfConfig, EkfSlam};
 use slam::fastslam::{AssociatorFactory, FastSlam, FastSlamConfig, Variant};
@@ -401,4 +401,56 @@ fn a_user_written_stereo_sensor_runs_in_all_five_back_ends() {
         let bound = if *name == "fastslam2" { 1.5 } else { 0.5 };
         assert!(metrics.landmark_rmse.unwrap() < bound, "{name}: {metrics:?}");
     }
+}
+
+#[test]
+fn every_back_end_refuses_a_bad_start_naming_it() {
+    let log = loop_log();
+    let mut bad = log.start();
+    bad.covariance[(0, 0)] = -1.0;
+    let ekf = EkfSlam::new(
+        Box::new(log.motion),
+        Box::new(log.measurement),
+        by_name("known", 0).unwrap(),
+        bad,
+        EkfConfig::default(),
+    );
+    let fastslam = FastSlam::new(
+        Box::new(log.motion),
+        Box::new(log.measurement),
+        known(),
+        bad,
+        fastslam_config(Variant::V2),
+    );
+    let graph = slam::graph::online::GraphSlam::new(
+        Box::new(log.motion),
+        std::sync::Arc::new(log.measurement),
+        by_name("known", 0).unwrap(),
+        Start {
+            time: f64::NAN,
+            ..log.start()
+        },
+        slam::graph::online::GraphSlamConfig::default(),
+    );
+    let errors = [
+        ekf.err().map(|e| e.to_string()),
+        fastslam.err().map(|e| e.to_string()),
+        graph.err().map(|e| e.to_string()),
+    ];
+    assert!(
+        errors[0]
+            .as_deref()
+            .is_some_and(|e| e.contains("initial pose covariance")),
+        "{errors:?}"
+    );
+    assert!(
+        errors[1]
+            .as_deref()
+            .is_some_and(|e| e.contains("initial pose covariance")),
+        "{errors:?}"
+    );
+    assert!(
+        errors[2].as_deref().is_some_and(|e| e.contains("start time")),
+        "{errors:?}"
+    );
 }

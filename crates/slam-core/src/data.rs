@@ -246,6 +246,15 @@ impl Start {
             time: 0.0,
         }
     }
+
+    /// Check the start every back end's `new` is given: a finite pose and time, and a
+    /// finite, symmetric, positive semi-definite covariance (zero allowed: the start then
+    /// defines the frame).
+    pub fn validate(&self) -> Result<()> {
+        ensure_finite("initial pose", self.pose.to_vector().iter())?;
+        ensure_finite("start time", [self.time].iter())?;
+        check_initial_covariance(&self.covariance)
+    }
 }
 
 /// A complete run: the models and their noise, the start, the steps, and (optionally)
@@ -333,9 +342,7 @@ impl Log {
     pub fn validate(&self) -> Result<()> {
         self.motion.validate().map_err(|e| e.at("log motion model"))?;
         self.measurement.validate().map_err(|e| e.at("log measurement model"))?;
-        ensure_finite("initial pose", self.initial_pose.to_vector().iter())?;
-        ensure_finite("start time", [self.start_time].iter())?;
-        check_initial_covariance(&self.initial_covariance)?;
+        self.start().validate()?;
         let mut previous = self.start_time;
         for (i, step) in self.steps.iter().enumerate() {
             step.validate_with(&self.motion, &self.measurement, previous)

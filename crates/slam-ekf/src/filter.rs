@@ -14,7 +14,7 @@ use crate::config::{EkfConfig, Linearization, Mode};
 use crate::covariance::Covariance;
 use crate::error::{EkfError, Result, at};
 use crate::innovation::{LinearizedLandmark, PredictedBlocks};
-use crate::noise::{check_definite, check_semidefinite};
+use crate::noise::check_definite;
 use crate::predict::{PredictedPose, known, predict, unchanged};
 use crate::update::{SparseJacobian, UpdateScratch, augment};
 
@@ -110,13 +110,7 @@ impl EkfSlam {
         motion.validate().map_err(at("motion model"))?;
         measurement.validate().map_err(at("measurement model"))?;
         check_definite(|| "measurement noise".into(), &measurement.noise())?;
-        if !initial_pose.is_finite() || !start_time.is_finite() {
-            return Err(EkfError::Config("initial pose and start time must be finite".into()));
-        }
-        check_semidefinite(
-            || "initial pose covariance".into(),
-            &DMatrix::from_column_slice(3, 3, initial_covariance.as_slice()),
-        )?;
+        start.validate().map_err(at("start"))?;
         let tracker = config
             .candidates
             .map(CandidateTracker::new)

@@ -134,6 +134,7 @@ impl FastSlam {
         config.validate()?;
         motion.validate()?;
         measurement.validate()?;
+        start.validate()?;
         let mut rng = ChaCha8Rng::seed_from_u64(stream_seed(config.seed, u64::MAX, 0));
         let m = config.particles;
         let particles = (0..m)

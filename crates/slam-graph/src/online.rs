@@ -181,6 +181,7 @@ impl GraphSlam {
         measurement
             .validate()
             .map_err(|source| core_error("measurement model", source))?;
+        start.validate().map_err(|source| core_error("start", source))?;
         let mut graph = Graph::new();
         let prior_cov = initial_covariance + Matrix3::identity() * 1e-9;
         let prior_info = prior_cov
