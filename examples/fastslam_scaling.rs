@@ -136,7 +136,7 @@ fn run(
     }
     let strategy = slam::assoc::Strategy::parse(association)?;
     let factory: AssociatorFactory = Arc::new(move |seed| strategy.build(seed));
-    let mut filter = FastSlam::for_log(&log, config, factory)?;
+    let mut filter = FastSlam::for_log(&log, factory, config)?;
     let steps = log.steps.len();
     let tail_from = steps - steps / 10;
     let (mut all, mut tail) = (0.0, 0.0);

@@ -48,7 +48,7 @@ fn build(name: &str, log: &Log, p0: f64, seed: u64) -> Result<Box<dyn DynOnlineS
             config.new_landmark_likelihood = p0;
             config.candidates = CandidateSearch::SPATIAL;
             let factory: AssociatorFactory = Arc::new(move |_| Box::new(strategy.clone()));
-            Box::new(FastSlam::for_log(log, config, factory)?)
+            Box::new(FastSlam::for_log(log, factory, config)?)
         }
     })
 }

@@ -58,7 +58,7 @@ fn main() -> Result<(), BoxError> {
                         let mut config = FastSlamConfig::new(variant, particles, seed);
                         config.resample_threshold = threshold;
                         let factory: AssociatorFactory = Arc::new(|_| Box::new(slam::assoc::KnownIds));
-                        let mut filter = FastSlam::for_log(log, config, factory)?;
+                        let mut filter = FastSlam::for_log(log, factory, config)?;
                         let estimate = slam::core::run_log(&mut filter, log)?;
                         let e = evaluate(log, &estimate);
                         ates.push(e.ate_rmse.unwrap_or(f64::INFINITY));

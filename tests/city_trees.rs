@@ -26,7 +26,7 @@ fn fastslam_medians(log: &Log, variant: Variant) -> (f64, f64) {
     let (ates, maps): (Vec<f64>, Vec<f64>) = (0..10)
         .map(|seed| {
             let config = FastSlamConfig::new(variant, 100, seed);
-            let mut filter = FastSlam::for_log(log, config, known.clone()).unwrap();
+            let mut filter = FastSlam::for_log(log, known.clone(), config).unwrap();
             let e = evaluate(log, &run_log(&mut filter, log).unwrap());
             (e.ate_rmse.unwrap(), e.landmark_rmse.unwrap())
         })

@@ -19,7 +19,7 @@ fn median_ate(variant: Variant) -> f64 {
     let ates: Vec<f64> = (0..10)
         .map(|seed| {
             let log = Scenario::Loop.generate(seed).unwrap();
-            let mut f = FastSlam::for_log(&log, FastSlamConfig::new(variant, 100, seed), known.clone()).unwrap();
+            let mut f = FastSlam::for_log(&log, known.clone(), FastSlamConfig::new(variant, 100, seed)).unwrap();
             let est = run_log(&mut f, &log).unwrap();
             let eval = evaluate(&log, &est);
             assert_eq!(eval.landmarks, 8);

@@ -48,7 +48,7 @@ fn library(backend: &str, log: &Log) -> Estimate {
         let mut config = FastSlamConfig::new(variant, PARTICLES, SEED);
         config.candidates = CandidateSearch::for_strategy(strategy);
         let factory: AssociatorFactory = std::sync::Arc::new(move |seed| strategy.build(seed));
-        Box::new(FastSlam::for_log(log, config, factory).unwrap())
+        Box::new(FastSlam::for_log(log, factory, config).unwrap())
     };
     let mut slam: Box<dyn DynOnlineSlam> = match backend {
         "odometry" => Box::new(slam::sim::DeadReckoning::for_log(log)),

@@ -219,7 +219,7 @@ fn wrapped_models_give_the_estimates_of_the_models_as_data() {
     assert_eq!(run_log(&mut ekf, &log).unwrap(), by_data, "EKF");
     for variant in [Variant::V1, Variant::V2] {
         let by_data = run_log(
-            &mut FastSlam::for_log(&log, fastslam_config(variant), known()).unwrap(),
+            &mut FastSlam::for_log(&log, known(), fastslam_config(variant)).unwrap(),
             &log,
         )
         .unwrap();

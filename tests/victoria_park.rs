@@ -94,7 +94,7 @@ fn fastslam_with_maximum_likelihood_is_below_five_metres_on_every_seed() {
             config.candidates = CandidateSearch::SPATIAL;
             let factory: AssociatorFactory = std::sync::Arc::new(|seed| by_name("ml", seed).unwrap());
             let started = std::time::Instant::now();
-            let mut filter = FastSlam::for_log(&log, config, factory).unwrap();
+            let mut filter = FastSlam::for_log(&log, factory, config).unwrap();
             let estimate = run_log(&mut filter, &log).unwrap();
             let ate = evaluate(&log, &estimate).ate_rmse.unwrap();
             println!(

@@ -175,7 +175,7 @@ fn fastslam(
         config.resample_threshold = threshold;
     }
     config.candidates = CandidateSearch::for_strategy(options.strategy()?);
-    FastSlam::for_log(log, config, fastslam_associators(options)?)
+    FastSlam::for_log(log, fastslam_associators(options)?, config)
         .map(|f| Box::new(f) as Box<dyn DynCheckpoint>)
         .map_err(|e| e.to_string())
 }

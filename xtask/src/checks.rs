@@ -161,7 +161,7 @@ pub fn fastslam_linear_mean(particles: usize, runs: u64) -> CheckResult {
         let known: AssociatorFactory = Arc::new(|_| Box::new(KnownIds));
         let mut differences: Vec<Vec<f64>> = Vec::new();
         for seed in 0..runs {
-            let mut f = FastSlam::for_log(&log, FastSlamConfig::new(Variant::V2, particles, seed), known.clone())?;
+            let mut f = FastSlam::for_log(&log, known.clone(), FastSlamConfig::new(Variant::V2, particles, seed))?;
             run_log(&mut f, &log)?;
             let mean = fastslam_mean(&f)?;
             if mean.len() != reference.len() {
@@ -268,7 +268,7 @@ pub fn loop_accuracy(seeds: u64) -> Vec<CheckResult> {
             Box::new({
                 let known = known.clone();
                 move |log: &Log, seed| {
-                    let f = FastSlam::for_log(log, FastSlamConfig::new(Variant::V1, 100, seed), known.clone())?;
+                    let f = FastSlam::for_log(log, known.clone(), FastSlamConfig::new(Variant::V1, 100, seed))?;
                     Ok(Box::new(f) as _)
                 }
             }),
@@ -277,7 +277,7 @@ pub fn loop_accuracy(seeds: u64) -> Vec<CheckResult> {
             "fastslam2",
             0.2,
             Box::new(move |log: &Log, seed| {
-                let f = FastSlam::for_log(log, FastSlamConfig::new(Variant::V2, 100, seed), known.clone())?;
+                let f = FastSlam::for_log(log, known.clone(), FastSlamConfig::new(Variant::V2, 100, seed))?;
                 Ok(Box::new(f) as _)
             }),
         ),

@@ -166,8 +166,12 @@ impl Checkpoint for EkfSlam {
 
     fn restore(saved: EkfCheckpoint, mut associator: Box<dyn Associator>) -> Result<Self> {
         saved.check()?;
-        slam_assoc::restore_associator(associator.as_mut(), &saved.associator, &saved.associator_state)
-            .map_err(|e| state_error(e.to_string()))?;
+        slam_assoc::restore_associator(associator.as_mut(), &saved.associator, &saved.associator_state).map_err(
+            |source| EkfError::Associator {
+                what: "state file",
+                source,
+            },
+        )?;
         let cov = covariance_from(&saved.covariance)?;
         Ok(EkfSlam {
             motion: Box::new(saved.motion),

@@ -43,6 +43,16 @@ pub enum EkfError {
     /// The filter's configuration or construction arguments are inconsistent.
     #[error("invalid EKF configuration: {0}")]
     Config(String),
+    /// The associator part of the configuration or of a state file is refused: the
+    /// candidate policy, or a resumed associator that is not the saved strategy.
+    #[error("{what}: {source}")]
+    Associator {
+        /// Which part: "candidate policy", "state file".
+        what: &'static str,
+        /// Why.
+        #[source]
+        source: AssocError,
+    },
     /// [`crate::EkfSlam::apply_step`] got a step prepared for another state.
     #[error("a step prepared after {prepared_at} steps cannot be applied after {now}")]
     StalePreparedStep {

@@ -115,7 +115,10 @@ impl EkfSlam {
             .candidates
             .map(CandidateTracker::new)
             .transpose()
-            .map_err(|e| EkfError::Config(e.to_string()))?;
+            .map_err(|source| EkfError::Associator {
+                what: "candidate policy",
+                source,
+            })?;
         let mut cov = Covariance::zeros(3, 3 + 2 * config.reserve_landmarks);
         for r in 0..3 {
             for c in 0..3 {

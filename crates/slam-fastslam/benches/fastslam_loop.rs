@@ -20,7 +20,7 @@ fn loop_run(c: &mut Criterion) {
     for (name, variant) in [("fastslam1", Variant::V1), ("fastslam2", Variant::V2)] {
         group.bench_function(name, |b| {
             b.iter(|| {
-                let mut filter = FastSlam::for_log(&log, FastSlamConfig::new(variant, 100, 7), known.clone()).unwrap();
+                let mut filter = FastSlam::for_log(&log, known.clone(), FastSlamConfig::new(variant, 100, 7)).unwrap();
                 black_box(run_log(&mut filter, &log).unwrap())
             })
         });

@@ -138,7 +138,7 @@ impl Checkpoint for FastSlam {
         saved.measurement.validate()?;
         // Each particle rebuilds its strategy every step, so only the name is saved.
         slam_assoc::check_resumed_strategy(associator(0).as_ref(), &saved.associator)
-            .map_err(|e| malformed_state("state", e.to_string()))?;
+            .map_err(FastSlamError::ResumedAssociator)?;
         if saved.particles.len() != saved.config.particles || saved.mean_path.is_empty() {
             return Err(malformed_state(
                 "state",

@@ -23,6 +23,9 @@ pub enum FastSlamError {
     /// The association strategy failed (e.g. a known-id strategy on an observation without id).
     #[error("data association failed: {0}")]
     Association(#[from] AssocError),
+    /// A resumed filter was handed an associator that is not the strategy of its state file.
+    #[error("state file: {0}")]
+    ResumedAssociator(#[source] AssocError),
 }
 
 /// Result alias for `slam-fastslam`.

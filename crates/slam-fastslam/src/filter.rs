@@ -177,7 +177,7 @@ impl FastSlam {
 
     /// A filter for `log`: its models (as data, so the filter can be saved), start pose and
     /// start time.
-    pub fn for_log(log: &Log, config: FastSlamConfig, associator: AssociatorFactory) -> Result<Self> {
+    pub fn for_log(log: &Log, associator: AssociatorFactory, config: FastSlamConfig) -> Result<Self> {
         let mut filter = Self::new(
             Box::new(log.motion),
             Box::new(log.measurement),

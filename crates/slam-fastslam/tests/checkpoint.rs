@@ -45,11 +45,11 @@ fn particle_bits(f: &FastSlam) -> Vec<u64> {
 }
 
 fn assert_resume_is_lossless(log: &Log, config: FastSlamConfig, strategy: &'static str, k: usize) {
-    let mut whole = FastSlam::for_log(log, config, factory(strategy)).unwrap();
+    let mut whole = FastSlam::for_log(log, factory(strategy), config).unwrap();
     for s in &log.steps {
         whole.step(s).unwrap();
     }
-    let mut first = FastSlam::for_log(log, config, factory(strategy)).unwrap();
+    let mut first = FastSlam::for_log(log, factory(strategy), config).unwrap();
     for s in &log.steps[..k] {
         first.step(s).unwrap();
     }
@@ -117,7 +117,7 @@ fn fastslam1_with_sampled_association_and_negative_evidence_resumes_bit_identica
 #[test]
 fn a_rejected_step_leaves_the_state_byte_for_byte() {
     let log = loop_log(7, Some(40), true).unwrap();
-    let mut f = FastSlam::for_log(&log, FastSlamConfig::new(Variant::V2, 10, 1), factory("known")).unwrap();
+    let mut f = FastSlam::for_log(&log, factory("known"), FastSlamConfig::new(Variant::V2, 10, 1)).unwrap();
     let bad = BadSteps {
         component: 0,
         measurement: f64::INFINITY,
@@ -129,7 +129,7 @@ fn a_rejected_step_leaves_the_state_byte_for_byte() {
 #[test]
 fn files_of_another_back_end_version_or_strategy_are_refused() {
     let log = loop_log(1, Some(10), true).unwrap();
-    let mut f = FastSlam::for_log(&log, FastSlamConfig::new(Variant::V1, 4, 1), factory("known")).unwrap();
+    let mut f = FastSlam::for_log(&log, factory("known"), FastSlamConfig::new(Variant::V1, 4, 1)).unwrap();
     for s in &log.steps {
         f.step(s).unwrap();
     }

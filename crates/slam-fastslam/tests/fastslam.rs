@@ -52,7 +52,7 @@ fn one_particle_without_pose_noise_is_the_closed_form_kalman_filter() {
     };
     let zs = [(4.0, 3.0), (2.5, 2.0), (1.0, 0.5), (-0.5, 1.5)];
     let moves = [(0.0, 0.0), (1.0, 0.5), (1.5, 1.0), (1.0, -0.5)];
-    let mut filter = FastSlam::for_log(&log, FastSlamConfig::new(Variant::V1, 1, 1), known()).unwrap();
+    let mut filter = FastSlam::for_log(&log, known(), FastSlamConfig::new(Variant::V1, 1, 1)).unwrap();
     let mut pose = (1.0, 2.0);
     let mut sum = Vector2::zeros();
     for (k, (z, m)) in zs.iter().zip(moves).enumerate() {
@@ -84,7 +84,7 @@ fn fastslam_beats_dead_reckoning_on_the_loop_world() {
     let mut dr = slam_sim::DeadReckoning::for_log(&log);
     let dead = slam_sim::evaluate(&log, &run_log(&mut dr, &log).unwrap());
     for variant in [Variant::V1, Variant::V2] {
-        let mut f = FastSlam::for_log(&log, FastSlamConfig::new(variant, 50, 9), known()).unwrap();
+        let mut f = FastSlam::for_log(&log, known(), FastSlamConfig::new(variant, 50, 9)).unwrap();
         let est = run_log(&mut f, &log).unwrap();
         let eval = slam_sim::evaluate(&log, &est);
         let (ate, dr_ate) = (eval.ate_rmse.unwrap(), dead.ate_rmse.unwrap());
@@ -109,7 +109,7 @@ fn unknown_association_with_maximum_likelihood_finds_the_eight_landmarks() {
     cfg.candidates = CandidateSearch::SPATIAL;
     cfg.new_landmark_likelihood = 1e-4;
     let ml: AssociatorFactory = Arc::new(|_| Box::new(MaximumLikelihood::new(1e-4).unwrap()));
-    let mut f = FastSlam::for_log(&log, cfg, ml).unwrap();
+    let mut f = FastSlam::for_log(&log, ml, cfg).unwrap();
     let est = run_log(&mut f, &log).unwrap();
     assert_eq!(est.landmarks.len(), 8, "{:?}", est.landmarks);
     assert!(rmse(&est, &truth) < 1.0);
@@ -120,7 +120,7 @@ fn resampled_particles_share_only_untouched_landmark_filters() {
     let (log, _) = loop_log(60, 5, true);
     let mut cfg = FastSlamConfig::new(Variant::V1, 16, 8);
     cfg.resample_threshold = 1.0; // resample every step
-    let mut f = FastSlam::for_log(&log, cfg, known()).unwrap();
+    let mut f = FastSlam::for_log(&log, known(), cfg).unwrap();
     for s in &log.steps[..59] {
         f.step(s).unwrap();
     }
@@ -175,14 +175,14 @@ fn identical_results_whatever_the_thread_count() {
     let run = |threads| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
-            let mut f = FastSlam::for_log(&log, FastSlamConfig::new(Variant::V2, 24, 77), known()).unwrap();
+            let mut f = FastSlam::for_log(&log, known(), FastSlamConfig::new(Variant::V2, 24, 77)).unwrap();
             run_log(&mut f, &log).unwrap()
         })
     };
     let (a, b) = (run(1), run(3));
     assert_eq!(a, b);
     let c = {
-        let mut f = FastSlam::for_log(&log, FastSlamConfig::new(Variant::V2, 24, 78), known()).unwrap();
+        let mut f = FastSlam::for_log(&log, known(), FastSlamConfig::new(Variant::V2, 24, 78)).unwrap();
         run_log(&mut f, &log).unwrap()
     };
     assert_ne!(a, c, "another seed gives another run");
@@ -191,7 +191,7 @@ fn identical_results_whatever_the_thread_count() {
 #[test]
 fn a_rejected_step_leaves_the_filter_unchanged() {
     let (log, _) = loop_log(20, 7, true);
-    let mut f = FastSlam::for_log(&log, FastSlamConfig::new(Variant::V1, 10, 1), known()).unwrap();
+    let mut f = FastSlam::for_log(&log, known(), FastSlamConfig::new(Variant::V1, 10, 1)).unwrap();
     for s in &log.steps[..10] {
         f.step(s).unwrap();
     }
@@ -221,12 +221,12 @@ fn invalid_configurations_are_rejected() {
     let (log, _) = loop_log(1, 1, true);
     let mut cfg = FastSlamConfig::new(Variant::V1, 0, 1);
     assert!(matches!(
-        FastSlam::for_log(&log, cfg, known()),
+        FastSlam::for_log(&log, known(), cfg),
         Err(FastSlamError::InvalidConfig { name: "particles", .. })
     ));
     cfg.particles = 5;
     cfg.new_landmark_likelihood = 0.0;
-    assert!(FastSlam::for_log(&log, cfg, known()).is_err());
+    assert!(FastSlam::for_log(&log, known(), cfg).is_err());
 }
 
 #[test]
@@ -245,7 +245,7 @@ fn fastslam2_samples_only_at_observations_with_the_motion_noise_since_the_last_o
         steps: vec![],
         truth: None,
     };
-    let mut filter = FastSlam::for_log(&log, FastSlamConfig::new(Variant::V2, 5, 3), known()).unwrap();
+    let mut filter = FastSlam::for_log(&log, known(), FastSlamConfig::new(Variant::V2, 5, 3)).unwrap();
     let mut last_sample: Vec<Pose2> = filter.particles().iter().map(|p| p.pose()).collect();
     for k in 1..=12usize {
         let seen = k % 4 == 0;

@@ -87,6 +87,10 @@ pub enum GraphError {
     /// The association strategy failed.
     #[error("association: {0}")]
     Association(#[from] slam_assoc::AssocError),
+    /// A resumed front end was handed an associator that is not the strategy of its state
+    /// file.
+    #[error("state file: {0}")]
+    ResumedAssociator(#[source] slam_assoc::AssocError),
     /// The sparse linear algebra back end failed for a reason other than definiteness.
     #[error("sparse linear algebra: {0}")]
     Sparse(String),

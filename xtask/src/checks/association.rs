@@ -189,7 +189,7 @@ pub fn fastslam_association_invariance() -> Vec<CheckResult> {
                             off: counter.clone(),
                         })
                     });
-                    let mut filter = FastSlam::for_log(&log, config, factory)?;
+                    let mut filter = FastSlam::for_log(&log, factory, config)?;
                     let mut observed = std::collections::HashMap::new();
                     for (k, step) in log.steps.iter().enumerate() {
                         filter.step(step)?;

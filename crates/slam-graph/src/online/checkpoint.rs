@@ -56,8 +56,11 @@ impl GraphSlamCheckpoint {
     /// Check the models, that every pose, landmark and factor variable has a value, and
     /// that every factor passes the checks of its constructor.
     fn check(&self) -> Result<()> {
-        self.motion.validate().map_err(|e| state_error(e.to_string()))?;
-        self.measurement.validate().map_err(|e| state_error(e.to_string()))?;
+        let model = |what| move |source| GraphError::Core { what, source };
+        self.motion.validate().map_err(model("state file: motion model"))?;
+        self.measurement
+            .validate()
+            .map_err(model("state file: measurement model"))?;
         if self.times.is_empty() {
             return Err(state_error("no pose times (the start pose always has one)"));
         }
@@ -134,7 +137,7 @@ impl Checkpoint for GraphSlam {
     fn restore(saved: GraphSlamCheckpoint, mut associator: Box<dyn Associator>) -> Result<Self> {
         saved.check()?;
         slam_assoc::restore_associator(associator.as_mut(), &saved.associator, &saved.associator_state)
-            .map_err(|e| state_error(e.to_string()))?;
+            .map_err(GraphError::ResumedAssociator)?;
         let smoothed = match (saved.config.incremental, saved.history) {
             (Some(params), Some(history)) => Some(Smoothed::replay(params, &saved.graph, history)?),
             (None, None) => None,
@@ -170,7 +173,10 @@ impl Checkpoint for GraphSlam {
     fn state_error(error: CoreError) -> GraphError {
         match error {
             CoreError::StateFile { path, reason } => GraphError::Io { path, reason },
-            other => state_error(other.to_string()),
+            source => GraphError::Core {
+                what: "state file",
+                source,
+            },
         }
     }
 }
