@@ -110,3 +110,44 @@ fn incremental_smoothing_follows_the_batch_solution() {
     assert_eq!(est.landmarks.len(), 8, "{:?}", est.landmarks);
     assert!(evaluate(&log, &est).ate_rmse.unwrap() < 0.2);
 }
+
+#[test]
+fn a_world_offset_sensor_is_solved_through_the_generic_sensor_factor() {
+    // The loop world seen by a world-frame offset sensor (landmark minus robot position,
+    // sigma 0.3 m per axis, seeded): the front end has no dedicated factor for it and uses
+    // the measurement model's own error and Jacobians (`SensorFactor`).
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+    let mut log = Scenario::Loop.generate(3).unwrap();
+    let sigma = 0.3;
+    log.measurement =
+        slam::core::MeasurementModelKind::WorldOffset(slam::core::WorldOffset::new(sigma, sigma).unwrap());
+    let truth = log.truth.clone().unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+    let noise = Normal::new(0.0, sigma).unwrap();
+    for step in &mut log.steps {
+        let pose = truth.poses.iter().find(|p| (p.time - step.time).abs() < 1e-9).unwrap();
+        for o in &mut step.observations {
+            let landmark = truth.landmarks.iter().find(|l| Some(l.id) == o.id).unwrap();
+            let offset = landmark.position - pose.position;
+            o.z = offset + nalgebra::Vector2::new(noise.sample(&mut rng), noise.sample(&mut rng));
+        }
+    }
+    let mut graph = GraphSlam::for_log(&log, Box::new(KnownIds), GraphSlamConfig::default()).unwrap();
+    let eval = evaluate(&log, &run_log(&mut graph, &log).unwrap());
+    let mut ekf = slam::ekf::EkfSlam::for_log(&log, Box::new(KnownIds), slam::ekf::EkfConfig::default()).unwrap();
+    let ekf_eval = evaluate(&log, &run_log(&mut ekf, &log).unwrap());
+    let dead = evaluate(&log, &run_log(&mut DeadReckoning::for_log(&log), &log).unwrap());
+    let (ate, ekf_ate, dr_ate) = (
+        eval.ate_rmse.unwrap(),
+        ekf_eval.ate_rmse.unwrap(),
+        dead.ate_rmse.unwrap(),
+    );
+    let (map, ekf_map) = (eval.landmark_rmse.unwrap(), ekf_eval.landmark_rmse.unwrap());
+    println!("graph ATE {ate:.3} m, map {map:.3} m; EKF {ekf_ate:.3} m, {ekf_map:.3} m; dead reckoning {dr_ate:.3} m");
+    assert_eq!(eval.matched_landmarks, 8);
+    assert!(ate < 0.5 * dr_ate, "{ate} vs dead reckoning {dr_ate}");
+    // The smoother uses every measurement at every pose, the filter only forward: it is at
+    // least as good, up to the noise of one run.
+    assert!(ate < 1.1 * ekf_ate && map < 1.1 * ekf_map, "{eval:?} vs {ekf_eval:?}");
+}

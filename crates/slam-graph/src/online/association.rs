@@ -2,7 +2,7 @@
 //! innovation covariances ([`super::joint`]), and the factor of an associated observation.
 
 use slam_assoc::Candidate;
-use slam_core::{MeasurementModel, MeasurementModelKind, Point2, Pose2};
+use slam_core::{MeasurementModelKind, Point2, Pose2};
 
 use super::chain::ChainPose;
 use super::joint::{CandidateTerms, RelativeInnovation};
@@ -14,47 +14,28 @@ use crate::key::{PointKey, PoseKey};
 use crate::noise::Information;
 
 impl GraphSlam {
-    /// The landmark factor of one observation from pose `pose` of landmark `point`.
+    /// The landmark factor of one observation from pose `pose` of landmark `point`: the
+    /// generic [`SensorFactor`] of the measurement model (error the negated innovation,
+    /// Jacobians the model's), or, for the built-in models of a log
+    /// ([`GraphSlam::for_log`]), the graph's dedicated factor with the same error and
+    /// Jacobians written out (no dynamic dispatch in the solver's loop).
     pub(super) fn landmark_factor(&self, pose: PoseKey, point: PointKey, z: &nalgebra::Vector2<f64>) -> Result<Factor> {
+        let info = self
+            .measurement
+            .noise()
+            .try_inverse()
+            .ok_or_else(|| invalid("measurement noise", "not invertible"))?;
+        let info = Information::point(&info, self.measurement.name())?;
         let factor = match self.model_kinds.map(|(_, m)| m) {
-            // A model given as an object: the generic factor of its trait.
-            None => {
-                let info = self
-                    .measurement
-                    .noise()
-                    .try_inverse()
-                    .ok_or_else(|| invalid("measurement noise", "not invertible"))?;
-                let sensor = SensorFactor::new(self.measurement.clone(), pose, point, *z);
-                Factor::custom(std::sync::Arc::new(sensor), Information::point(&info, "sensor")?)?
-            }
             Some(MeasurementModelKind::RangeBearing(rb)) => {
-                let q = self.measurement.noise();
-                let info = q
-                    .try_inverse()
-                    .ok_or_else(|| invalid("measurement noise", "not invertible"))?;
-                let info = Information::point(&info, "range-bearing")?;
                 Factor::range_bearing_from(pose, point, z[0], z[1], rb.sensor_offset, info)?
             }
             Some(MeasurementModelKind::RobotFrameOffset(_)) => {
-                let q = self.measurement.noise();
-                let info = q
-                    .try_inverse()
-                    .ok_or_else(|| invalid("measurement noise", "not invertible"))?;
-                Factor::pose_point(
-                    pose,
-                    point,
-                    Point2::new(z[0], z[1]),
-                    Information::point(&info, "pose-point")?,
-                )?
+                Factor::pose_point(pose, point, Point2::new(z[0], z[1]), info)?
             }
-            Some(other) => {
-                return Err(invalid(
-                    "measurement model",
-                    format!(
-                        "the graph front end has no factor for `{}` measurements yet",
-                        MeasurementModel::name(&other)
-                    ),
-                ));
+            _ => {
+                let sensor = SensorFactor::new(self.measurement.clone(), pose, point, *z);
+                Factor::custom(std::sync::Arc::new(sensor), info)?
             }
         };
         Ok(factor.with_robust(self.config.robust))
