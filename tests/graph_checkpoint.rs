@@ -109,11 +109,11 @@ fn files_of_another_version_or_strategy_are_refused() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("`known`") && err.contains("`jcbb`"), "{err}");
-    let newer = text.replacen("\"version\":4", "\"version\":5", 1);
+    let newer = text.replacen("\"version\":5", "\"version\":6", 1);
     let err = GraphSlam::resume_bytes(newer.as_bytes(), "g.json", by_name("known", 0).unwrap())
         .unwrap_err()
         .to_string();
-    assert!(err.contains("g.json") && err.contains("version 5"), "{err}");
+    assert!(err.contains("g.json") && err.contains("version 6"), "{err}");
     let ekf = text.replacen("\"backend\":\"graph\"", "\"backend\":\"ekf\"", 1);
     let err = GraphSlam::resume_bytes(ekf.as_bytes(), "g.json", by_name("known", 0).unwrap())
         .unwrap_err()

@@ -126,7 +126,7 @@ fn fastslam_mean(f: &FastSlam) -> Result<Vec<f64>, BoxError> {
         for (_, lm) in p.landmarks().iter() {
             let id = lm.id.ok_or("a FastSLAM landmark without an id on a known-ids run")?;
             let e = sums.entry(id.0).or_insert((0.0, 0.0, 0.0));
-            *e = (e.0 + w * lm.mean.x, e.1 + w * lm.mean.y, e.2 + w);
+            *e = (e.0 + w * lm.gaussian.mean.x, e.1 + w * lm.gaussian.mean.y, e.2 + w);
         }
     }
     let mut out = vec![x, y];

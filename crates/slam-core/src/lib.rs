@@ -33,6 +33,7 @@ pub mod datasets;
 pub mod error;
 pub mod fingerprint;
 pub mod gaussian;
+pub mod landmark;
 pub mod measurement;
 pub mod motion;
 pub mod numdiff;
@@ -49,6 +50,7 @@ pub use data::{
 };
 pub use error::{CoreError, Result};
 pub use gaussian::{Gaussian, symmetrize};
+pub use landmark::{LandmarkGaussian, LandmarkInnovation};
 pub use measurement::{
     FieldOfView, InverseMeasurement, MeasurementLinearization, MeasurementModel, MeasurementModelKind, RangeBearing,
     RobotFrameOffset, WorldOffset,

@@ -45,10 +45,10 @@ impl FastSlam {
             let Some(lm) = particle.landmarks.get(key) else {
                 continue;
             };
-            let Ok(lin) = self.measurement.linearize(pose, &lm.mean) else {
+            let Ok(lin) = self.measurement.linearize(pose, &lm.gaussian.mean) else {
                 continue;
             };
-            let independent = lin.jac_landmark * lm.covariance * lin.jac_landmark.transpose() + q;
+            let independent = lin.jac_landmark * lm.gaussian.covariance * lin.jac_landmark.transpose() + q;
             let mut s = independent;
             if let Some(r) = pose_noise {
                 s += lin.jac_pose * r * lin.jac_pose.transpose();

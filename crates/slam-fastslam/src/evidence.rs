@@ -35,10 +35,10 @@ impl FastSlam {
             let Some(lm) = particle.landmarks.get(key) else {
                 continue;
             };
-            if !self.in_view(&pose, &lm.mean, e) {
+            if !self.in_view(&pose, &lm.gaussian.mean, e) {
                 continue;
             }
-            let mean = lm.mean;
+            let mean = lm.gaussian.mean;
             let remove = match particle.landmarks.get_mut(key) {
                 Some(slot) => {
                     slot.existence -= 1;

@@ -44,14 +44,14 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use slam_assoc::Association;
 use slam_core::{
-    ControlNoise, Estimate, EstimatedLandmark, EstimatedPose, LandmarkId, Log, MeasurementModel, MeasurementModelKind,
-    MotionModel, MotionModelKind, OnlineSlam, Pose2, Start, Step, symmetrize,
+    ControlNoise, Estimate, EstimatedLandmark, EstimatedPose, LandmarkId, LandmarkInnovation, Log, MeasurementModel,
+    MeasurementModelKind, MotionModel, MotionModelKind, OnlineSlam, Pose2, Start, Step, symmetrize,
 };
 
 use crate::config::{CandidateSearch, FastSlamConfig, Variant};
 use crate::error::{FastSlamError, Result};
 use crate::grid::{add_to_cell, cell_of, remove_from_cell};
-use crate::landmark::{LandmarkFilter, initial_landmark, kalman_update, log_normal2, updated_landmark};
+use crate::landmark::{LandmarkFilter, initial_landmark, log_normal2, updated_landmark};
 use crate::particle::{AssociatorFactory, Particle, ParticlePlan};
 use crate::path::Path;
 use crate::resample::{effective_sample_size, normalize_log_weights};
@@ -316,16 +316,21 @@ impl FastSlam {
                     let updated = match paired {
                         // 1.0 updates at the pose it associated at: a landmark not yet
                         // updated this step reuses that linearization.
-                        Some(p) if proposal_log_w.is_none() && !written => Some(kalman_update(
+                        Some(p) if proposal_log_w.is_none() && !written => Some(updated_landmark(
                             &p.filter,
                             key,
-                            &p.jac_landmark,
-                            &p.covariance,
-                            &p.innovation,
-                            &self.measurement.noise(),
+                            &LandmarkInnovation {
+                                jac_landmark: p.jac_landmark,
+                                innovation: p.innovation,
+                                covariance: p.covariance,
+                                noise: self.measurement.noise(),
+                            },
                         )?),
                         _ => match plan.landmark(old, key, paired.map(|p| p.filter)) {
-                            Some(lm) => Some(updated_landmark(self.measurement.as_ref(), &pose, key, &lm, &o.z)?),
+                            Some(lm) => {
+                                let innovation = lm.gaussian.innovation(self.measurement.as_ref(), &pose, &o.z)?;
+                                Some(updated_landmark(&lm, key, &innovation)?)
+                            }
                             None => None,
                         },
                     };
@@ -372,10 +377,10 @@ impl FastSlam {
         particle.log_weight = plan.log_weight;
         particle.next_key = plan.next_key;
         for &(key, lm) in &plan.writes {
-            let new_cell = self.cell_of(&lm.mean);
+            let new_cell = self.cell_of(&lm.gaussian.mean);
             let old_cell = match particle.landmarks.get_mut(key) {
                 Some(slot) => {
-                    let old_cell = self.cell_of(&slot.mean);
+                    let old_cell = self.cell_of(&slot.gaussian.mean);
                     *slot = lm;
                     old_cell
                 }
@@ -538,8 +543,8 @@ impl OnlineSlam for FastSlam {
             .iter()
             .map(|(key, lm)| EstimatedLandmark {
                 id: lm.id.unwrap_or(LandmarkId(key as usize)),
-                position: lm.mean,
-                covariance: Some(lm.covariance),
+                position: lm.gaussian.mean,
+                covariance: Some(lm.gaussian.covariance),
             })
             .collect();
         Estimate {

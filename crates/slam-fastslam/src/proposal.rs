@@ -36,8 +36,8 @@ impl FastSlam {
                 continue;
             };
             let lm = paired.filter;
-            let lin = self.measurement.linearize(&mu, &lm.mean)?;
-            let q_j = lin.jac_landmark * lm.covariance * lin.jac_landmark.transpose() + q;
+            let lin = self.measurement.linearize(&mu, &lm.gaussian.mean)?;
+            let q_j = lin.jac_landmark * lm.gaussian.covariance * lin.jac_landmark.transpose() + q;
             let h: Matrix2x3<f64> = lin.jac_pose;
             let s = symmetrize(&(h * sigma * h.transpose() + q_j));
             let Some(s_inv) = s.try_inverse() else { continue };

@@ -36,8 +36,8 @@ fn particle_bits(f: &FastSlam) -> Vec<u64> {
             ];
             for (key, lm) in p.landmarks().iter() {
                 bits.push(key);
-                bits.extend([lm.mean.x, lm.mean.y].map(f64::to_bits));
-                bits.extend(lm.covariance.iter().map(|v| v.to_bits()));
+                bits.extend([lm.gaussian.mean.x, lm.gaussian.mean.y].map(f64::to_bits));
+                bits.extend(lm.gaussian.covariance.iter().map(|v| v.to_bits()));
             }
             bits
         })

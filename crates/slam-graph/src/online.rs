@@ -32,8 +32,8 @@ use nalgebra::{Matrix2, Matrix3};
 use serde::{Deserialize, Serialize};
 use slam_assoc::{Association, AssociationProblem, Associator};
 use slam_core::{
-    Estimate, EstimatedLandmark, EstimatedPose, LandmarkId, Log, MeasurementModel, MeasurementModelKind, MotionModel,
-    MotionModelKind, OnlineSlam, Point2, Pose2, Start, Step,
+    Estimate, EstimatedLandmark, EstimatedPose, LandmarkGaussian, LandmarkId, Log, MeasurementModel,
+    MeasurementModelKind, MotionModel, MotionModelKind, OnlineSlam, Pose2, Start, Step,
 };
 
 use crate::error::{GraphError, Result};
@@ -61,8 +61,9 @@ use smoothing::Smoothed;
 struct LandmarkState {
     key: PointKey,
     id: Option<LandmarkId>,
-    /// `Sigma_l^-1 = sum J_l^T Q^-1 J_l` over every observation so far.
-    information: Matrix2<f64>,
+    /// The position's covariance with the poses held fixed, updated by every observation
+    /// so far ([`LandmarkGaussian`]); its mean is the landmark's value in the graph.
+    covariance: Matrix2<f64>,
     /// Chain pose of the last observation before the last solve, or of the first one
     /// for a landmark made since (gating's `j`): the value moved by later observations
     /// (pose held fixed) is only as good as the drift since then.
@@ -71,20 +72,18 @@ struct LandmarkState {
     last_seen: ChainPose,
 }
 
-/// A landmark's value and information after one step's observations of it.
+/// A landmark's value and covariance after one step's observations of it.
 #[derive(Debug)]
 struct LandmarkUpdate {
     index: usize,
-    position: Point2,
-    information: Matrix2<f64>,
+    gaussian: LandmarkGaussian,
 }
 
 /// A landmark made by one step.
 #[derive(Debug)]
 struct NewLandmark {
-    position: Point2,
+    gaussian: LandmarkGaussian,
     id: Option<LandmarkId>,
-    information: Matrix2<f64>,
 }
 
 /// The graph-SLAM front end; see the module documentation.
@@ -359,43 +358,27 @@ impl GraphSlam {
                 .is_ok_and(|c| joint.drift(c).trace() > noise),
             _ => false,
         });
-        let q_inv = self
-            .measurement
-            .noise()
-            .try_inverse()
-            .ok_or_else(|| invalid("measurement noise", "not invertible"))?;
-        let linearize = |position: &Point2| {
-            self.measurement
-                .linearize(&pose, position)
-                .map_err(|source| core_error("observation", source))
-        };
         for (o, decision) in step.observations.iter().zip(decisions) {
             let index = match decision {
                 Association::Rejected => continue,
                 Association::Landmark(index) => {
-                    let (position, information) = match plan.updates.iter().find(|u| u.index == index) {
-                        Some(u) => (u.position, u.information),
+                    let before = match plan.updates.iter().find(|u| u.index == index) {
+                        Some(u) => u.gaussian,
                         None => {
                             let lm = &self.landmarks[index];
-                            let position = self
-                                .value(lm.key)
-                                .ok_or(GraphError::MissingValue { key: lm.key.into() })?;
-                            (position, lm.information)
+                            LandmarkGaussian {
+                                mean: self
+                                    .value(lm.key)
+                                    .ok_or(GraphError::MissingValue { key: lm.key.into() })?,
+                                covariance: lm.covariance,
+                            }
                         }
                     };
-                    let lin = linearize(&position)?;
-                    let sigma = information
-                        .try_inverse()
-                        .ok_or_else(|| invalid("landmark information", "not invertible"))?;
-                    let s = lin.jac_landmark * sigma * lin.jac_landmark.transpose() + self.measurement.noise();
-                    let gain = sigma
-                        * lin.jac_landmark.transpose()
-                        * s.try_inverse()
-                            .ok_or_else(|| invalid("innovation covariance", "not invertible"))?;
                     let update = LandmarkUpdate {
                         index,
-                        position: position + gain * self.measurement.innovation(&o.z, &lin.z),
-                        information: information + lin.jac_landmark.transpose() * q_inv * lin.jac_landmark,
+                        gaussian: before
+                            .updated(self.measurement.as_ref(), &pose, &o.z)
+                            .map_err(|source| core_error("observation", source))?,
                     };
                     match plan.updates.iter_mut().find(|u| u.index == index) {
                         Some(u) => *u = update,
@@ -404,15 +387,10 @@ impl GraphSlam {
                     index
                 }
                 Association::New => {
-                    let inv = self
-                        .measurement
-                        .inverse(&pose, &o.z)
-                        .map_err(|source| core_error("observation", source))?;
-                    let jac = linearize(&inv.landmark)?.jac_landmark;
                     plan.new_landmarks.push(NewLandmark {
-                        position: inv.landmark,
+                        gaussian: LandmarkGaussian::from_measurement(self.measurement.as_ref(), &pose, &o.z)
+                            .map_err(|source| core_error("observation", source))?,
                         id: o.id,
-                        information: jac.transpose() * q_inv * jac,
                     });
                     self.landmarks.len() + plan.new_landmarks.len() - 1
                 }
@@ -435,11 +413,11 @@ impl GraphSlam {
         self.motions.extend(plan.motion);
         for new in plan.new_landmarks {
             let key = PointKey(self.landmarks.len() as u64);
-            self.values.insert(key, new.position);
+            self.values.insert(key, new.gaussian.mean);
             self.landmarks.push(LandmarkState {
                 key,
                 id: new.id,
-                information: new.information,
+                covariance: new.gaussian.covariance,
                 anchor: plan.chain,
                 last_seen: plan.chain,
             });
@@ -447,8 +425,8 @@ impl GraphSlam {
         let incremental = self.smoothed.is_some();
         for update in plan.updates {
             if let Some(lm) = self.landmarks.get_mut(update.index) {
-                self.values.insert(lm.key, update.position);
-                lm.information = update.information;
+                self.values.insert(lm.key, update.gaussian.mean);
+                lm.covariance = update.gaussian.covariance;
                 lm.last_seen = plan.chain;
                 if incremental {
                     lm.anchor = plan.chain;
@@ -542,7 +520,7 @@ impl OnlineSlam for GraphSlam {
                 values.insert(PoseKey(self.times.len() as u64), pose);
             }
             for (i, new) in plan.new_landmarks.iter().enumerate() {
-                values.insert(PointKey((self.landmarks.len() + i) as u64), new.position);
+                values.insert(PointKey((self.landmarks.len() + i) as u64), new.gaussian.mean);
             }
             if !plan.factors.is_empty() {
                 smoothed.update(plan.factors.clone(), values, end)?;

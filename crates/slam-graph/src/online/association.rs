@@ -59,12 +59,9 @@ impl GraphSlam {
             let Ok(lin) = self.measurement.linearize(pose, &position) else {
                 continue;
             };
-            let Some(sigma_l) = lm.information.try_inverse() else {
-                continue;
-            };
             joint.terms.push(CandidateTerms {
                 jac_pose: lin.jac_pose,
-                landmark: lin.jac_landmark * sigma_l * lin.jac_landmark.transpose(),
+                landmark: lin.jac_landmark * lm.covariance * lin.jac_landmark.transpose(),
                 anchor: match self.config.gating {
                     Gating::SinceLastSolve => self.solved_at,
                     Gating::SinceLastSighting => lm.anchor,

@@ -95,7 +95,7 @@ impl Checkpoint for GraphSlam {
     /// The association strategy, rebuilt (e.g. by [`slam_assoc::by_name`]) with the name it
     /// had when saved.
     type Resources = Box<dyn Associator>;
-    const STATE_VERSION: u32 = 4;
+    const STATE_VERSION: u32 = 5;
     const BACKENDS: &'static [&'static str] = &["graph"];
 
     fn steps_done(&self) -> u64 {
