@@ -5,20 +5,23 @@
 //!
 //! - Wrappers that delegate to the crate's models give bit-identical estimates to the same
 //!   back ends built from the log's model data (`for_log`): nothing matches on model kinds.
-//! - A sensor the crates do not have, a line stereo camera measuring the image coordinate
-//!   and the disparity of a landmark, runs in all five on a log simulated with it, and beats
-//!   dead reckoning.
+//! - The `user_models` example's own models (`examples/user_models/models.rs`, included
+//!   here): an Euler-step unicycle with motion-dependent noise and a line stereo camera
+//!   measuring the image coordinate and the disparity of a landmark, run in all five back
+//!   ends on a log simulated with the camera, and beat dead reckoning.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use nalgebra::{DMatrix, DVector, Matrix2, Matrix2x3, Matrix3, Vector2};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
+#[path = "../examples/user_models/models.rs"]
+mod models;
+
+use models::{EulerUnicycle, LineStereo, five_back_ends, stereo_log};
+
+use nalgebra::{DMatrix, DVector, Matrix2, Matrix3, Vector2};
 use slam::assoc::by_name;
 use slam::core::{
-    Control, CoreError, InverseMeasurement, Log, MeasurementLinearization, MeasurementModel, MotionLinearization,
-    MotionModel, Point2, Pose2, RangeBearing, Start, VelocityMotion, run_log,
+    Control, InverseMeasurement, Log, MeasurementLinearization, MeasurementModel, MotionLinearization, MotionModel,
+    Point2, Pose2, RangeBearing, Start, VelocityMotion, run_log,
 };
 use slam::ekf::{EkfConfig, EkfSlam};
 use slam::fastslam::{AssociatorFactory, FastSlam, FastSlamConfig, Variant};
@@ -88,97 +91,6 @@ impl MeasurementModel for MyRangeBearing {
     }
     fn range_and_bearing(&self, pose: &Pose2, landmark: &Point2) -> Option<(f64, f64)> {
         self.0.range_and_bearing(pose, landmark)
-    }
-}
-
-/// A line stereo camera looking along the robot's x axis: a pinhole pair with focal length
-/// `f` (pixels) and baseline `b` (metres) measures, for a landmark at `(x, y)` in the robot
-/// frame with `x > 0`, the image coordinate `u = f y / x` and the disparity `d = f b / x`
-/// (Hartley & Zisserman, *Multiple View Geometry*, 2nd ed., sec. 9.3, rectified pair),
-/// each with independent Gaussian pixel noise.
-#[derive(Debug, Clone, Copy)]
-struct LineStereo {
-    focal: f64,
-    baseline: f64,
-    sigma_pixels: f64,
-}
-
-impl LineStereo {
-    /// Closest depth the camera sees, metres.
-    const MIN_DEPTH: f64 = 0.5;
-
-    fn depth_error(x: f64) -> CoreError {
-        CoreError::InvalidParameter {
-            name: "depth",
-            value: x,
-            reason: "a stereo camera sees only landmarks in front of it",
-        }
-    }
-}
-
-impl MeasurementModel for LineStereo {
-    fn name(&self) -> &'static str {
-        "line_stereo"
-    }
-    fn validate(&self) -> slam::core::Result<()> {
-        Ok(())
-    }
-    /// With `q = R(theta)^T (l - p)`: `dq/dp = -R^T`, `dq/dtheta = (q_y, -q_x)`,
-    /// `dq/dl = R^T`; `du/dq = (-f q_y / q_x^2, f / q_x)`, `dd/dq = (-f b / q_x^2, 0)`.
-    fn linearize(&self, pose: &Pose2, landmark: &Point2) -> slam::core::Result<MeasurementLinearization> {
-        let q = pose.transform_to(landmark);
-        if q.x.is_nan() || q.x <= 0.0 {
-            return Err(Self::depth_error(q.x));
-        }
-        let (f, b) = (self.focal, self.baseline);
-        let (s, c) = pose.theta.sin_cos();
-        let rt = Matrix2::new(c, s, -s, c);
-        let dz_dq = Matrix2::new(-f * q.y / (q.x * q.x), f / q.x, -f * b / (q.x * q.x), 0.0);
-        let dq_dl = rt;
-        let mut dq_dx = Matrix2x3::zeros();
-        dq_dx.fixed_view_mut::<2, 2>(0, 0).copy_from(&(-rt));
-        dq_dx[(0, 2)] = q.y;
-        dq_dx[(1, 2)] = -q.x;
-        Ok(MeasurementLinearization {
-            z: Vector2::new(f * q.y / q.x, f * b / q.x),
-            jac_pose: dz_dq * dq_dx,
-            jac_landmark: dz_dq * dq_dl,
-        })
-    }
-    /// `x = f b / d`, `y = u x / f`, `l = p + R(theta) (x, y)`.
-    fn inverse(&self, pose: &Pose2, z: &Vector2<f64>) -> slam::core::Result<InverseMeasurement> {
-        self.check_measurement(z)?;
-        let (f, b) = (self.focal, self.baseline);
-        let (u, d) = (z[0], z[1]);
-        let (x, y) = (f * b / d, u * b / d);
-        let (s, c) = pose.theta.sin_cos();
-        let r = Matrix2::new(c, -s, s, c);
-        let dq_dz = Matrix2::new(0.0, -f * b / (d * d), b / d, -u * b / (d * d));
-        let mut jac_pose = Matrix2x3::zeros();
-        jac_pose.fixed_view_mut::<2, 2>(0, 0).copy_from(&Matrix2::identity());
-        jac_pose[(0, 2)] = -s * x - c * y;
-        jac_pose[(1, 2)] = c * x - s * y;
-        Ok(InverseMeasurement {
-            landmark: pose.transform_from(&Point2::new(x, y)),
-            jac_pose,
-            jac_measurement: r * dq_dz,
-        })
-    }
-    fn innovation(&self, z: &Vector2<f64>, z_pred: &Vector2<f64>) -> Vector2<f64> {
-        z - z_pred
-    }
-    fn noise(&self) -> Matrix2<f64> {
-        Matrix2::identity() * self.sigma_pixels.powi(2)
-    }
-    fn angular_components(&self) -> &'static [usize] {
-        &[]
-    }
-    fn check_measurement(&self, z: &Vector2<f64>) -> slam::core::Result<()> {
-        if z[1] > 0.0 {
-            Ok(())
-        } else {
-            Err(Self::depth_error(f64::INFINITY))
-        }
     }
 }
 
@@ -288,117 +200,75 @@ fn the_stereo_model_has_the_jacobians_of_its_function() {
     slam::core::numdiff::check_jacobian("dg/dz", by_z, &zv, &[], &inv.jac_measurement, 1e-6).unwrap();
 }
 
-/// The loop scenario's motion and truth, its observations replaced by what `camera` sees
-/// of the true landmarks from the true poses (landmarks in front, within 12 m), with
-/// seeded pixel noise.
-fn stereo_log(camera: &LineStereo) -> Log {
-    let mut log = loop_log();
-    let truth = log.truth.clone().unwrap();
-    let mut rng = ChaCha8Rng::seed_from_u64(3);
-    let pixel = Normal::new(0.0, camera.sigma_pixels).unwrap();
-    for step in &mut log.steps {
-        let pose = truth
-            .poses
-            .iter()
-            .find(|p| (p.time - step.time).abs() < 1e-9)
-            .expect("a true pose at every step");
-        let at = Pose2::new(pose.position.x, pose.position.y, pose.heading.unwrap());
-        step.observations = truth
-            .landmarks
-            .iter()
-            .filter_map(|l| {
-                let q = at.transform_to(&l.position);
-                let in_view = q.x > LineStereo::MIN_DEPTH && q.coords.norm() < 12.0 && q.y.abs() < q.x;
-                in_view.then(|| {
-                    let z = camera.linearize(&at, &l.position).unwrap().z;
-                    slam::core::Observation {
-                        z: z + Vector2::new(pixel.sample(&mut rng), pixel.sample(&mut rng)),
-                        id: Some(l.id),
-                    }
-                })
-            })
-            .filter(|o| o.z[1] > 0.0)
-            .collect();
-    }
-    log
+#[test]
+fn the_euler_unicycle_has_the_jacobians_of_its_function() {
+    let motion = EulerUnicycle {
+        sigma_v: 0.5,
+        sigma_omega: 0.2,
+    };
+    let pose = Pose2::new(1.0, -2.0, 0.7);
+    let (v, omega, dt) = (1.3, -0.4, 0.1);
+    let lin = motion.linearize(&pose, &Control::Velocity { v, omega, dt }).unwrap();
+    let g = |p: &Pose2, v: f64, omega: f64| {
+        let out = motion.predict(p, &Control::Velocity { v, omega, dt }).unwrap();
+        DVector::from_vec(vec![out.x, out.y, out.theta])
+    };
+    let x = DVector::from_vec(vec![pose.x, pose.y, pose.theta]);
+    let of_pose = |x: &DVector<f64>| g(&Pose2::new(x[0], x[1], x[2]), v, omega);
+    slam::core::numdiff::check_jacobian("dg/dx", of_pose, &x, &[2], &lin.jac_pose, 1e-6).unwrap();
+    let u = DVector::from_vec(vec![v, omega]);
+    let of_control = |u: &DVector<f64>| g(&pose, u[0], u[1]);
+    let jac_control = DMatrix::from_column_slice(3, 2, lin.jac_control.as_slice());
+    slam::core::numdiff::check_jacobian("dg/du", of_control, &u, &[2], &jac_control, 1e-6).unwrap();
+    // One Euler step is the exact arc to first order in omega dt: (v dt)(omega dt) / 2 off.
+    let arc = slam::core::VelocityMotion::new(0.5, 0.2).unwrap();
+    let exact = arc.predict(&pose, &Control::Velocity { v, omega, dt }).unwrap();
+    let gap = (exact.translation() - lin.pose.translation()).norm();
+    assert!((gap - 0.5 * v * dt * omega.abs() * dt).abs() < 1e-4, "{gap}");
 }
 
 #[test]
-fn a_user_written_stereo_sensor_runs_in_all_five_back_ends() {
-    // A wide rig: 35 px of disparity at 10 m, so one pixel of noise is 0.3 m of depth there.
+fn the_user_models_example_runs_in_all_five_back_ends() {
+    // The example's models and settings (`cargo run --release --example user_models`).
     let camera = LineStereo {
         focal: 700.0,
         baseline: 0.5,
         sigma_pixels: 1.0,
     };
-    let log = stereo_log(&camera);
+    let motion = EulerUnicycle {
+        sigma_v: 0.5,
+        sigma_omega: 10f64.to_radians(),
+    };
+    let log = stereo_log(&camera).unwrap();
     let seen: usize = log.steps.iter().map(|s| s.observations.len()).sum();
     assert!(seen > 300, "{seen} observations");
-    let dead_reckoning = slam::sim::evaluate(
-        &log,
-        &run_log(&mut slam::sim::DeadReckoning::for_log(&log), &log).unwrap(),
-    );
-    let baseline = dead_reckoning.ate_rmse.unwrap();
-    let start = log.start();
-    let ekf = || {
-        EkfSlam::new(
-            Box::new(log.motion),
-            Box::new(camera),
-            by_name("known", 0).unwrap(),
-            start,
-            EkfConfig::default(),
-        )
-        .unwrap()
-    };
-    let mut results = vec![("ekf", slam::sim::evaluate(&log, &run_log(&mut ekf(), &log).unwrap()))];
-    for (name, variant) in [("fastslam1", Variant::V1), ("fastslam2", Variant::V2)] {
-        let mut fastslam = FastSlam::new(
-            Box::new(log.motion),
-            Box::new(camera),
-            known(),
-            start,
-            FastSlamConfig::new(variant, 100, 11),
-        )
-        .unwrap();
-        results.push((name, slam::sim::evaluate(&log, &run_log(&mut fastslam, &log).unwrap())));
-    }
-    let graph_config = slam::graph::online::GraphSlamConfig::default();
-    let mut graph = slam::graph::online::GraphSlam::new(
-        Box::new(log.motion),
-        std::sync::Arc::new(camera),
-        by_name("known", 0).unwrap(),
-        start,
-        graph_config,
-    )
-    .unwrap();
-    results.push(("graph", slam::sim::evaluate(&log, &run_log(&mut graph, &log).unwrap())));
-    let mut smoothed = slam::smoothing::EkfAssociatedGraph::new(
-        ekf(),
-        Box::new(log.motion),
-        std::sync::Arc::new(camera),
-        start,
-        graph_config,
-    )
-    .unwrap();
-    results.push((
-        "ekf-graph",
-        slam::sim::evaluate(&log, &run_log(&mut smoothed, &log).unwrap()),
-    ));
-    for (name, metrics) in &results {
+    let seen_landmarks = log
+        .steps
+        .iter()
+        .flat_map(|s| s.observations.iter().map(|o| o.id))
+        .collect::<std::collections::BTreeSet<_>>()
+        .len();
+    let mut baseline = None;
+    for (name, mut slam) in five_back_ends(&log, motion, camera).unwrap() {
+        let metrics = slam::sim::evaluate(&log, &run_log(slam.as_mut(), &log).unwrap());
         let ate = metrics.ate_rmse.unwrap();
         println!(
-            "{name}: ATE {ate:.3} m (dead reckoning {baseline:.3} m), landmark RMSE {:.3} m over {} landmarks",
-            metrics.landmark_rmse.unwrap(),
-            metrics.matched_landmarks
+            "{name}: ATE {ate:.3} m, landmark RMSE {:?} over {} landmarks",
+            metrics.landmark_rmse, metrics.matched_landmarks
         );
+        let Some(dead_reckoning) = baseline else {
+            baseline = Some(ate);
+            continue;
+        };
         assert!(
-            ate < 0.5 * baseline,
-            "{name}: ATE {ate} against dead reckoning {baseline}"
+            ate < 0.5 * dead_reckoning,
+            "{name}: ATE {ate} against dead reckoning {dead_reckoning}"
         );
+        assert_eq!(metrics.matched_landmarks, seen_landmarks, "{name}");
         // One pixel of disparity noise is 0.3 m of depth at 10 m (0.34 m for the EKF here).
         // FastSLAM 2.0's map is worse with this sensor (1.2 m), not yet explained: an open
         // point (issue 19's notes).
-        let bound = if *name == "fastslam2" { 1.5 } else { 0.5 };
+        let bound = if name == "fastslam2" { 1.5 } else { 0.5 };
         assert!(metrics.landmark_rmse.unwrap() < bound, "{name}: {metrics:?}");
     }
 }

@@ -52,4 +52,4 @@ pub use problem::{
     Association, AssociationProblem, Associator, AssociatorState, Candidate, JointInnovation, MEASUREMENT_DIM, Pairing,
     PairwiseDistances, check_resumed_strategy, restore_associator,
 };
-pub use shared_pose::{SharedPoseInnovation, SharedPoseTerm};
+pub use shared_pose::{OnePose, PoseCorrelation, SharedPoseInnovation, SharedPoseTerm};

@@ -2,7 +2,7 @@
 //! strategy's decision for each observation (one [`slam_assoc::Associator`] per particle).
 
 use nalgebra::Matrix3;
-use slam_assoc::{Association, AssociationProblem, Associator, Candidate, SharedPoseTerm};
+use slam_assoc::{Association, AssociationProblem, Associator, Candidate, OnePose, SharedPoseTerm};
 use slam_core::{Observation, Pose2, symmetrize};
 
 use crate::config::CandidateSearch;
@@ -48,8 +48,8 @@ impl FastSlam {
             let Ok(lin) = self.measurement.linearize(pose, &lm.gaussian.mean) else {
                 continue;
             };
-            let independent = lin.jac_landmark * lm.gaussian.covariance * lin.jac_landmark.transpose() + q;
-            let mut s = independent;
+            let landmark = lin.jac_landmark * lm.gaussian.covariance * lin.jac_landmark.transpose();
+            let mut s = landmark + q;
             if let Some(r) = pose_noise {
                 s += lin.jac_pose * r * lin.jac_pose.transpose();
             }
@@ -61,13 +61,15 @@ impl FastSlam {
             });
             set.joint.terms.push(SharedPoseTerm {
                 jac_pose: lin.jac_pose,
-                independent,
+                landmark,
+                anchor: (),
             });
             set.filters.push(*lm);
             set.jac_landmarks.push(lin.jac_landmark);
         }
         // Without a control the pose is known: the joint covariance is block-diagonal.
-        set.joint.pose_covariance = joint_pose_noise.unwrap_or_else(Matrix3::zeros);
+        set.joint.correlation = OnePose(joint_pose_noise.unwrap_or_else(Matrix3::zeros));
+        set.joint.noise = q;
     }
 
     /// Associate `observations` for `particle` at `pose` into `plan.pairings`. `pose_noise`
@@ -107,7 +109,7 @@ impl FastSlam {
                             .map(|i| PairedLandmark {
                                 filter: set.filters[i],
                                 innovation: self.measurement.innovation(&o.z, &set.candidates[i].predicted),
-                                covariance: symmetrize(&set.joint.terms[i].independent),
+                                covariance: symmetrize(&(set.joint.terms[i].landmark + set.joint.noise)),
                                 jac_landmark: set.jac_landmarks[i],
                             })
                     }

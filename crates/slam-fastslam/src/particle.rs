@@ -3,7 +3,7 @@
 use std::sync::Arc;
 
 use nalgebra::{Matrix2, Matrix3, Vector2};
-use slam_assoc::{Association, Associator, Candidate, SharedPoseInnovation};
+use slam_assoc::{Association, Associator, Candidate, OnePose, SharedPoseInnovation};
 use slam_core::Pose2;
 
 use crate::landmark::LandmarkFilter;
@@ -110,7 +110,7 @@ pub(crate) struct ParticlePlan {
 pub(crate) struct CandidateSet {
     pub(crate) keys: Vec<u64>,
     pub(crate) candidates: Vec<Candidate>,
-    pub(crate) joint: SharedPoseInnovation,
+    pub(crate) joint: SharedPoseInnovation<OnePose>,
     pub(crate) filters: Vec<LandmarkFilter>,
     /// `H_l` of each candidate.
     pub(crate) jac_landmarks: Vec<Matrix2<f64>>,
@@ -122,7 +122,8 @@ impl Default for CandidateSet {
             keys: Vec::new(),
             candidates: Vec::new(),
             joint: SharedPoseInnovation {
-                pose_covariance: Matrix3::zeros(),
+                correlation: OnePose(Matrix3::zeros()),
+                noise: Matrix2::zeros(),
                 terms: Vec::new(),
             },
             filters: Vec::new(),

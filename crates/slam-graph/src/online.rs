@@ -355,7 +355,7 @@ impl GraphSlam {
         plan.closes_loop = decisions.iter().any(|d| match d {
             Association::Landmark(index) => candidates
                 .binary_search_by_key(index, |c| c.landmark)
-                .is_ok_and(|c| joint.drift(c).trace() > noise),
+                .is_ok_and(|c| joint.pose_part(c).trace() > noise),
             _ => false,
         });
         for (o, decision) in step.observations.iter().zip(decisions) {

@@ -5,7 +5,7 @@ use slam_assoc::Candidate;
 use slam_core::{MeasurementModelKind, Point2, Pose2};
 
 use super::chain::ChainPose;
-use super::joint::{CandidateTerms, RelativeInnovation};
+use super::joint::{CandidateTerms, ChainCorrelation, RelativeInnovation};
 use super::{Gating, GraphSlam, invalid};
 use crate::error::Result;
 use crate::factor::Factor;
@@ -46,8 +46,10 @@ impl GraphSlam {
     /// ([`joint`]).
     pub(super) fn candidates(&self, pose: &Pose2, chain: &ChainPose) -> (Vec<Candidate>, RelativeInnovation) {
         let mut joint = RelativeInnovation {
-            chain: *chain,
-            turn: pose.theta - chain.pose.theta,
+            correlation: ChainCorrelation {
+                chain: *chain,
+                turn: pose.theta - chain.pose.theta,
+            },
             noise: self.measurement.noise(),
             terms: Vec::with_capacity(self.landmarks.len()),
         };

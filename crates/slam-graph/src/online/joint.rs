@@ -11,94 +11,40 @@
 //! (the joint compatibility test of Neira & Tardos, IEEE T-RA 17(6), 2001, eq. 9, with the
 //! pose-landmark correlations of GraphSLAM's marginal, Thrun & Montemerlo 2006 eq. 25).
 
-use nalgebra::{DMatrix, Matrix2, Matrix2x3, Matrix3};
-use slam_assoc::{JointInnovation, Pairing};
+use nalgebra::Matrix3;
+use slam_assoc::{PoseCorrelation, SharedPoseInnovation, SharedPoseTerm};
 
 use super::chain::{ChainPose, rotated};
 
-/// What one candidate landmark contributes to the innovation covariances.
+/// The odometry chain's correlation of the candidates' pose errors: candidates anchored at
+/// chain poses `j_a` and `j_b` share `P_{max(j_a, j_b)->k}`, turned into the estimate's frame.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct CandidateTerms {
-    /// `H_x`, the measurement Jacobian with respect to the current pose.
-    pub jac_pose: Matrix2x3<f64>,
-    /// `H_l Sigma_l H_l^T`.
-    pub landmark: Matrix2<f64>,
-    /// The chain pose `j` its value is relative to.
-    pub anchor: ChainPose,
-}
-
-/// The innovation covariances of one step's candidates (see the module documentation).
-#[derive(Debug, Clone)]
-pub(crate) struct RelativeInnovation {
+pub(crate) struct ChainCorrelation {
     /// The chain at the current pose `k`.
     pub chain: ChainPose,
     /// The estimate's heading minus the chain's at `k`: `P_{j->k}` is turned by it.
     pub turn: f64,
-    /// The measurement noise `Q`.
-    pub noise: Matrix2<f64>,
-    /// One entry per candidate, in the candidates' order.
-    pub terms: Vec<CandidateTerms>,
 }
 
-impl RelativeInnovation {
-    /// `P_{j->k}` in the estimate's frame.
-    fn pose_covariance_since(&self, anchor: &ChainPose) -> Matrix3<f64> {
-        rotated(&self.chain.covariance_since(anchor), self.turn)
-    }
-
-    /// The block `S_ab` of candidates `a` and `b`; `same` when both are one pairing.
-    fn block(&self, a: usize, b: usize, same: bool) -> Matrix2<f64> {
-        let (ta, tb) = (&self.terms[a], &self.terms[b]);
-        let later = if ta.anchor.index >= tb.anchor.index {
-            &ta.anchor
-        } else {
-            &tb.anchor
-        };
-        let mut s = ta.jac_pose * self.pose_covariance_since(later) * tb.jac_pose.transpose();
-        if a == b {
-            s += ta.landmark;
-        }
-        if same {
-            s += self.noise;
-        }
-        s
-    }
-
-    /// `H_x P_{j_c->k} H_x^T`, the part of candidate `c`'s innovation covariance due to the
-    /// odometry since its last observation.
-    pub fn drift(&self, c: usize) -> Matrix2<f64> {
-        let t = &self.terms[c];
-        t.jac_pose * self.pose_covariance_since(&t.anchor) * t.jac_pose.transpose()
-    }
-
-    /// `S_c = H_x P_{j_c->k} H_x^T + H_l Sigma_l H_l^T + Q` of candidate `c`, symmetrized.
-    pub fn innovation_covariance(&self, c: usize) -> Matrix2<f64> {
-        slam_core::symmetrize(&self.block(c, c, true))
+impl PoseCorrelation for ChainCorrelation {
+    type Anchor = ChainPose;
+    fn shared(&self, a: &ChainPose, b: &ChainPose) -> Matrix3<f64> {
+        let later = if a.index >= b.index { a } else { b };
+        rotated(&self.chain.covariance_since(later), self.turn)
     }
 }
 
-impl JointInnovation for RelativeInnovation {
-    fn joint_innovation_covariance(&self, pairings: &[Pairing]) -> DMatrix<f64> {
-        let n = pairings.len();
-        let mut s = DMatrix::zeros(2 * n, 2 * n);
-        for (a, pa) in pairings.iter().enumerate() {
-            for (b, pb) in pairings.iter().enumerate().skip(a) {
-                let block = if a == b {
-                    self.innovation_covariance(pa.candidate)
-                } else {
-                    self.block(pa.candidate, pb.candidate, false)
-                };
-                s.fixed_view_mut::<2, 2>(2 * a, 2 * b).copy_from(&block);
-                s.fixed_view_mut::<2, 2>(2 * b, 2 * a).copy_from(&block.transpose());
-            }
-        }
-        s
-    }
-}
+/// What one candidate landmark contributes to the innovation covariances.
+pub(crate) type CandidateTerms = SharedPoseTerm<ChainPose>;
+
+/// The innovation covariances of one step's candidates (see the module documentation).
+pub(crate) type RelativeInnovation = SharedPoseInnovation<ChainCorrelation>;
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::{Matrix2, Matrix2x3};
+    use slam_assoc::{JointInnovation, Pairing};
     use slam_core::Pose2;
 
     fn terms(anchor: ChainPose, k: f64) -> CandidateTerms {
@@ -122,8 +68,7 @@ mod tests {
             }
         }
         let joint = RelativeInnovation {
-            chain,
-            turn: 0.3,
+            correlation: ChainCorrelation { chain, turn: 0.3 },
             noise: Matrix2::from_diagonal(&nalgebra::Vector2::new(1.0, 4e-4)),
             terms: anchors
                 .iter()
