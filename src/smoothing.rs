@@ -109,7 +109,7 @@ impl OnlineSlam for EkfAssociatedGraph {
             .filter_map(|o| {
                 let key = o.landmark?;
                 let mut observation = *step.observations.get(o.observation)?;
-                observation.id = Some(LandmarkId(key));
+                observation.id = Some(LandmarkId(key.index()));
                 Some(observation)
             })
             .collect();
@@ -126,7 +126,7 @@ impl OnlineSlam for EkfAssociatedGraph {
             .state()
             .landmarks()
             .iter()
-            .filter_map(|slot| Some((slot.key, slot.id?)))
+            .filter_map(|slot| Some((slot.key.index(), slot.id?)))
             .collect();
         let mut estimate = self.graph.estimate();
         for landmark in &mut estimate.landmarks {

@@ -42,7 +42,7 @@ fn relabelled_by_a_separate_filter(log: &Log) -> Log {
             .iter()
             .filter_map(|o| {
                 let mut obs = step.observations[o.observation];
-                obs.id = Some(LandmarkId(o.landmark?));
+                obs.id = Some(LandmarkId(o.landmark?.index()));
                 Some(obs)
             })
             .collect();

@@ -11,6 +11,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{AssocError, Result};
+use slam_core::LandmarkKey;
 
 /// Parameters of [`CandidateTracker`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -66,9 +67,9 @@ struct Track {
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct TrackerEvents {
     /// Landmarks promoted to [`TrackStatus::Confirmed`] this step.
-    pub confirmed: Vec<usize>,
+    pub confirmed: Vec<LandmarkKey>,
     /// Landmarks the back end should remove from its map; no longer tracked.
-    pub dropped: Vec<usize>,
+    pub dropped: Vec<LandmarkKey>,
 }
 
 /// Bookkeeping of landmark candidates, keyed by the back end's landmark key. The back end
@@ -78,7 +79,7 @@ pub struct TrackerEvents {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CandidateTracker {
     policy: CandidatePolicy,
-    tracks: BTreeMap<usize, Track>,
+    tracks: BTreeMap<LandmarkKey, Track>,
 }
 
 impl CandidateTracker {
@@ -97,7 +98,7 @@ impl CandidateTracker {
     }
 
     /// Start tracking landmark `key`, created (and seen once) at `step`.
-    pub fn start(&mut self, key: usize, step: u64) {
+    pub fn start(&mut self, key: LandmarkKey, step: u64) {
         let status = if self.policy.confirm_after <= 1 {
             TrackStatus::Confirmed
         } else {
@@ -115,13 +116,13 @@ impl CandidateTracker {
     }
 
     /// The status of landmark `key`, if tracked.
-    pub fn status(&self, key: usize) -> Option<TrackStatus> {
+    pub fn status(&self, key: LandmarkKey) -> Option<TrackStatus> {
         self.tracks.get(&key).map(|t| t.status)
     }
 
     /// Record step `step`: `seen` are the landmarks associated with an observation,
     /// `in_view` those the sensor should have seen. Returns promotions and drops.
-    pub fn update(&mut self, step: u64, seen: &[usize], in_view: &[usize]) -> TrackerEvents {
+    pub fn update(&mut self, step: u64, seen: &[LandmarkKey], in_view: &[LandmarkKey]) -> TrackerEvents {
         let mut events = TrackerEvents::default();
         for &key in seen {
             if let Some(t) = self.tracks.get_mut(&key) {
@@ -172,13 +173,16 @@ mod tests {
     #[test]
     fn confirms_after_k_sightings_within_the_window() {
         let mut t = tracker(3, 5, None);
-        t.start(7, 0);
-        assert_eq!(t.update(0, &[7], &[7]), TrackerEvents::default());
-        assert_eq!(t.status(7), Some(TrackStatus::Provisional));
-        t.update(1, &[7], &[7]);
-        let e = t.update(3, &[7], &[7]);
-        assert_eq!(e.confirmed, vec![7]);
-        assert_eq!(t.status(7), Some(TrackStatus::Confirmed));
+        t.start(LandmarkKey(7), 0);
+        assert_eq!(
+            t.update(0, &[LandmarkKey(7)], &[LandmarkKey(7)]),
+            TrackerEvents::default()
+        );
+        assert_eq!(t.status(LandmarkKey(7)), Some(TrackStatus::Provisional));
+        t.update(1, &[LandmarkKey(7)], &[LandmarkKey(7)]);
+        let e = t.update(3, &[LandmarkKey(7)], &[LandmarkKey(7)]);
+        assert_eq!(e.confirmed, vec![LandmarkKey(7)]);
+        assert_eq!(t.status(LandmarkKey(7)), Some(TrackStatus::Confirmed));
         // Confirmed landmarks do not expire.
         assert!(t.update(100, &[], &[]).dropped.is_empty());
     }
@@ -186,26 +190,33 @@ mod tests {
     #[test]
     fn drops_provisional_landmarks_that_are_not_confirmed_in_time() {
         let mut t = tracker(3, 4, None);
-        t.start(1, 10);
-        t.update(10, &[1], &[1]);
-        t.update(12, &[1], &[1]);
+        t.start(LandmarkKey(1), 10);
+        t.update(10, &[LandmarkKey(1)], &[LandmarkKey(1)]);
+        t.update(12, &[LandmarkKey(1)], &[LandmarkKey(1)]);
         assert!(t.update(13, &[], &[]).dropped.is_empty());
-        assert_eq!(t.update(14, &[], &[]).dropped, vec![1]);
-        assert_eq!(t.status(1), None);
+        assert_eq!(t.update(14, &[], &[]).dropped, vec![LandmarkKey(1)]);
+        assert_eq!(t.status(LandmarkKey(1)), None);
     }
 
     #[test]
     fn drops_landmarks_missed_m_times_in_view() {
         let mut t = tracker(1, 1, Some(2));
-        t.start(4, 0);
-        t.start(5, 0);
-        assert_eq!(t.status(4), Some(TrackStatus::Confirmed));
+        t.start(LandmarkKey(4), 0);
+        t.start(LandmarkKey(5), 0);
+        assert_eq!(t.status(LandmarkKey(4)), Some(TrackStatus::Confirmed));
         // Out of view: no miss counted.
         assert!(t.update(1, &[], &[]).dropped.is_empty());
-        assert!(t.update(2, &[5], &[4, 5]).dropped.is_empty());
+        assert!(
+            t.update(2, &[LandmarkKey(5)], &[LandmarkKey(4), LandmarkKey(5)])
+                .dropped
+                .is_empty()
+        );
         // Seen again resets the count.
-        t.update(3, &[4], &[4, 5]);
-        assert_eq!(t.update(4, &[], &[4, 5]).dropped, vec![5]);
+        t.update(3, &[LandmarkKey(4)], &[LandmarkKey(4), LandmarkKey(5)]);
+        assert_eq!(
+            t.update(4, &[], &[LandmarkKey(4), LandmarkKey(5)]).dropped,
+            vec![LandmarkKey(5)]
+        );
         assert!(
             CandidateTracker::new(CandidatePolicy {
                 confirm_after: 0,

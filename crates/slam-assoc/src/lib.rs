@@ -53,3 +53,4 @@ pub use problem::{
     PairwiseDistances, check_resumed_strategy, restore_associator,
 };
 pub use shared_pose::{OnePose, PoseCorrelation, SharedPoseInnovation, SharedPoseTerm};
+pub use slam_core::LandmarkKey;

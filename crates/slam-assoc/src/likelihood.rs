@@ -167,7 +167,7 @@ mod tests {
             .collect();
         let candidates: Vec<Candidate> = (0..3)
             .map(|j| Candidate {
-                landmark: 10 + j,
+                landmark: slam_core::LandmarkKey::of_index(10 + j),
                 id: None,
                 predicted: Vector2::new(5.0, 0.1),
                 innovation_covariance: Matrix2::identity(),

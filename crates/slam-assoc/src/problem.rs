@@ -10,7 +10,7 @@
 
 use nalgebra::{Cholesky, DMatrix, DVector, Matrix2, U2, Vector2};
 use serde::{Deserialize, Serialize};
-use slam_core::{LandmarkId, MeasurementModel, Observation};
+use slam_core::{LandmarkId, LandmarkKey, MeasurementModel, Observation};
 
 use crate::error::{AssocError, Result};
 
@@ -21,7 +21,7 @@ pub const MEASUREMENT_DIM: usize = 2;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Candidate {
     /// The back end's key of this landmark; an [`Association::Landmark`] returns it.
-    pub landmark: usize,
+    pub landmark: LandmarkKey,
     /// The id the landmark was created for, when association is by known ids.
     pub id: Option<LandmarkId>,
     /// Predicted measurement `h(x, l)`.
@@ -54,7 +54,7 @@ pub trait JointInnovation {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Association {
     /// The observation is of the landmark with this back-end key ([`Candidate::landmark`]).
-    Landmark(usize),
+    Landmark(LandmarkKey),
     /// The observation starts a new landmark.
     New,
     /// The observation is ambiguous or clutter: ignore it.

@@ -13,7 +13,7 @@ use slam_assoc::{
     Association, AssociationProblem, Associator, Candidate, Gate, Gnn, Jcbb, JointInnovation, Pairing,
     chi_square_quantile,
 };
-use slam_core::{Observation, WorldOffset};
+use slam_core::{LandmarkKey, Observation, WorldOffset};
 
 /// A pose uncertainty shared by every pairing, plus per-landmark and per-observation noise.
 struct SharedPose {
@@ -73,7 +73,7 @@ fn case(landmarks: Vec<(f64, f64)>, obs: Vec<(f64, f64)>, pose_sd: f64, rho: f64
             .iter()
             .enumerate()
             .map(|(j, &(x, y))| Candidate {
-                landmark: 100 + j,
+                landmark: LandmarkKey::of_index(100 + j),
                 id: None,
                 predicted: Vector2::new(x, y),
                 innovation_covariance: s,

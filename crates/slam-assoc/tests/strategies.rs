@@ -9,7 +9,7 @@ use slam_assoc::{
     Association, AssociationProblem, Associator, Candidate, Gate, Gnn, Jcbb, JointInnovation, KnownIds, Mahalanobis,
     MaximumLikelihood, NearestNeighbor, Pairing,
 };
-use slam_core::{LandmarkId, MeasurementModel, Observation, RangeBearing, WorldOffset};
+use slam_core::{LandmarkId, LandmarkKey, MeasurementModel, Observation, RangeBearing, WorldOffset};
 
 fn obs(x: f64, y: f64) -> Observation {
     Observation {
@@ -20,7 +20,7 @@ fn obs(x: f64, y: f64) -> Observation {
 
 fn cand(landmark: usize, x: f64, y: f64, s: Matrix2<f64>) -> Candidate {
     Candidate {
-        landmark,
+        landmark: LandmarkKey::of_index(landmark),
         id: None,
         predicted: Vector2::new(x, y),
         innovation_covariance: s,
@@ -58,11 +58,20 @@ fn nearest_neighbour_fails_where_mahalanobis_succeeds() {
     let p = problem(&observations, &candidates, &model, None);
     assert_eq!(
         run(&mut NearestNeighbor::new(2.0).unwrap(), &p),
-        vec![Association::Landmark(2)]
+        vec![Association::Landmark(LandmarkKey(2))]
     );
-    assert_eq!(run(&mut Mahalanobis::default(), &p), vec![Association::Landmark(1)]);
-    assert_eq!(run(&mut Gnn::default(), &p), vec![Association::Landmark(1)]);
-    assert_eq!(run(&mut Jcbb::default(), &p), vec![Association::Landmark(1)]);
+    assert_eq!(
+        run(&mut Mahalanobis::default(), &p),
+        vec![Association::Landmark(LandmarkKey(1))]
+    );
+    assert_eq!(
+        run(&mut Gnn::default(), &p),
+        vec![Association::Landmark(LandmarkKey(1))]
+    );
+    assert_eq!(
+        run(&mut Jcbb::default(), &p),
+        vec![Association::Landmark(LandmarkKey(1))]
+    );
 }
 
 /// A shared pose error: the robot believes it is 0.6 m further left than it is, so both
@@ -97,14 +106,23 @@ fn jcbb_uses_the_pose_correlation_where_nn_and_mahalanobis_fail() {
     let candidates = [cand(1, 0.0, 0.0, s), cand(2, 1.0, 0.0, s)];
     let observations = [obs(0.6, 0.0), obs(1.6, 0.0)];
     let with_joint = problem(&observations, &candidates, &model, Some(&joint));
-    let truth = vec![Association::Landmark(1), Association::Landmark(2)];
+    let truth = vec![
+        Association::Landmark(LandmarkKey(1)),
+        Association::Landmark(LandmarkKey(2)),
+    ];
     assert_eq!(
         run(&mut NearestNeighbor::new(2.0).unwrap(), &with_joint),
-        vec![Association::Landmark(2), Association::Landmark(2)]
+        vec![
+            Association::Landmark(LandmarkKey(2)),
+            Association::Landmark(LandmarkKey(2))
+        ]
     );
     assert_eq!(
         run(&mut Mahalanobis::default(), &with_joint),
-        vec![Association::Landmark(2), Association::Landmark(2)]
+        vec![
+            Association::Landmark(LandmarkKey(2)),
+            Association::Landmark(LandmarkKey(2))
+        ]
     );
     assert_eq!(run(&mut Jcbb::default(), &with_joint), truth);
     // The joint distance of the true hypothesis is small, that of the crossed one is not.
@@ -134,7 +152,7 @@ fn bearings_near_pi_associate() {
     let d = p.distances().unwrap();
     assert!(d.get(0, 0) < 1.0, "wrapped distance {}", d.get(0, 0));
     assert!((d.innovation(0, 0)[1] - 0.02).abs() < 1e-12);
-    let expected = vec![Association::Landmark(0)];
+    let expected = vec![Association::Landmark(LandmarkKey(0))];
     assert_eq!(run(&mut NearestNeighbor::new(0.5).unwrap(), &p), expected);
     assert_eq!(run(&mut Mahalanobis::default(), &p), expected);
     assert_eq!(run(&mut Gnn::default(), &p), expected);
@@ -152,18 +170,24 @@ fn gnn_never_gives_one_landmark_to_two_observations() {
     let p = problem(&observations, &candidates, &model, None);
     assert_eq!(
         run(&mut Mahalanobis::default(), &p),
-        vec![Association::Landmark(10), Association::Landmark(10)]
+        vec![
+            Association::Landmark(LandmarkKey(10)),
+            Association::Landmark(LandmarkKey(10))
+        ]
     );
     assert_eq!(
         run(&mut Gnn::default(), &p),
-        vec![Association::Landmark(10), Association::Landmark(11)]
+        vec![
+            Association::Landmark(LandmarkKey(10)),
+            Association::Landmark(LandmarkKey(11))
+        ]
     );
     // With only one landmark, the farther observation is left unpaired and, being within
     // the new-landmark gate, rejected as ambiguous.
     let p1 = problem(&observations, &candidates[..1], &model, None);
     assert_eq!(
         run(&mut Gnn::default(), &p1),
-        vec![Association::Landmark(10), Association::Rejected]
+        vec![Association::Landmark(LandmarkKey(10)), Association::Rejected]
     );
 }
 
@@ -174,7 +198,11 @@ fn far_observations_start_landmarks_and_middling_ones_are_rejected() {
     // d^2 = 16 (between the gates 9.21 and 27.6) and 36.
     let observations = [obs(4.0, 0.0), obs(6.0, 0.0), obs(0.5, 0.0)];
     let p = problem(&observations, &candidates, &model, None);
-    let expected = vec![Association::Rejected, Association::New, Association::Landmark(0)];
+    let expected = vec![
+        Association::Rejected,
+        Association::New,
+        Association::Landmark(LandmarkKey(0)),
+    ];
     assert_eq!(run(&mut Mahalanobis::new(Gate::default()), &p), expected);
     assert_eq!(run(&mut Jcbb::default(), &p), expected);
 }
@@ -195,7 +223,10 @@ fn known_ids_map_to_candidates_or_new_landmarks() {
         },
     ];
     let p = problem(&observations, std::slice::from_ref(&c), &model, None);
-    assert_eq!(run(&mut KnownIds, &p), vec![Association::Landmark(3), Association::New]);
+    assert_eq!(
+        run(&mut KnownIds, &p),
+        vec![Association::Landmark(LandmarkKey(3)), Association::New]
+    );
     let anonymous = [obs(0.0, 0.0)];
     let err = KnownIds
         .associate(&problem(&anonymous, std::slice::from_ref(&c), &model, None))
@@ -229,7 +260,7 @@ fn maximum_likelihood_picks_the_likeliest_and_starts_new_below_p0() {
     let p = problem(&observations, &candidates, &model, None);
     assert_eq!(
         run(&mut MaximumLikelihood::new(1e-4).unwrap(), &p),
-        vec![Association::Landmark(1), Association::New]
+        vec![Association::Landmark(LandmarkKey(1)), Association::New]
     );
 }
 
@@ -252,8 +283,8 @@ fn sampled_likelihood_is_seeded_and_proportional() {
         let x = run(&mut a, &p);
         assert_eq!(x, run(&mut b, &p), "same seed, same draws");
         counts[match x[0] {
-            Association::Landmark(0) => 0,
-            Association::Landmark(1) => 1,
+            Association::Landmark(LandmarkKey(0)) => 0,
+            Association::Landmark(LandmarkKey(1)) => 1,
             _ => 2,
         }] += 1;
     }

@@ -60,7 +60,8 @@ pub use motion::{
     VelocityMotion, WorldTranslation,
 };
 pub use online::{
-    BoxError, Checkpoint, Decision, DynCheckpoint, DynOnlineSlam, OnlineSlam, run_log, run_log_from, run_log_with,
+    BoxError, Checkpoint, Decision, DynCheckpoint, DynOnlineSlam, LandmarkKey, OnlineSlam, run_log, run_log_from,
+    run_log_with,
 };
 pub use pose::{Point2, Pose2};
 pub use pose3::{Point3, Pose3};

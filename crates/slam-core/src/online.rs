@@ -32,13 +32,39 @@ pub trait OnlineSlam {
     }
 }
 
+/// A back end's own name for one landmark of its map: the EKF's slot, a FastSLAM particle's
+/// map key, the graph front end's landmark index. It is what an associator hands back
+/// ([`Decision`], `slam_assoc::Association::Landmark`); it is not the landmark's id in the
+/// data ([`crate::LandmarkId`]), which an unknown association does not know.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(transparent)]
+pub struct LandmarkKey(pub u64);
+
+impl LandmarkKey {
+    /// The key as an index into a back end's landmark table.
+    pub fn index(self) -> usize {
+        self.0 as usize
+    }
+
+    /// The key of the landmark at `index` of a back end's table.
+    pub fn of_index(index: usize) -> Self {
+        Self(index as u64)
+    }
+}
+
+impl std::fmt::Display for LandmarkKey {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.0)
+    }
+}
+
 /// The data-association decision a back end took for one observation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 pub enum Decision {
     /// The observation updated the landmark with this key.
-    Matched(usize),
+    Matched(LandmarkKey),
     /// The observation started the landmark with this key.
-    New(usize),
+    New(LandmarkKey),
     /// The observation was not used (ambiguous, an outlier, or outside the map's mode).
     Rejected,
 }

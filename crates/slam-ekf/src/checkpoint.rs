@@ -111,7 +111,7 @@ impl EkfCheckpoint {
         if self.path.is_empty() {
             return Err(state_error("the path is empty (it always holds the start pose)"));
         }
-        if let Some(bad) = self.landmarks.iter().find(|l| l.key >= self.next_key) {
+        if let Some(bad) = self.landmarks.iter().find(|l| l.key.index() >= self.next_key) {
             return Err(state_error(format!(
                 "landmark key {} is not below the next key {}",
                 bad.key, self.next_key

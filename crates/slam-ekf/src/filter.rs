@@ -5,9 +5,9 @@
 use nalgebra::{DMatrix, DVector, Matrix2, Matrix3};
 use slam_assoc::{Association, AssociationProblem, Associator, Candidate, CandidateTracker, Pairing};
 use slam_core::{
-    Control, Decision, Estimate, EstimatedLandmark, EstimatedPose, InverseMeasurement, LandmarkId, LandmarkPosition,
-    Log, MeasurementLinearization, MeasurementModel, MeasurementModelKind, MotionModel, MotionModelKind, OnlineSlam,
-    Point2, Pose2, Start, Step,
+    Control, Decision, Estimate, EstimatedLandmark, EstimatedPose, InverseMeasurement, LandmarkId, LandmarkKey,
+    LandmarkPosition, Log, MeasurementLinearization, MeasurementModel, MeasurementModelKind, MotionModel,
+    MotionModelKind, OnlineSlam, Point2, Pose2, Start, Step,
 };
 
 use crate::config::{EkfConfig, Linearization, Mode};
@@ -87,7 +87,7 @@ struct StepPlan {
     chol_l: DMatrix<f64>,
     nu: DVector<f64>,
     joint_nis: f64,
-    seen: Vec<usize>,
+    seen: Vec<LandmarkKey>,
 }
 
 impl EkfSlam {
@@ -192,7 +192,7 @@ impl EkfSlam {
                 &Matrix2::zeros(),
             );
             self.state.landmarks.push(LandmarkSlot {
-                key: self.state.next_key,
+                key: LandmarkKey::of_index(self.state.next_key),
                 id: Some(l.id),
                 first_estimate: l.position,
             });
@@ -436,7 +436,7 @@ impl EkfSlam {
         // The keys `commit` gives the new landmarks, in this order.
         for (j, (i, _)) in new_landmarks.iter().enumerate() {
             if let Some(o) = outcomes.get_mut(*i) {
-                o.landmark = Some(self.state.next_key + j);
+                o.landmark = Some(LandmarkKey::of_index(self.state.next_key + j));
             }
         }
         Ok(StepPlan {
@@ -495,7 +495,7 @@ impl OnlineSlam for EkfSlam {
             .filter(|(_, l)| self.is_confirmed(l.key))
             .filter_map(|(slot, l)| {
                 self.landmark(slot).map(|(position, cov)| EstimatedLandmark {
-                    id: l.id.unwrap_or(LandmarkId(l.key)),
+                    id: l.id.unwrap_or(LandmarkId(l.key.index())),
                     position,
                     covariance: Some(cov),
                 })

@@ -4,7 +4,7 @@
 //! refused without changing anything.
 
 use slam_assoc::{Association, by_name};
-use slam_core::{Checkpoint, OnlineSlam};
+use slam_core::{Checkpoint, LandmarkKey, OnlineSlam};
 use slam_ekf::{EkfConfig, EkfError, EkfSlam};
 use slam_sim::test_support::loop_log;
 
@@ -15,13 +15,13 @@ fn prepared_outcomes_name_the_keys_the_update_uses_and_creates() {
     let mut reference = EkfSlam::for_log(&log, by_name("mahalanobis", 0).unwrap(), EkfConfig::default()).unwrap();
     let (mut created, mut updated) = (0, 0);
     for step in &log.steps {
-        let before: Vec<usize> = ekf.state().landmarks().iter().map(|l| l.key).collect();
+        let before: Vec<LandmarkKey> = ekf.state().landmarks().iter().map(|l| l.key).collect();
         let prepared = ekf.prepare_step(step).unwrap();
         let outcomes = prepared.outcomes().to_vec();
         ekf.apply_step(prepared).unwrap();
         reference.step(step).unwrap();
-        let after: Vec<usize> = ekf.state().landmarks().iter().map(|l| l.key).collect();
-        let new_keys: Vec<usize> = after[before.len()..].to_vec();
+        let after: Vec<LandmarkKey> = ekf.state().landmarks().iter().map(|l| l.key).collect();
+        let new_keys: Vec<LandmarkKey> = after[before.len()..].to_vec();
         let mut planned_new = Vec::new();
         for o in &outcomes {
             match o.association {

@@ -2,7 +2,7 @@
 //! strategy's decision for each observation (one [`slam_assoc::Associator`] per particle).
 
 use nalgebra::Matrix3;
-use slam_assoc::{Association, AssociationProblem, Associator, Candidate, OnePose, SharedPoseTerm};
+use slam_assoc::{Association, AssociationProblem, Associator, Candidate, LandmarkKey, OnePose, SharedPoseTerm};
 use slam_core::{Observation, Pose2, symmetrize};
 
 use crate::config::CandidateSearch;
@@ -54,7 +54,7 @@ impl FastSlam {
                 s += lin.jac_pose * r * lin.jac_pose.transpose();
             }
             set.candidates.push(Candidate {
-                landmark: key as usize,
+                landmark: LandmarkKey(key),
                 id: lm.id,
                 predicted: lin.z,
                 innovation_covariance: symmetrize(&s),

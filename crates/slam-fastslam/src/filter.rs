@@ -44,8 +44,8 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use slam_assoc::Association;
 use slam_core::{
-    ControlNoise, Estimate, EstimatedLandmark, EstimatedPose, LandmarkId, LandmarkInnovation, Log, MeasurementModel,
-    MeasurementModelKind, MotionModel, MotionModelKind, OnlineSlam, Pose2, Start, Step, symmetrize,
+    ControlNoise, Estimate, EstimatedLandmark, EstimatedPose, LandmarkId, LandmarkInnovation, LandmarkKey, Log,
+    MeasurementModel, MeasurementModelKind, MotionModel, MotionModelKind, OnlineSlam, Pose2, Start, Step, symmetrize,
 };
 
 use crate::config::{CandidateSearch, FastSlamConfig, Variant};
@@ -311,7 +311,7 @@ impl FastSlam {
                     if let (None, Some(p)) = (proposal_log_w, paired) {
                         log_w += self.floored(log_normal2(&p.innovation, &p.covariance)?);
                     }
-                    let key = key as u64;
+                    let key = key.0;
                     let written = plan.writes.iter().any(|(k, _)| *k == key);
                     let updated = match paired {
                         // 1.0 updates at the pose it associated at: a landmark not yet
@@ -338,7 +338,7 @@ impl FastSlam {
                         plan.writes.push((key, updated));
                     }
                     plan.seen.push(key);
-                    plan.decisions.push(slam_core::Decision::Matched(key as usize));
+                    plan.decisions.push(slam_core::Decision::Matched(LandmarkKey(key)));
                 }
                 Association::New => {
                     log_w += self.config.new_landmark_likelihood.ln();
@@ -353,7 +353,7 @@ impl FastSlam {
                     plan.writes
                         .push((key, initial_landmark(self.measurement.as_ref(), &pose, o, existence)?));
                     plan.seen.push(key);
-                    plan.decisions.push(slam_core::Decision::New(key as usize));
+                    plan.decisions.push(slam_core::Decision::New(LandmarkKey(key)));
                 }
                 // An observation the particle's map does not explain costs p0 whether it
                 // starts a landmark or is dropped: a particle must not gain weight by

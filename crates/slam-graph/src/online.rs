@@ -361,7 +361,8 @@ impl GraphSlam {
         for (o, decision) in step.observations.iter().zip(decisions) {
             let index = match decision {
                 Association::Rejected => continue,
-                Association::Landmark(index) => {
+                Association::Landmark(key) => {
+                    let index = key.index();
                     let before = match plan.updates.iter().find(|u| u.index == index) {
                         Some(u) => u.gaussian,
                         None => {

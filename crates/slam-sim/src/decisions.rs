@@ -22,7 +22,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
-use slam_core::{Decision, LandmarkId, Log};
+use slam_core::{Decision, LandmarkId, LandmarkKey, Log};
 
 use crate::error::{Result, SimError};
 
@@ -108,7 +108,7 @@ pub struct DecisionLog {
     /// The records, in step and observation order.
     pub records: Vec<DecisionRecord>,
     /// The label of every landmark key created so far.
-    labels: BTreeMap<usize, Option<LandmarkId>>,
+    labels: BTreeMap<LandmarkKey, Option<LandmarkId>>,
     /// Landmarks created per id so far.
     created: BTreeMap<LandmarkId, usize>,
 }
@@ -188,7 +188,7 @@ impl DecisionLog {
     }
 
     /// The label of landmark `key`: the withheld id of the observation that created it.
-    pub fn label(&self, key: usize) -> Option<LandmarkId> {
+    pub fn label(&self, key: LandmarkKey) -> Option<LandmarkId> {
         self.labels.get(&key).copied().flatten()
     }
 
@@ -341,7 +341,7 @@ pub struct IdRow {
     /// Their verdicts.
     pub counts: Counts,
     /// Keys of the landmarks created for this id.
-    pub landmarks: Vec<usize>,
+    pub landmarks: Vec<LandmarkKey>,
     /// Wrong matches by the label of the landmark they went to.
     pub confused_with: BTreeMap<LandmarkId, usize>,
 }
@@ -427,7 +427,11 @@ mod tests {
             0,
             0.0,
             &ids(&[Some(7), Some(8), None]),
-            &[Decision::New(0), Decision::New(1), Decision::Rejected],
+            &[
+                Decision::New(LandmarkKey(0)),
+                Decision::New(LandmarkKey(1)),
+                Decision::Rejected,
+            ],
         )
         .unwrap();
         // Step 1: id 7 to key 0 (correct), id 8 to key 0 (wrong), id 8 new again (repeat).
@@ -435,7 +439,11 @@ mod tests {
             1,
             1.0,
             &ids(&[Some(7), Some(8), Some(8)]),
-            &[Decision::Matched(0), Decision::Matched(0), Decision::New(2)],
+            &[
+                Decision::Matched(LandmarkKey(0)),
+                Decision::Matched(LandmarkKey(0)),
+                Decision::New(LandmarkKey(2)),
+            ],
         )
         .unwrap();
         // Step 2: id 9 rejected.
@@ -446,7 +454,7 @@ mod tests {
             verdicts,
             vec![NewFirst, NewFirst, NoTruth, Correct, Wrong, NewRepeat, Rejected]
         );
-        assert_eq!(log.label(2), Some(LandmarkId(8)));
+        assert_eq!(log.label(LandmarkKey(2)), Some(LandmarkId(8)));
         let s = log.summary(2);
         assert_eq!(s.total.total(), 7);
         assert_eq!((s.total.correct, s.total.wrong, s.total.new_repeat), (1, 1, 1));
@@ -454,7 +462,7 @@ mod tests {
         assert_eq!(s.windows[0].counts.total(), 3);
         assert_eq!(s.windows[1].counts.total(), 4);
         let eight = &s.per_id[&LandmarkId(8)];
-        assert_eq!(eight.landmarks, vec![1, 2]);
+        assert_eq!(eight.landmarks, vec![LandmarkKey(1), LandmarkKey(2)]);
         assert_eq!(eight.confused_with[&LandmarkId(7)], 1);
         assert!((s.total.share(Verdict::Correct) - 1.0 / 7.0).abs() < 1e-15);
         assert!(log.record(3, 3.0, &ids(&[Some(1)]), &[]).is_err());

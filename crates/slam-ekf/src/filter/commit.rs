@@ -4,7 +4,7 @@
 
 use nalgebra::{DMatrix, DVector, Matrix2};
 use slam_assoc::{Association, TrackStatus};
-use slam_core::{EstimatedPose, MeasurementModel, Pose2, Step, wrap_angle};
+use slam_core::{EstimatedPose, LandmarkKey, MeasurementModel, Pose2, Step, wrap_angle};
 
 use super::{EkfSlam, EkfState, LandmarkSlot, StepPlan, UpdateReport, linearize_at};
 use crate::config::{Linearization, UpdateMode};
@@ -22,7 +22,7 @@ impl EkfSlam {
         let mut outcomes = plan.outcomes;
         for (i, inv) in &plan.new_landmarks {
             augment(&mut st.mean, &mut st.cov, inv, &noise);
-            let key = st.next_key;
+            let key = LandmarkKey::of_index(st.next_key);
             st.next_key += 1;
             st.landmarks.push(LandmarkSlot {
                 key,
@@ -85,12 +85,12 @@ impl EkfSlam {
     /// empty scan from no scan, and a camera at a lower rate than the odometry would
     /// otherwise miss every landmark at every step in between); remove dropped landmarks (the
     /// last landmark is swapped into the freed slot).
-    fn track_candidates(&mut self, k: usize, seen: &[usize], sensed: bool) {
+    fn track_candidates(&mut self, k: usize, seen: &[LandmarkKey], sensed: bool) {
         let Some(mut tracker) = self.state.tracker.take() else {
             return;
         };
         let pose = self.pose();
-        let in_view: Vec<usize> = match self.config.view.filter(|_| sensed) {
+        let in_view: Vec<LandmarkKey> = match self.config.view.filter(|_| sensed) {
             Some(view) => (0..self.state.landmarks.len())
                 .filter(|&s| view.contains(self.measurement.as_ref(), &pose, &self.landmark_point(s)))
                 .map(|s| self.state.landmarks[s].key)
@@ -116,7 +116,7 @@ impl EkfSlam {
         st.landmarks.swap_remove(slot);
     }
 
-    pub(super) fn is_confirmed(&self, key: usize) -> bool {
+    pub(super) fn is_confirmed(&self, key: LandmarkKey) -> bool {
         self.state
             .tracker
             .as_ref()

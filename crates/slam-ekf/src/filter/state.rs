@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 use slam_assoc::{Association, CandidateTracker};
-use slam_core::{EstimatedPose, LandmarkId, Point2, Pose2};
+use slam_core::{EstimatedPose, LandmarkId, LandmarkKey, Point2, Pose2};
 
 use crate::covariance::Covariance;
 use crate::update::UpdateScratch;
@@ -12,7 +12,7 @@ use crate::update::UpdateScratch;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LandmarkSlot {
     /// The filter's stable key (what associators return).
-    pub key: usize,
+    pub key: LandmarkKey,
     /// The id of the observation that created it, or of the known map.
     pub id: Option<LandmarkId>,
     /// The landmark's position when it was initialized: the linearization point of its
@@ -33,7 +33,7 @@ pub struct ObservationOutcome {
     /// `None` when it was rejected. With these keys as ids, a log carries the filter's
     /// data association to another back end (e.g. a graph smoother).
     #[serde(default)]
-    pub landmark: Option<usize>,
+    pub landmark: Option<LandmarkKey>,
 }
 
 /// What the last step did: per-observation outcomes and the joint NIS of the batched

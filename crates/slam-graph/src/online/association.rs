@@ -2,7 +2,7 @@
 //! innovation covariances ([`super::joint`]), and the factor of an associated observation.
 
 use slam_assoc::Candidate;
-use slam_core::{MeasurementModelKind, Point2, Pose2};
+use slam_core::{LandmarkKey, MeasurementModelKind, Point2, Pose2};
 
 use super::chain::ChainPose;
 use super::joint::{CandidateTerms, ChainCorrelation, RelativeInnovation};
@@ -70,7 +70,7 @@ impl GraphSlam {
                 },
             });
             candidates.push(Candidate {
-                landmark: index,
+                landmark: LandmarkKey::of_index(index),
                 id: lm.id,
                 predicted: lin.z,
                 innovation_covariance: joint.innovation_covariance(candidates.len()),
