@@ -15,7 +15,7 @@
 #[path = "../examples/user_models/models.rs"]
 mod models;
 
-use models::{EulerUnicycle, LineStereo, five_back_ends, stereo_log};
+use models::{EulerUnicycle, LineStereo, example_models, five_back_ends, stereo_log};
 
 use nalgebra::{DMatrix, DVector, Matrix2, Matrix3, Vector2};
 use slam::assoc::by_name;
@@ -230,15 +230,7 @@ fn the_euler_unicycle_has_the_jacobians_of_its_function() {
 #[test]
 fn the_user_models_example_runs_in_all_five_back_ends() {
     // The example's models and settings (`cargo run --release --example user_models`).
-    let camera = LineStereo {
-        focal: 700.0,
-        baseline: 0.5,
-        sigma_pixels: 1.0,
-    };
-    let motion = EulerUnicycle {
-        sigma_v: 0.5,
-        sigma_omega: 10f64.to_radians(),
-    };
+    let (motion, camera) = example_models();
     let log = stereo_log(&camera).unwrap();
     let seen: usize = log.steps.iter().map(|s| s.observations.len()).sum();
     assert!(seen > 300, "{seen} observations");

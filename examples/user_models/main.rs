@@ -8,20 +8,10 @@
 
 mod models;
 
-use models::{EulerUnicycle, LineStereo, five_back_ends, stereo_log};
+use models::{example_models, five_back_ends, stereo_log};
 
 fn main() -> Result<(), slam::core::BoxError> {
-    // A wide rig: 35 px of disparity at 10 m, so one pixel of noise is 0.3 m of depth there.
-    let camera = LineStereo {
-        focal: 700.0,
-        baseline: 0.5,
-        sigma_pixels: 1.0,
-    };
-    // The loop world's odometry noise.
-    let motion = EulerUnicycle {
-        sigma_v: 0.5,
-        sigma_omega: 10f64.to_radians(),
-    };
+    let (motion, camera) = example_models();
     let log = stereo_log(&camera)?;
     println!("| back end | ATE (m) | landmark RMSE (m) | landmarks |");
     println!("|---|---:|---:|---:|");

@@ -184,6 +184,21 @@ impl MeasurementModel for LineStereo {
     }
 }
 
+/// The example's models: a wide stereo rig (35 px of disparity at 10 m, so one pixel of
+/// noise is 0.3 m of depth there) and the loop world's odometry noise.
+pub fn example_models() -> (EulerUnicycle, LineStereo) {
+    let motion = EulerUnicycle {
+        sigma_v: 0.5,
+        sigma_omega: 10f64.to_radians(),
+    };
+    let camera = LineStereo {
+        focal: 700.0,
+        baseline: 0.5,
+        sigma_pixels: 1.0,
+    };
+    (motion, camera)
+}
+
 /// The `loop` scenario (seed 5), its observations replaced by what `camera` sees of the
 /// true landmarks from the true poses (in front, within 12 m, inside +-45 degrees), with
 /// seeded pixel noise.

@@ -50,7 +50,7 @@ impl BackendOptions {
     }
 
     /// The association strategy these options name, as a [`slam::assoc::Strategy`].
-    fn strategy(&self) -> Result<slam::assoc::Strategy, String> {
+    pub(crate) fn strategy(&self) -> Result<slam::assoc::Strategy, String> {
         slam::assoc::Strategy::parse(self.assoc.as_deref().unwrap_or("known")).map_err(|e| e.to_string())
     }
 

@@ -43,9 +43,9 @@ pub struct OptimizerParams {
     /// `[1e-6, 1e32]`, as in Ceres) instead of the identity.
     pub diagonal_damping: bool,
     /// Threads for the sparse factorization (0 or 1: one). Linearization always runs on
-    /// rayon's pool. On the 2-core machine this project is measured on, faer's parallel
-    /// supernodal Cholesky was 1.4-1.8x slower than the sequential one (sphere2500,
-    /// torus3D), so the default is sequential.
+    /// rayon's pool. The default is sequential: on few cores faer's parallel supernodal
+    /// Cholesky loses more to synchronisation than it gains (the README's pose-graph
+    /// section gives the measurement).
     pub threads: usize,
 }
 

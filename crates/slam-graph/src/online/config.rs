@@ -85,11 +85,8 @@ impl GraphSlamConfig {
     /// incremental smoothing ([`GraphSlamConfig::incremental_for_strategy`]), so every step
     /// associates against the smoothed estimate. Batch re-solves every k steps remain
     /// available ([`GraphSlamConfig::batch_for_strategy`]).
-    ///
-    /// Measured on Victoria Park raw (68,890 steps, no ids, `slam run --backend graph
-    /// --dataset victoria-park`): the incremental front end ends at 3.81 m ATE against GPS in
-    /// 86 s; the batch one (a solve every 1000 steps and after each loop closure) did not
-    /// finish in 80 minutes.
+    /// Incremental by default because a batch re-solve costs the whole trajectory, so its
+    /// step time grows with the run (the README's Victoria Park figures compare the two).
     pub fn for_strategy(strategy: slam_assoc::Strategy) -> Self {
         if strategy == slam_assoc::Strategy::Known {
             return Self::default();
@@ -136,9 +133,7 @@ impl GraphSlamConfig {
     /// The robust kernel on landmark factors when the association is unknown: a wrong
     /// association is an outlier the graph keeps for good, so it must not pull the whole
     /// map. Huber at 1.345 (95% efficiency on Gaussian errors, Huber 1964; the default width
-    /// of [`RobustKernel::DEFAULT_WIDTHS`]). Without it the incremental front end on the
-    /// first 1000 s of Victoria Park raw ends at 15.2 m ATE and 567 landmarks; with it at
-    /// 1.37 m and 297.
+    /// of [`RobustKernel::DEFAULT_WIDTHS`]). The README measures it on Victoria Park raw.
     pub fn unknown_association_kernel() -> RobustKernel {
         RobustKernel::Huber(1.345)
     }

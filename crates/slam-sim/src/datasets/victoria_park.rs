@@ -40,9 +40,9 @@ pub const LASER_OFFSET: (f64, f64) = (3.78, 0.50);
 /// the rear axle centre: the laser's mount. Guivant & Nebot (2001, section VI) write the
 /// vehicle kinematics for that point, RFS-SLAM (`ProcessModel_Ackerman2D` with its
 /// `sensorOffset_x/y`) tracks it and loads `gps.dat` as its ground truth, and the fixes
-/// agree: over lever arms and clock offsets, the EKF path's aligned RMSE against GPS is
-/// least within 0.3 m of this point and at zero clock offset (2.32 m there, 4.59 m at the
-/// rear axle; a clock offset alone reaches 3.09 m at -1 s).
+/// agree: over lever arms and clock offsets, the EKF path's aligned error against GPS is
+/// least near this point and at zero clock offset (`cargo run --release --example
+/// victoria_park_scoring_point`; the README gives the sweep).
 pub const GPS_ANTENNA: (f64, f64) = LASER_OFFSET;
 /// Speed (m/s) and steering (rad) noise assumed for the log's motion model.
 pub const MOTION_SIGMA: (f64, f64) = (0.5, 0.05);
