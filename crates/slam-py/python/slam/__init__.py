@@ -1,0 +1,33 @@
+"""SLAM toolkit: EKF SLAM, FastSLAM and graph SLAM with swappable data association.
+
+The numbers are those of the Rust library (``slam`` on crates.io, this repository): this
+package is a thin layer over it, built with PyO3. See ``README.md`` of the repository.
+"""
+
+from ._slam import (
+    Graph,
+    Marginals,
+    OptimizeResult,
+    SlamError,
+    Values,
+    __version__,
+    marginals,
+    optimize,
+    read_graph,
+    write_g2o,
+    write_tum,
+)
+
+__all__ = [
+    "Graph",
+    "Marginals",
+    "OptimizeResult",
+    "SlamError",
+    "Values",
+    "__version__",
+    "marginals",
+    "optimize",
+    "read_graph",
+    "write_g2o",
+    "write_tum",
+]

@@ -1,0 +1,197 @@
+"""Graphs from Python: the library's numbers, closed-form checks, GTSAM agreement, errors,
+and the GIL released during a solve."""
+
+import json
+import math
+import subprocess
+import threading
+
+import numpy as np
+import pytest
+
+import slam
+
+
+def test_a_consistent_graph_has_the_composed_poses_and_zero_chi2():
+    # Three poses, exact odometry and a prior on the first: the optimum is the composition
+    # of the measurements, with chi2 0, from any start.
+    graph = slam.Graph()
+    info = np.diag([100.0, 100.0, 400.0])
+    graph.add_prior(0, [1.0, 2.0, 0.3], info)
+    graph.add_between(0, 1, [2.0, 0.0, math.pi / 2], info)
+    graph.add_between(1, 2, [1.0, 1.0, -0.5], info)
+    values = slam.Values()
+    for i in range(3):
+        values.insert_pose2(i, np.zeros(3))
+    result = slam.optimize(graph, values)
+    assert result.converged, result.termination
+    assert result.chi2 < 1e-20
+    # x1 = x0 (+) (2, 0, pi/2); x2 = x1 (+) (1, 1, -0.5), composed by hand.
+    x0 = np.array([1.0, 2.0, 0.3])
+    c, s = math.cos(0.3), math.sin(0.3)
+    x1 = np.array([1.0 + 2.0 * c, 2.0 + 2.0 * s, 0.3 + math.pi / 2])
+    c1, s1 = math.cos(x1[2]), math.sin(x1[2])
+    x2 = np.array([x1[0] + c1 - s1, x1[1] + s1 + c1, x1[2] - 0.5])
+    for i, want in enumerate([x0, x1, x2]):
+        np.testing.assert_allclose(result.values.pose2(i), want, atol=1e-12)
+    ids, poses = result.values.poses2()
+    assert ids == [0, 1, 2] and poses.shape == (3, 3)
+    # The log has one row per iteration: [iteration, cost, lambda, |dx|, rejected, seconds].
+    assert result.log.shape == (result.iterations, 6)
+    # The start was not changed.
+    np.testing.assert_array_equal(values.pose2(2), np.zeros(3))
+
+
+def test_the_marginal_of_a_single_prior_is_its_covariance():
+    graph = slam.Graph()
+    info = np.array([[4.0, 1.0, 0.0], [1.0, 9.0, 0.5], [0.0, 0.5, 25.0]])
+    graph.add_prior(7, [0.5, -1.0, 0.2], info)
+    values = slam.Values()
+    values.insert_pose2(7, [0.5, -1.0, 0.2])
+    m = slam.marginals(graph, values)
+    np.testing.assert_allclose(m.pose2(7), np.linalg.inv(info), rtol=1e-12)
+
+
+def test_m3500_equals_the_rust_library(data_file, slam_bin, tmp_path):
+    path = data_file("pose_graph_2d/M3500.g2o")
+    graph, values = slam.read_graph(path)
+    assert len(graph) == 5453 and len(values) == 3500
+    result = slam.optimize(graph, values)
+    out = tmp_path / "cli.g2o"
+    run = subprocess.run(
+        [str(slam_bin), "optimize", str(path), "--json", "--out", str(out), "--quiet"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    cli = json.loads(run.stdout)
+    assert cli["iterations"] == result.iterations
+    assert result.chi2 == pytest.approx(cli["final_chi2"], rel=1e-12)
+    assert result.initial_chi2 == pytest.approx(cli["initial_chi2"], rel=1e-12)
+    # The data README's optimum (convention C1, g2o chi2).
+    assert result.chi2 == pytest.approx(137.912951, abs=5e-7)
+    # The poses the command wrote are the ones the bindings return.
+    _, written = slam.read_graph(out)
+    _, ours = result.values.poses2()
+    _, theirs = written.poses2()
+    np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-9)
+
+
+def test_m3500_against_gtsam_levenberg_marquardt_each_at_its_own_optimum(data_file):
+    """GTSAM 4.3 from PyPI (the wheel the peers harness uses) measures a Pose2 between
+    factor's error with the logarithm of the relative-pose error, `Pose2.Logmap(E)`, not
+    g2o's `(E.x, E.y, E.theta)` (checked below on the file's factors). The two objectives
+    have different minimizers, about 1e-5 m apart on M3500, so the comparison is: each
+    solver at the optimum of its own objective, ours the lower one in g2o's chi2, and the
+    poses equal to the size of that difference."""
+    gtsam = pytest.importorskip("gtsam")
+    path = data_file("pose_graph_2d/M3500.g2o")
+    graph, values = slam.read_graph(path)
+    ours = slam.optimize(graph, values)
+    g, initial = gtsam.readG2o(str(path), False)
+    # Anchor pose 0 as our optimizer's gauge does (it holds the first pose fixed).
+    g.add(gtsam.PriorFactorPose2(0, initial.atPose2(0), gtsam.noiseModel.Diagonal.Sigmas(np.full(3, 1e-6))))
+    params = gtsam.LevenbergMarquardtParams()
+    params.setRelativeErrorTol(1e-14)
+    params.setAbsoluteErrorTol(1e-14)
+    params.setMaxIterations(200)
+    theirs = gtsam.LevenbergMarquardtOptimizer(g, initial, params).optimize()
+    ids, poses = ours.values.poses2()
+    at_ours = gtsam.Values()
+    for i, p in zip(ids, poses):
+        at_ours.insert(i, gtsam.Pose2(p[0], p[1], p[2]))
+    # GTSAM's between error is Logmap(E), E = z^-1 (x_i^-1 x_j).
+    factor = g.at(3000)
+    xi, xj = at_ours.atPose2(factor.keys()[0]), at_ours.atPose2(factor.keys()[1])
+    e = factor.measured().inverse().compose(xi.inverse().compose(xj))
+    np.testing.assert_allclose(factor.unwhitenedError(at_ours), gtsam.Pose2.Logmap(e), atol=1e-15)
+    # Each is at the optimum of its own objective.
+    assert g.error(theirs) <= g.error(at_ours) * (1 + 1e-12)
+    aligned = slam.Values()
+    worst = 0.0
+    for i, p in zip(ids, poses):
+        q = theirs.atPose2(i)
+        aligned.insert_pose2(i, [q.x(), q.y(), q.theta()])
+        d = np.array([p[0] - q.x(), p[1] - q.y(), math.remainder(p[2] - q.theta(), 2 * math.pi)])
+        worst = max(worst, float(np.abs(d).max()))
+    assert ours.chi2 <= graph.chi2(aligned) * (1 + 1e-12)
+    assert worst < 1e-4, worst
+
+
+def test_sphere2500_reaches_the_reference_chi2(data_file):
+    graph, values = slam.read_graph(data_file("pose_graph_3d/sphere2500.g2o"))
+    result = slam.optimize(graph, values)
+    assert result.initial_chi2 == pytest.approx(2547810.8990, rel=1e-6)
+    assert result.chi2 == pytest.approx(727.149667, rel=1e-6)
+    ids, poses = result.values.poses3()
+    assert len(ids) == 2500 and poses.shape == (2500, 7)
+    np.testing.assert_allclose(np.linalg.norm(poses[:, 3:], axis=1), 1.0, atol=1e-12)
+
+
+def test_a_written_graph_reads_back_with_the_same_chi2(tmp_path):
+    graph = slam.Graph()
+    graph.add_between(0, 1, [1.0, 0.1, 0.05], np.eye(3) * 10.0)
+    graph.add_pose_point(1, 5, [2.0, -1.0], np.eye(2) * 4.0)
+    values = slam.Values()
+    values.insert_pose2(0, [0.0, 0.0, 0.0])
+    values.insert_pose2(1, [0.9, 0.2, 0.0])
+    values.insert_point2(5, [3.0, -0.5])
+    path = tmp_path / "small.g2o"
+    slam.write_g2o(path, graph, values)
+    graph2, values2 = slam.read_graph(path)
+    assert graph2.chi2(values2) == pytest.approx(graph.chi2(values), rel=1e-12)
+    slam.write_tum(tmp_path / "poses.tum", values)
+    rows = [line.split() for line in (tmp_path / "poses.tum").read_text().splitlines() if not line.startswith("#")]
+    assert len(rows) == 2 and len(rows[0]) == 8
+
+
+def test_bad_input_raises_slam_error_naming_what_and_where(tmp_path):
+    with pytest.raises(slam.SlamError, match="missing.g2o"):
+        slam.read_graph(tmp_path / "missing.g2o")
+    bad = tmp_path / "bad.g2o"
+    bad.write_text("VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 x 0 0\n")
+    with pytest.raises(slam.SlamError, match=r"bad.g2o:2"):
+        slam.read_graph(bad)
+    graph = slam.Graph()
+    with pytest.raises(slam.SlamError, match="needs 3 or 7 numbers"):
+        graph.add_between(0, 1, [1.0, 2.0], np.eye(3))
+    with pytest.raises(slam.SlamError, match=r"needs shape \(3, 3\)"):
+        graph.add_between(0, 1, [1.0, 2.0, 0.0], np.eye(2))
+    with pytest.raises(slam.SlamError, match="not positive definite"):
+        graph.add_between(0, 1, [1.0, 2.0, 0.0], -np.eye(3))
+    with pytest.raises(slam.SlamError, match="not finite"):
+        graph.add_prior(0, [math.nan, 0.0, 0.0], np.eye(3))
+    graph.add_between(0, 1, [1.0, 0.0, 0.0], np.eye(3))
+    values = slam.Values()
+    values.insert_pose2(0, [0.0, 0.0, 0.0])
+    with pytest.raises(slam.SlamError, match="no initial value"):
+        slam.optimize(graph, values)
+    with pytest.raises(slam.SlamError, match="solver"):
+        slam.optimize(graph, values, solver="newton")
+    with pytest.raises(slam.SlamError, match="has no value"):
+        values.pose2(5)
+    assert issubclass(slam.SlamError, ValueError)
+
+
+def test_a_python_thread_runs_while_a_graph_is_solved(data_file):
+    graph, values = slam.read_graph(data_file("pose_graph_2d/ais2klinik.g2o"))
+    ticks = 0
+    done = threading.Event()
+
+    def count():
+        nonlocal ticks
+        while not done.is_set():
+            ticks += 1
+
+    thread = threading.Thread(target=count)
+    thread.start()
+    try:
+        before = ticks
+        result = slam.optimize(graph, values, solver="gn")
+        during = ticks - before
+    finally:
+        done.set()
+        thread.join()
+    assert result.converged
+    # With the GIL held for the whole solve, the counting thread would stall for it.
+    assert during > 1000, during
