@@ -3,7 +3,9 @@ and the GIL released during a solve."""
 
 import json
 import math
+import pathlib
 import subprocess
+import sys
 import threading
 
 import numpy as np
@@ -195,3 +197,17 @@ def test_a_python_thread_runs_while_a_graph_is_solved(data_file):
     assert result.converged
     # With the GIL held for the whole solve, the counting thread would stall for it.
     assert during > 1000, during
+
+
+def test_the_pose2slam_example_prints_the_optimum(data_file, tmp_path):
+    script = pathlib.Path(__file__).resolve().parents[3] / "examples" / "python" / "pose2slam_g2o.py"
+    out = tmp_path / "out.g2o"
+    run = subprocess.run(
+        [sys.executable, str(script), str(data_file("pose_graph_2d/M3500.g2o")), str(out)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert "-> 137.912951 in 7 iterations" in run.stdout, run.stdout
+    graph, values = slam.read_graph(out)
+    assert graph.chi2(values) == pytest.approx(137.912951, abs=1e-5)
