@@ -33,6 +33,7 @@ pub use slam_sim as sim;
 
 pub use slam_core::datasets;
 
+pub mod backends;
 pub mod smoothing;
 
 /// The `slam` command-line tool (feature `cli`): public for the binary and the fuzz target

@@ -9,7 +9,7 @@ use slam::core::Estimate;
 use slam::sim::export::svg;
 use slam::sim::{Scenario, evaluate};
 
-use crate::cli::backends::{self, BackendOptions};
+use crate::backends::{self, BackendOptions};
 use crate::cli::run::{run_with_progress, write_outputs};
 
 /// Seed of the default job's simulation and of every back end's random draws.

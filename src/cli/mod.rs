@@ -5,7 +5,7 @@
 
 use clap::{CommandFactory, Parser, Subcommand};
 
-pub mod backends;
+pub use crate::backends;
 pub mod demo;
 pub mod eval;
 pub mod failure;

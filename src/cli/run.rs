@@ -11,11 +11,10 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use slam::core::{DynOnlineSlam, Estimate, Log};
-use slam::sim::evaluation::DEFAULT_MATCH_CUTOFF;
 use slam::sim::export::{csv, json, svg, tum};
 use slam::sim::{DecisionLog, Evaluation, LandmarkMatching, evaluate_with, withhold_ids};
 
-use crate::cli::backends::{self, BackendOptions};
+use crate::backends::{self, BackendOptions};
 use crate::cli::input::Input;
 
 /// Arguments of `slam run`.
@@ -150,13 +149,7 @@ fn run(args: &Args, log: &Log) -> Result<Outcome, String> {
         (estimate, slam.dyn_decisions().is_some())
     };
     let seconds = started.elapsed().as_secs_f64();
-    let matching = if unknown {
-        LandmarkMatching::Assigned {
-            cutoff: DEFAULT_MATCH_CUTOFF,
-        }
-    } else {
-        LandmarkMatching::ById
-    };
+    let matching = LandmarkMatching::for_run(unknown);
     Ok(Outcome {
         metrics: evaluate_with(log, &estimate, matching),
         estimate,
@@ -189,9 +182,7 @@ fn resumed(
 fn assoc_of(args: &Args, log: &Log) -> String {
     match &args.assoc {
         Some(name) => name.clone(),
-        None => slam::assoc::Strategy::default_for(log, args.backend.starts_with("fastslam"))
-            .name()
-            .to_string(),
+        None => backends::default_association(&args.backend, log).name().to_string(),
     }
 }
 

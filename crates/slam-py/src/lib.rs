@@ -12,6 +12,7 @@
 
 mod arrays;
 mod graph;
+mod runs;
 
 use pyo3::prelude::*;
 
@@ -33,5 +34,6 @@ fn _slam(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SlamError", m.py().get_type::<SlamError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     graph::register(m)?;
+    runs::register(m)?;
     Ok(())
 }

@@ -68,6 +68,21 @@ pub enum LandmarkMatching {
 /// association, metres.
 pub const DEFAULT_MATCH_CUTOFF: f64 = 1.0;
 
+impl LandmarkMatching {
+    /// How a run's map is scored: by id when the back end saw the log's ids, else one to
+    /// one by position within [`DEFAULT_MATCH_CUTOFF`] (the ids were withheld, so the
+    /// estimate's ids are the back end's own).
+    pub fn for_run(ids_withheld: bool) -> Self {
+        if ids_withheld {
+            Self::Assigned {
+                cutoff: DEFAULT_MATCH_CUTOFF,
+            }
+        } else {
+            Self::ById
+        }
+    }
+}
+
 /// Evaluate `estimate` against the reference of `log` (its ground truth or GPS), landmarks
 /// matched by id. Poses are compared at the reference's point of the robot frame
 /// ([`slam_core::GroundTruth::reference_point`], e.g. a GPS antenna), so a lever arm does

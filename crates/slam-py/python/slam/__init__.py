@@ -5,29 +5,43 @@ package is a thin layer over it, built with PyO3. See ``README.md`` of the repos
 """
 
 from ._slam import (
+    Filter,
     Graph,
+    Log,
     Marginals,
     OptimizeResult,
+    RunResult,
     SlamError,
     Values,
     __version__,
+    load_dataset,
     marginals,
     optimize,
     read_graph,
+    read_log,
+    run,
+    simulate,
     write_g2o,
     write_tum,
 )
 
 __all__ = [
+    "Filter",
     "Graph",
+    "Log",
     "Marginals",
     "OptimizeResult",
+    "RunResult",
     "SlamError",
     "Values",
     "__version__",
+    "load_dataset",
     "marginals",
     "optimize",
     "read_graph",
+    "read_log",
+    "run",
+    "simulate",
     "write_g2o",
     "write_tum",
 ]

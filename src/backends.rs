@@ -1,5 +1,9 @@
-//! The back ends `slam run --backend NAME` can build. Each back-end crate adds one arm to
-//! [`build`] and its name to [`BACKENDS`].
+//! Every back end by name, built for a log with the settings its strategy calls for: what
+//! `slam run --backend NAME --assoc A` builds, and what the Python bindings build. The
+//! policy (FastSLAM's candidate search, the graph's incremental or batch solving, by the
+//! association strategy) is the back-end crates' own (`CandidateSearch::for_strategy`,
+//! `GraphSlamConfig::for_strategy`); this module only names them. Each back-end crate adds
+//! one arm to [`build`] and its name to [`BACKENDS`].
 
 use std::path::Path;
 
@@ -50,7 +54,7 @@ impl BackendOptions {
     }
 
     /// The association strategy these options name, as a [`slam::assoc::Strategy`].
-    pub(crate) fn strategy(&self) -> Result<slam::assoc::Strategy, String> {
+    pub fn strategy(&self) -> Result<slam::assoc::Strategy, String> {
         slam::assoc::Strategy::parse(self.assoc.as_deref().unwrap_or("known")).map_err(|e| e.to_string())
     }
 
@@ -76,6 +80,13 @@ impl BackendOptions {
             None => slam::graph::online::GraphSlamConfig::for_strategy(strategy),
         })
     }
+}
+
+/// The association a back end uses when none is named: known ids when every observation
+/// of `log` has one; otherwise the strategy [`slam::assoc::Strategy::default_for`] picks,
+/// per particle for FastSLAM.
+pub fn default_association(backend: &str, log: &Log) -> slam::assoc::Strategy {
+    slam::assoc::Strategy::default_for(log, backend.starts_with("fastslam"))
 }
 
 /// The names [`build`] accepts.

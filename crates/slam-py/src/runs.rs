@@ -1,0 +1,318 @@
+//! Logs and back ends from Python: simulate a scenario, load a shipped dataset or a log file,
+//! run any back end with any association strategy by name (`slam::backends`, what
+//! `slam run` builds), score the estimate against the log's truth (`slam::sim::evaluate`),
+//! or step a back end from a Python loop.
+
+use std::collections::BTreeMap;
+
+use numpy::{AllowTypeChange, PyArray2, PyArrayLike2};
+use pyo3::prelude::*;
+use slam::backends::{self, BackendOptions};
+use slam::core::{Control, DynOnlineSlam, Estimate, LandmarkId, Observation, Step};
+
+use crate::arrays::{array2, matrix};
+use crate::error;
+
+/// A log: the robot's controls and observations over time, its models, its start, and the
+/// ground truth when it has one.
+#[pyclass(module = "slam")]
+#[derive(Clone)]
+pub struct Log {
+    inner: slam::core::Log,
+}
+
+#[pymethods]
+impl Log {
+    /// How many steps.
+    fn __len__(&self) -> usize {
+        self.inner.steps.len()
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Log({} steps, motion {}, sensor {})",
+            self.inner.steps.len(),
+            slam::core::MotionModel::name(&self.inner.motion),
+            slam::core::MeasurementModel::name(&self.inner.measurement)
+        )
+    }
+
+    /// The true poses, one row `[time, x, y, heading]` each (heading NaN where the data
+    /// have none, as GPS fixes); `None` for a log without truth.
+    fn truth_poses<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
+        let Some(truth) = &self.inner.truth else {
+            return Ok(None);
+        };
+        let flat: Vec<f64> = truth
+            .poses
+            .iter()
+            .flat_map(|p| [p.time, p.position.x, p.position.y, p.heading.unwrap_or(f64::NAN)])
+            .collect();
+        array2(py, 4, flat).map(Some)
+    }
+
+    /// The true landmarks, one row `[id, x, y]` each; `None` without truth.
+    fn truth_landmarks<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
+        let Some(truth) = &self.inner.truth else {
+            return Ok(None);
+        };
+        let flat: Vec<f64> = truth
+            .landmarks
+            .iter()
+            .flat_map(|l| [l.id.0 as f64, l.position.x, l.position.y])
+            .collect();
+        array2(py, 3, flat).map(Some)
+    }
+
+    /// Write the log as JSON (the `slam simulate --out` format), atomically.
+    fn write(&self, path: std::path::PathBuf) -> PyResult<()> {
+        slam::sim::datasets::log_json::write_log_json(&path, &self.inner).map_err(error)
+    }
+}
+
+/// Simulate scenario `name` (`loop`, `clutter`, `classroom`, `city`, ...; `slam --help`
+/// lists them) with `seed`.
+#[pyfunction]
+#[pyo3(signature = (name, seed = 0))]
+fn simulate(name: &str, seed: u64) -> PyResult<Log> {
+    let scenario = name.parse::<slam::sim::Scenario>().map_err(error)?;
+    Ok(Log {
+        inner: scenario.generate(seed).map_err(error)?,
+    })
+}
+
+/// Load a shipped dataset, `KIND[:PATH]` as `slam run --dataset` takes it (e.g.
+/// `victoria-park`, `utias:robot2`), from `$SLAM_DATA_DIR` or `../shared/data`.
+#[pyfunction]
+fn load_dataset(py: Python<'_>, spec: &str) -> PyResult<Log> {
+    let dataset = spec.parse::<slam::sim::Dataset>().map_err(error)?;
+    let inner = py.detach(|| dataset.load()).map_err(error)?;
+    Ok(Log { inner })
+}
+
+/// Read a log file in the `slam simulate --out` JSON format.
+#[pyfunction]
+fn read_log(path: std::path::PathBuf) -> PyResult<Log> {
+    Ok(Log {
+        inner: slam::sim::datasets::log_json::read_log_json(&path).map_err(error)?,
+    })
+}
+
+/// The options of `slam run` for these arguments: without `assoc`, the back end's default
+/// for the log ([`backends::default_association`]).
+fn options(backend: &str, log: &slam::core::Log, assoc: Option<&str>, particles: usize, seed: u64) -> BackendOptions {
+    BackendOptions {
+        assoc: Some(assoc.map_or_else(
+            || backends::default_association(backend, log).name().to_string(),
+            str::to_string,
+        )),
+        seed,
+        particles,
+        ..BackendOptions::default()
+    }
+}
+
+/// The poses of an estimate as rows `[time, x, y, theta]`.
+fn pose_rows<'py>(py: Python<'py>, estimate: &Estimate) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let flat: Vec<f64> = estimate
+        .poses
+        .iter()
+        .flat_map(|p| [p.time, p.pose.x, p.pose.y, p.pose.theta])
+        .collect();
+    array2(py, 4, flat)
+}
+
+/// The landmarks of an estimate as rows `[id, x, y]`.
+fn landmark_rows<'py>(py: Python<'py>, estimate: &Estimate) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let flat: Vec<f64> = estimate
+        .landmarks
+        .iter()
+        .flat_map(|l| [l.id.0 as f64, l.position.x, l.position.y])
+        .collect();
+    array2(py, 3, flat)
+}
+
+/// What [`run`] returns.
+#[pyclass(module = "slam", get_all)]
+pub struct RunResult {
+    /// The back end's name.
+    backend: String,
+    /// Its poses, rows `[time, x, y, theta]`.
+    poses: Py<PyArray2<f64>>,
+    /// Its map, rows `[id, x, y]` (the id of the observation that made a landmark, or the
+    /// back end's key when the ids were withheld).
+    landmarks: Py<PyArray2<f64>>,
+    /// The metrics against the log's truth (`ate_rmse`, `landmark_rmse`, `nees_mean`, ...),
+    /// as `slam run --json` prints them; a metric the truth cannot give is `None`.
+    metrics: BTreeMap<String, Option<f64>>,
+}
+
+/// Run back end `backend` (`odometry`, `ekf`, `fastslam1`, `fastslam2`, `graph`,
+/// `ekf-graph`) over `log` with association `assoc` (`None`: the log's ids when it has
+/// them, else the back end's default; any other strategy withholds the ids, as
+/// `slam run --assoc` does), FastSLAM's
+/// `particles` and the `seed` of every random draw. The GIL is released while it runs.
+#[pyfunction]
+#[pyo3(signature = (log, backend = "ekf", assoc = None, particles = 100, seed = 0))]
+fn run(
+    py: Python<'_>,
+    log: &Log,
+    backend: &str,
+    assoc: Option<&str>,
+    particles: usize,
+    seed: u64,
+) -> PyResult<RunResult> {
+    let options = options(backend, &log.inner, assoc, particles, seed);
+    let unknown = options.strategy().map_err(error)? != slam::assoc::Strategy::Known;
+    let input = if unknown {
+        slam::sim::withhold_ids(&log.inner).0
+    } else {
+        log.inner.clone()
+    };
+    let (estimate, evaluation) = py
+        .detach(|| -> Result<_, String> {
+            let mut slam = backends::build(backend, &input, &options)?;
+            let estimate = slam::core::run_log(slam.as_mut(), &input).map_err(|e| e.to_string())?;
+            let matching = slam::sim::LandmarkMatching::for_run(unknown);
+            let evaluation = slam::sim::evaluate_with(&log.inner, &estimate, matching);
+            Ok((estimate, evaluation))
+        })
+        .map_err(error)?;
+    let metrics = BTreeMap::from([
+        ("ate_rmse".to_string(), evaluation.ate_rmse),
+        ("ate_rmse_unaligned".to_string(), evaluation.ate_rmse_unaligned),
+        ("ate_max".to_string(), evaluation.ate_max),
+        ("rpe_translation".to_string(), evaluation.rpe_translation),
+        ("rpe_rotation".to_string(), evaluation.rpe_rotation),
+        ("final_position_error".to_string(), evaluation.final_position_error),
+        ("landmark_rmse".to_string(), evaluation.landmark_rmse),
+        ("nees_mean".to_string(), evaluation.nees_mean),
+        ("landmarks".to_string(), Some(evaluation.landmarks as f64)),
+        (
+            "matched_landmarks".to_string(),
+            Some(evaluation.matched_landmarks as f64),
+        ),
+    ]);
+    Ok(RunResult {
+        backend: estimate.backend.clone(),
+        poses: pose_rows(py, &estimate)?.unbind(),
+        landmarks: landmark_rows(py, &estimate)?.unbind(),
+        metrics,
+    })
+}
+
+/// A back end driven step by step from Python: `step(time, control, observations)` then
+/// `pose`, `covariance`, `landmarks()`. Built for a log's models and start (a simulated or
+/// loaded one), it takes the controls those models take.
+#[pyclass(module = "slam", unsendable)]
+pub struct Filter {
+    slam: Box<dyn DynOnlineSlam>,
+    /// A control of the log, whose kind the Python control values fill.
+    template: Option<Control>,
+}
+
+#[pymethods]
+impl Filter {
+    /// Back end `backend` for `log`'s models and start, with association `assoc` (`None`:
+    /// by the observations' ids).
+    #[new]
+    #[pyo3(signature = (log, backend = "ekf", assoc = None, particles = 100, seed = 0))]
+    fn new(log: &Log, backend: &str, assoc: Option<&str>, particles: usize, seed: u64) -> PyResult<Self> {
+        let slam = backends::build(
+            backend,
+            &log.inner,
+            &options(backend, &log.inner, assoc, particles, seed),
+        )
+        .map_err(error)?;
+        let template = log.inner.steps.iter().find_map(|s| s.control);
+        Ok(Self { slam, template })
+    }
+
+    /// One step at `time`: `control` the values of the log's control kind (`[v, omega, dt]`,
+    /// or `[v, omega]` at the log's `dt`, for velocity), or `None`; `observations` an `(n, 2)` array of measurements, or
+    /// `(n, 3)` with the landmark id in the last column (a negative id: unknown). A refused
+    /// step (non-finite, out of order) raises and leaves the back end as it was.
+    #[pyo3(signature = (time, control = None, observations = None))]
+    fn step(
+        &mut self,
+        time: f64,
+        control: Option<Vec<f64>>,
+        observations: Option<PyArrayLike2<'_, f64, AllowTypeChange>>,
+    ) -> PyResult<()> {
+        let control = match control {
+            None => None,
+            Some(values) => {
+                let template = self
+                    .template
+                    .ok_or_else(|| error("this back end's log has no control to take the kind of"))?;
+                let given = match (template, values.as_slice()) {
+                    (Control::Velocity { .. }, &[v, omega, dt]) => Some(Control::Velocity { v, omega, dt }),
+                    _ => template.with_values(&values),
+                };
+                Some(given.ok_or_else(|| error(format!("control: {values:?} do not fit a {template:?}")))?)
+            }
+        };
+        let observations = match observations {
+            None => Vec::new(),
+            Some(a) => {
+                let view = a.as_array();
+                let width = view.ncols();
+                if width != 2 && width != 3 {
+                    return Err(error(format!("observations: needs 2 or 3 columns, got {width}")));
+                }
+                view.rows()
+                    .into_iter()
+                    .map(|r| Observation {
+                        z: nalgebra::Vector2::new(r[0], r[1]),
+                        id: (width == 3 && r[2] >= 0.0).then(|| LandmarkId(r[2] as usize)),
+                    })
+                    .collect()
+            }
+        };
+        let step = Step {
+            time,
+            control,
+            observations,
+        };
+        self.slam.dyn_step(&step).map_err(error)
+    }
+
+    /// The latest pose `[x, y, theta]`.
+    #[getter]
+    fn pose(&self) -> Option<[f64; 3]> {
+        let estimate = self.slam.dyn_estimate();
+        estimate.final_pose().map(|p| [p.pose.x, p.pose.y, p.pose.theta])
+    }
+
+    /// The latest pose's 3x3 covariance, where the back end has one.
+    #[getter]
+    fn covariance<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
+        let estimate = self.slam.dyn_estimate();
+        match estimate.final_pose().and_then(|p| p.covariance) {
+            Some(c) => matrix(py, &nalgebra::DMatrix::from_column_slice(3, 3, c.as_slice())).map(Some),
+            None => Ok(None),
+        }
+    }
+
+    /// The map, rows `[id, x, y]`.
+    fn landmarks<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        landmark_rows(py, &self.slam.dyn_estimate())
+    }
+
+    /// Every pose so far, rows `[time, x, y, theta]`.
+    fn poses<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        pose_rows(py, &self.slam.dyn_estimate())
+    }
+}
+
+/// Add this module's classes and functions to `m`.
+pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Log>()?;
+    m.add_class::<RunResult>()?;
+    m.add_class::<Filter>()?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(load_dataset, m)?)?;
+    m.add_function(wrap_pyfunction!(read_log, m)?)?;
+    m.add_function(wrap_pyfunction!(run, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,106 @@
+"""Back ends from Python: the library's numbers (equal to `slam run` of the same build),
+association by name with the ids withheld, a filter stepped from a Python loop, errors."""
+
+import json
+import pathlib
+import subprocess
+import tempfile
+
+import numpy as np
+import pytest
+
+import slam
+
+
+def cli_run(slam_bin, *args):
+    out = subprocess.run([str(slam_bin), "run", *args, "--json"], capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize(
+    "backend,assoc",
+    [("ekf", None), ("ekf", "jcbb"), ("fastslam2", "ml"), ("graph", None), ("ekf-graph", None), ("odometry", None)],
+)
+def test_a_run_equals_the_slam_command(slam_bin, backend, assoc):
+    log = slam.simulate("loop", seed=3)
+    # The command's --seed seeds both the scenario and the back end.
+    result = slam.run(log, backend=backend, assoc=assoc, particles=50, seed=3)
+    args = ["--backend", backend, "--scenario", "loop", "--seed", "3", "--particles", "50"]
+    if assoc:
+        args += ["--assoc", assoc]
+    cli = cli_run(slam_bin, *args)
+    for name in ("ate_rmse", "landmark_rmse", "rpe_translation", "nees_mean"):
+        ours, theirs = result.metrics[name], cli[name]
+        if theirs is None:
+            assert ours is None, name
+        else:
+            assert ours == pytest.approx(theirs, rel=1e-12, abs=1e-15), name
+    assert result.poses.shape == (len(log) + 1, 4)
+    assert result.poses[0, 0] == 0.0
+
+
+def test_truth_and_a_log_file_round_trip(tmp_path):
+    log = slam.simulate("loop", seed=1)
+    truth = log.truth_poses()
+    assert truth is not None and truth.shape[1] == 4
+    landmarks = log.truth_landmarks()
+    assert landmarks is not None and landmarks.shape == (8, 3)
+    path = tmp_path / "loop.json"
+    log.write(path)
+    again = slam.read_log(path)
+    a, b = slam.run(log, "ekf"), slam.run(again, "ekf")
+    assert a.metrics == b.metrics
+
+
+def test_a_filter_stepped_from_python_is_the_run():
+    # The loop world stepped by hand with the log's own steps (controls as [v, omega, dt],
+    # observations as [range, bearing, id]) ends where `run` ends.
+    log = slam.simulate("loop", seed=4)
+    whole = slam.run(log, "ekf")
+    f = slam.Filter(log, "ekf")
+    steps = json.loads(_log_json(log))["steps"]
+    for s in steps:
+        control = s.get("control")
+        values = None
+        if control is not None:
+            assert control["kind"] == "velocity"
+            values = [control["v"], control["omega"], control["dt"]]
+        obs = np.array([[o["z"][0], o["z"][1], o["id"] if o["id"] is not None else -1] for o in s["observations"]]).reshape(-1, 3)
+        f.step(s["time"], values, obs)
+    np.testing.assert_allclose(f.poses(), whole.poses, rtol=0, atol=1e-12)
+    assert f.covariance is not None and f.covariance.shape == (3, 3)
+    assert f.landmarks().shape == (8, 3)
+    # A step back in time is refused and changes nothing.
+    before = f.pose
+    with pytest.raises(slam.SlamError, match="time"):
+        f.step(0.0, None, None)
+    assert f.pose == before
+
+
+def _log_json(log):
+    with tempfile.TemporaryDirectory() as d:
+        p = pathlib.Path(d) / "log.json"
+        log.write(p)
+        return p.read_text()
+
+
+def test_the_ids_are_withheld_for_a_named_strategy():
+    log = slam.simulate("loop", seed=5)
+    known = slam.run(log, "ekf")
+    unknown = slam.run(log, "ekf", assoc="mahalanobis")
+    assert known.metrics["matched_landmarks"] == 8
+    # Without ids the map is scored by position; the loop world's 8 landmarks are found.
+    assert unknown.metrics["matched_landmarks"] == 8
+    assert unknown.metrics["ate_rmse"] < 0.5
+
+
+def test_bad_names_raise():
+    log = slam.simulate("loop")
+    with pytest.raises(slam.SlamError, match="back end"):
+        slam.run(log, "kalman")
+    with pytest.raises(slam.SlamError, match="jcbb"):
+        slam.run(log, "ekf", assoc="jcb")
+    with pytest.raises(slam.SlamError):
+        slam.simulate("moon")
+    with pytest.raises(slam.SlamError):
+        slam.read_log("/nonexistent/log.json")
