@@ -409,7 +409,9 @@ impl Marginals {
 
 #[pymethods]
 impl Marginals {
-    /// The 3x3 covariance of 2-D pose `id` (`[x, y, theta]`, in the world frame).
+    /// The 3x3 covariance of 2-D pose `id`, in world-frame increments `[x, y, theta]`. A
+    /// library that retracts in the body frame (`x * Exp(d)`, GTSAM) has
+    /// `Sigma_body = T^T Sigma T` with `T = diag(R(theta), 1)`.
     fn pose2<'py>(&self, py: Python<'py>, id: u64) -> PyResult<Bound<'py, PyArray2<f64>>> {
         self.of(py, PoseKey(id).into())
     }

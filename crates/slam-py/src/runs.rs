@@ -64,6 +64,89 @@ impl Log {
         array2(py, 3, flat).map(Some)
     }
 
+    /// A log of a robot with velocity odometry and a range-bearing sensor, from arrays:
+    /// `times` (n,) seconds, increasing; `controls` (n, 2) `[v, omega]` applied over the
+    /// interval before each time (a NaN row: no control at that step); `observations` one
+    /// (k, 2) `[range, bearing]` or (k, 3) `[range, bearing, id]` array per step (a negative
+    /// id: unknown); the models' noise standard deviations; the start pose at `start_time`
+    /// (default: the first time minus the first interval, or the first time) with its 3x3
+    /// covariance (default zero). The log is checked as every loader's is.
+    #[staticmethod]
+    #[pyo3(signature = (times, controls, observations, motion_noise, sensor_noise, start = [0.0, 0.0, 0.0], start_time = None, start_covariance = None))]
+    #[allow(clippy::too_many_arguments)]
+    fn from_arrays(
+        times: Vec<f64>,
+        controls: PyArrayLike2<'_, f64, AllowTypeChange>,
+        observations: Vec<PyArrayLike2<'_, f64, AllowTypeChange>>,
+        motion_noise: [f64; 2],
+        sensor_noise: [f64; 2],
+        start: [f64; 3],
+        start_time: Option<f64>,
+        start_covariance: Option<PyArrayLike2<'_, f64, AllowTypeChange>>,
+    ) -> PyResult<Self> {
+        let n = times.len();
+        let controls = controls.as_array();
+        if controls.shape() != [n, 2] {
+            return Err(error(format!(
+                "controls: needs shape ({n}, 2), got {:?}",
+                controls.shape()
+            )));
+        }
+        if observations.len() != n {
+            return Err(error(format!(
+                "observations: needs one array per time ({n}), got {}",
+                observations.len()
+            )));
+        }
+        let start_time = start_time.unwrap_or(match times.as_slice() {
+            [t0, t1, ..] => t0 - (t1 - t0),
+            [t0] => *t0,
+            [] => 0.0,
+        });
+        let mut steps = Vec::with_capacity(n);
+        let mut previous = start_time;
+        for (i, (&time, obs)) in times.iter().zip(&observations).enumerate() {
+            let (v, omega) = (controls[[i, 0]], controls[[i, 1]]);
+            let control = (!(v.is_nan() && omega.is_nan())).then_some(Control::Velocity {
+                v,
+                omega,
+                dt: time - previous,
+            });
+            previous = time;
+            steps.push(Step {
+                time,
+                control,
+                observations: observation_rows(&format!("observations[{i}]"), obs)?,
+            });
+        }
+        let initial_covariance = match start_covariance {
+            Some(c) => {
+                let m = crate::arrays::square("start_covariance", &c, 3)?;
+                nalgebra::Matrix3::from_fn(|r, c| m[(r, c)])
+            }
+            None => nalgebra::Matrix3::zeros(),
+        };
+        let inner = slam::core::Log {
+            metadata: slam::core::Metadata {
+                name: "python".into(),
+                ..Default::default()
+            },
+            motion: slam::core::MotionModelKind::Velocity(
+                slam::core::VelocityMotion::new(motion_noise[0], motion_noise[1]).map_err(error)?,
+            ),
+            measurement: slam::core::MeasurementModelKind::RangeBearing(
+                slam::core::RangeBearing::new(sensor_noise[0], sensor_noise[1]).map_err(error)?,
+            ),
+            start_time,
+            initial_pose: slam::core::Pose2::new(start[0], start[1], start[2]),
+            initial_covariance,
+            steps,
+            truth: None,
+        };
+        inner.validate().map_err(error)?;
+        Ok(Self { inner })
+    }
+
     /// Write the log as JSON (the `slam simulate --out` format), atomically.
     fn write(&self, path: std::path::PathBuf) -> PyResult<()> {
         slam::sim::datasets::log_json::write_log_json(&path, &self.inner).map_err(error)
@@ -254,20 +337,7 @@ impl Filter {
         };
         let observations = match observations {
             None => Vec::new(),
-            Some(a) => {
-                let view = a.as_array();
-                let width = view.ncols();
-                if width != 2 && width != 3 {
-                    return Err(error(format!("observations: needs 2 or 3 columns, got {width}")));
-                }
-                view.rows()
-                    .into_iter()
-                    .map(|r| Observation {
-                        z: nalgebra::Vector2::new(r[0], r[1]),
-                        id: (width == 3 && r[2] >= 0.0).then(|| LandmarkId(r[2] as usize)),
-                    })
-                    .collect()
-            }
+            Some(a) => observation_rows("observations", &a)?,
         };
         let step = Step {
             time,
@@ -303,6 +373,24 @@ impl Filter {
     fn poses<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         pose_rows(py, &self.slam.dyn_estimate())
     }
+}
+
+/// Observations from a (k, 2) `[range, bearing]` or (k, 3) `[..., id]` array (a negative
+/// id: unknown).
+fn observation_rows(what: &str, a: &PyArrayLike2<'_, f64, AllowTypeChange>) -> PyResult<Vec<Observation>> {
+    let view = a.as_array();
+    let width = view.ncols();
+    if view.nrows() > 0 && width != 2 && width != 3 {
+        return Err(error(format!("{what}: needs 2 or 3 columns, got {width}")));
+    }
+    Ok(view
+        .rows()
+        .into_iter()
+        .map(|r| Observation {
+            z: nalgebra::Vector2::new(r[0], r[1]),
+            id: (width == 3 && r[2] >= 0.0).then(|| LandmarkId(r[2] as usize)),
+        })
+        .collect())
 }
 
 /// Add this module's classes and functions to `m`.

@@ -211,3 +211,58 @@ def test_the_pose2slam_example_prints_the_optimum(data_file, tmp_path):
     assert "-> 137.912951 in 7 iterations" in run.stdout, run.stdout
     graph, values = slam.read_graph(out)
     assert graph.chi2(values) == pytest.approx(137.912951, abs=1e-5)
+
+
+def test_marginals_match_gtsam_in_its_tangent_convention():
+    """The same consistent problem (exact measurements of a random trajectory with loop
+    closures, random SPD informations, a prior on pose 0) in both libraries, linearized at
+    the truth. Our 2-D pose marginal is in world-frame increments `[x, y, theta]`; GTSAM's
+    is in the body frame of its retraction `x * Exp(d)`. With `T = diag(R(theta), 1)` the
+    world-frame increment is `T d`, so `Sigma_gtsam = T^T Sigma_ours T`."""
+    gtsam = pytest.importorskip("gtsam")
+    rng = np.random.default_rng(1)
+    truth = [gtsam.Pose2(0.0, 0.0, 0.0)]
+    for _ in range(39):
+        step = gtsam.Pose2(1.0 + 0.2 * rng.standard_normal(), 0.1 * rng.standard_normal(), 0.3 * rng.standard_normal())
+        truth.append(truth[-1].compose(step))
+    edges = [(i, i + 1) for i in range(39)] + [tuple(sorted(rng.choice(40, 2, replace=False))) for _ in range(15)]
+    ours, theirs = slam.Graph(), gtsam.NonlinearFactorGraph()
+    prior = np.diag([1e4, 1e4, 1e4])
+    ours.add_prior(0, [0.0, 0.0, 0.0], prior)
+    theirs.add(gtsam.PriorFactorPose2(0, truth[0], gtsam.noiseModel.Gaussian.Information(prior)))
+    for i, j in edges:
+        a = rng.standard_normal((3, 3))
+        info = a @ a.T + np.diag([5.0, 5.0, 20.0])
+        z = truth[i].between(truth[j])
+        ours.add_between(int(i), int(j), [z.x(), z.y(), z.theta()], info)
+        theirs.add(gtsam.BetweenFactorPose2(int(i), int(j), z, gtsam.noiseModel.Gaussian.Information(info)))
+    values, at = slam.Values(), gtsam.Values()
+    for i, p in enumerate(truth):
+        values.insert_pose2(i, [p.x(), p.y(), p.theta()])
+        at.insert(i, p)
+    assert ours.chi2(values) < 1e-20
+    m, gm = slam.marginals(ours, values), gtsam.Marginals(theirs, at)
+    for i in range(40):
+        c, s = math.cos(truth[i].theta()), math.sin(truth[i].theta())
+        t = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        expected = gm.marginalCovariance(i)
+        np.testing.assert_allclose(t.T @ m.pose2(i) @ t, expected, rtol=0, atol=1e-6 * np.abs(expected).max())
+
+
+def test_sphere2500_scored_as_g2o_is_at_or_below_gtsams_optimum(data_file):
+    """GTSAM's readG2o weighs 3-D rotations on another scale (data README 3.0, C2), so it
+    minimizes another objective; scored the g2o way (C1), its optimum is not below ours."""
+    gtsam = pytest.importorskip("gtsam")
+    path = data_file("pose_graph_3d/sphere2500.g2o")
+    graph, values = slam.read_graph(path)
+    ours = slam.optimize(graph, values)
+    g, initial = gtsam.readG2o(str(path), True)
+    g.add(gtsam.PriorFactorPose3(0, initial.atPose3(0), gtsam.noiseModel.Isotropic.Sigma(6, 1e-6)))
+    theirs = gtsam.LevenbergMarquardtOptimizer(g, initial, gtsam.LevenbergMarquardtParams()).optimize()
+    rescored = slam.Values()
+    for i in range(2500):
+        p = theirs.atPose3(i)
+        t, q = p.translation(), p.rotation().toQuaternion()
+        rescored.insert_pose3(i, [t[0], t[1], t[2], q.x(), q.y(), q.z(), q.w()])
+    assert ours.chi2 <= graph.chi2(rescored) * (1 + 1e-12)
+    assert ours.chi2 == pytest.approx(727.149667, rel=1e-6)

@@ -2,6 +2,7 @@
 association by name with the ids withheld, a filter stepped from a Python loop, errors."""
 
 import json
+import math
 import pathlib
 import subprocess
 import tempfile
@@ -104,3 +105,34 @@ def test_bad_names_raise():
         slam.simulate("moon")
     with pytest.raises(slam.SlamError):
         slam.read_log("/nonexistent/log.json")
+
+
+def test_a_log_from_numpy_arrays_runs_as_the_simulated_one():
+    # The loop world's steps as arrays (v, omega per step; range, bearing, id per
+    # observation) with the loop's models: the EKF's estimate is the simulated log's, up to
+    # the round-off of the intervals recomputed from the times.
+    log = slam.simulate("loop", seed=6)
+    steps = json.loads(_log_json(log))["steps"]
+    times = [s["time"] for s in steps]
+    controls = np.array([[s["control"]["v"], s["control"]["omega"]] if s["control"] else [np.nan, np.nan] for s in steps])
+    observations = [
+        np.array([[o["z"][0], o["z"][1], o["id"]] for o in s["observations"]]).reshape(-1, 3) for s in steps
+    ]
+    rebuilt = slam.Log.from_arrays(
+        times, controls, observations, motion_noise=(0.5, math.radians(10)), sensor_noise=(0.3, math.radians(2)),
+        start_time=0.0,
+    )
+    assert len(rebuilt) == len(log) and rebuilt.truth_poses() is None
+    ours, reference = slam.run(rebuilt, "ekf"), slam.run(log, "ekf")
+    np.testing.assert_allclose(ours.poses, reference.poses, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(ours.landmarks, reference.landmarks, rtol=0, atol=1e-9)
+    # Without ids (the third column dropped) the default association is JCBB.
+    unknown = slam.Log.from_arrays(
+        times, controls, [o[:, :2] for o in observations], motion_noise=(0.5, math.radians(10)),
+        sensor_noise=(0.3, math.radians(2)), start_time=0.0,
+    )
+    assert slam.run(unknown, "ekf").landmarks.shape == (8, 3)
+    with pytest.raises(slam.SlamError, match="controls"):
+        slam.Log.from_arrays(times, controls[:-1], observations, (0.5, 0.1), (0.3, 0.03))
+    with pytest.raises(slam.SlamError):
+        slam.Log.from_arrays([0.2, 0.1], [[1.0, 0.0], [1.0, 0.0]], [np.zeros((0, 2))] * 2, (0.5, 0.1), (0.3, 0.03))

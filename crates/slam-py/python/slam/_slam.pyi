@@ -84,6 +84,17 @@ class Log:
     """Controls and observations over time, the models, the start, and the truth if any."""
 
     def __len__(self) -> int: ...
+    @staticmethod
+    def from_arrays(
+        times: Sequence[float],
+        controls: _Matrix,
+        observations: Sequence[_Matrix],
+        motion_noise: Tuple[float, float],
+        sensor_noise: Tuple[float, float],
+        start: Tuple[float, float, float] = (0.0, 0.0, 0.0),
+        start_time: Optional[float] = None,
+        start_covariance: Optional[_Matrix] = None,
+    ) -> "Log": ...
     def truth_poses(self) -> Optional[_F64]: ...
     def truth_landmarks(self) -> Optional[_F64]: ...
     def write(self, path: _Path) -> None: ...
