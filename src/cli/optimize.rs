@@ -339,19 +339,8 @@ fn solve(
 ) -> Result<(OptimizationResult, Option<GncReport>), String> {
     match robust {
         Some(Robust::Gnc(surrogate)) => {
-            let defaults = GncParams::default();
             // --max-iterations caps every loop: the outer steps, and the iterations of each.
-            let gnc = GraduatedNonConvexity::new(GncParams {
-                surrogate,
-                robustify,
-                max_outer_iterations: params.max_iterations,
-                inner: OptimizerParams {
-                    max_iterations: defaults.inner.max_iterations.min(params.max_iterations),
-                    ..defaults.inner
-                },
-                outer: params,
-                ..defaults
-            });
+            let gnc = GraduatedNonConvexity::new(GncParams::capped(surrogate, robustify, params));
             let result = gnc.optimize(graph, initial).map_err(|e| e.to_string())?;
             let candidates = result.robustified.iter().filter(|r| **r).count();
             let rejected: Vec<(usize, f64)> = result.outliers().into_iter().map(|i| (i, result.weights[i])).collect();

@@ -245,6 +245,27 @@ impl Default for GncParams {
     }
 }
 
+impl GncParams {
+    /// The defaults with `surrogate` on the factors `robustify` names, and `params` for the
+    /// final solve, whose iteration cap also caps every loop: the outer (continuation)
+    /// steps and the iterations of each inner solve. What `slam optimize --robust gnc` and
+    /// the Python bindings run.
+    pub fn capped(surrogate: Surrogate, robustify: Robustify, params: OptimizerParams) -> Self {
+        let defaults = Self::default();
+        Self {
+            surrogate,
+            robustify,
+            max_outer_iterations: params.max_iterations,
+            inner: OptimizerParams {
+                max_iterations: defaults.inner.max_iterations.min(params.max_iterations),
+                ..defaults.inner
+            },
+            outer: params,
+            ..defaults
+        }
+    }
+}
+
 /// What [`GraduatedNonConvexity::optimize`] returns.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct GncResult {

@@ -7,8 +7,8 @@ use numpy::{AllowTypeChange, PyArray1, PyArray2, PyArrayLike1, PyArrayLike2};
 use pyo3::prelude::*;
 use slam::graph::io::{self, Format, g2o};
 use slam::graph::{
-    Factor, GaussNewton, Information, InformationRepair, Key, LevenbergMarquardt, Optimizer, OptimizerParams,
-    Point3Key, PointKey, Pose3Key, PoseKey, RobustKernel,
+    Factor, GaussNewton, GncParams, GraduatedNonConvexity, Information, InformationRepair, Key, LevenbergMarquardt,
+    Optimizer, OptimizerParams, Point3Key, PointKey, Pose3Key, PoseKey, RobustKernel, Robustify, Surrogate,
 };
 
 use crate::arrays::{
@@ -307,14 +307,26 @@ pub struct OptimizeResult {
     seconds: f64,
     /// One row per iteration: `[iteration, cost, lambda, step_norm, rejected, seconds]`.
     log: Py<PyArray2<f64>>,
+    /// With GNC: the factors (indices in the graph's order) it classified outliers (final
+    /// weight below 0.5); otherwise empty.
+    outliers: Vec<usize>,
+}
+
+/// What `robust` asks for.
+enum Robust {
+    Gnc(Surrogate),
+    Kernel(RobustKernel),
 }
 
 /// Optimize `graph` from `values` (the values are not changed): `solver` `"lm"`
 /// (Levenberg-Marquardt) or `"gn"` (Gauss-Newton); `init` `"file"` (the values as given),
-/// `"odometry"` or `"chordal"`; `robust` an IRLS kernel on every factor (`"huber[:K]"`,
-/// `"cauchy[:C]"`, `"gm[:C]"`, `"dcs[:PHI]"`) or `None`. The GIL is released while it runs.
+/// `"odometry"` or `"chordal"`; `robust` `None`, graduated non-convexity (`"gnc"`, Geman-McClure
+/// surrogate, or `"gnc-tls"`, truncated least squares; Yang et al., RA-L 2020, always with
+/// Levenberg-Marquardt inside) or an IRLS kernel (`"huber[:K]"`, `"cauchy[:C]"`, `"gm[:C]"`,
+/// `"dcs[:PHI]"`), on the factors `robust_factors` names (`"loop-closures"` or `"all"`);
+/// `max_iterations` caps every loop. As `slam optimize`; the GIL is released while it runs.
 #[pyfunction]
-#[pyo3(signature = (graph, values, solver = "lm", init = "file", robust = None, max_iterations = 100, relative_tolerance = 1e-10))]
+#[pyo3(signature = (graph, values, solver = "lm", init = "file", robust = None, robust_factors = "loop-closures", max_iterations = 100, relative_tolerance = 1e-10))]
 #[allow(clippy::too_many_arguments)]
 fn optimize(
     py: Python<'_>,
@@ -323,6 +335,7 @@ fn optimize(
     solver: &str,
     init: &str,
     robust: Option<&str>,
+    robust_factors: &str,
     max_iterations: usize,
     relative_tolerance: f64,
 ) -> PyResult<OptimizeResult> {
@@ -335,11 +348,23 @@ fn optimize(
     if relative_tolerance.is_nan() || relative_tolerance < 0.0 {
         return Err(error(format!("relative_tolerance {relative_tolerance} must be >= 0")));
     }
-    let kernel = robust.map(RobustKernel::parse).transpose().map_err(error)?;
+    let scope = match robust_factors {
+        "loop-closures" => Robustify::LoopClosures,
+        "all" => Robustify::All,
+        other => return Err(error(format!("robust_factors `{other}`: use `loop-closures` or `all`"))),
+    };
+    let robust = match robust.map(str::to_ascii_lowercase).as_deref() {
+        None => None,
+        Some("gnc" | "gnc-gm") => Some(Robust::Gnc(Surrogate::GemanMcClure)),
+        Some("gnc-tls") => Some(Robust::Gnc(Surrogate::TruncatedLeastSquares)),
+        Some(spec) => Some(Robust::Kernel(RobustKernel::parse(spec).map_err(error)?)),
+    };
     let mut graph = graph.inner.clone();
-    if kernel.is_some() {
+    if let Some(Robust::Kernel(kernel)) = robust {
         for f in graph.factors_mut() {
-            f.set_robust(kernel);
+            if scope.applies_to(f) {
+                f.set_robust(Some(kernel));
+            }
         }
     }
     let params = OptimizerParams {
@@ -355,15 +380,22 @@ fn optimize(
             _ => start,
         };
         let initial_chi2 = graph.chi2(&initial)?;
-        let result = if solver == "gn" {
-            GaussNewton::new(params).optimize(&graph, initial)?
-        } else {
-            LevenbergMarquardt::new(params).optimize(&graph, initial)?
+        let (result, outliers) = match robust {
+            Some(Robust::Gnc(surrogate)) => {
+                let gnc = GraduatedNonConvexity::new(GncParams::capped(surrogate, scope, params))
+                    .optimize(&graph, initial)?;
+                let outliers = gnc.outliers();
+                let mut result = gnc.optimization;
+                result.converged &= gnc.converged;
+                (result, outliers)
+            }
+            _ if solver == "gn" => (GaussNewton::new(params).optimize(&graph, initial)?, Vec::new()),
+            _ => (LevenbergMarquardt::new(params).optimize(&graph, initial)?, Vec::new()),
         };
         let chi2 = graph.chi2(&result.values)?;
-        Ok((initial_chi2, chi2, result))
+        Ok((initial_chi2, chi2, result, outliers))
     };
-    let (initial_chi2, chi2, result) = py.detach(run).map_err(error)?;
+    let (initial_chi2, chi2, result, outliers) = py.detach(run).map_err(error)?;
     let log: Vec<f64> = result
         .log
         .iter()
@@ -387,6 +419,7 @@ fn optimize(
         termination: result.termination.to_string(),
         seconds: result.solve_seconds,
         log: array2(py, 6, log)?.unbind(),
+        outliers,
     })
 }
 

@@ -266,3 +266,23 @@ def test_sphere2500_scored_as_g2o_is_at_or_below_gtsams_optimum(data_file):
         rescored.insert_pose3(i, [t[0], t[1], t[2], q.x(), q.y(), q.z(), q.w()])
     assert ours.chi2 <= graph.chi2(rescored) * (1 + 1e-12)
     assert ours.chi2 == pytest.approx(727.149667, rel=1e-6)
+
+
+def test_gnc_finds_the_wrong_loop_closures_added_to_m3500(data_file):
+    graph, values = slam.read_graph(data_file("pose_graph_2d/M3500.g2o"))
+    clean = slam.optimize(graph, values)
+    edges = len(graph)
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        i, j = sorted(int(k) for k in rng.choice(3500, 2, replace=False))
+        wrong = [rng.uniform(-20, 20), rng.uniform(-20, 20), rng.uniform(-math.pi, math.pi)]
+        graph.add_between(i, j, wrong, np.diag([44.7, 44.7, 100.0]))
+    plain = slam.optimize(graph, values)
+    robust = slam.optimize(graph, values, robust="gnc")
+    assert sorted(robust.outliers) == list(range(edges, edges + 20))
+    assert plain.outliers == []
+    _, ours = robust.values.poses2()
+    _, reference = clean.values.poses2()
+    _, broken = plain.values.poses2()
+    assert np.abs(ours[:, :2] - reference[:, :2]).max() < 0.05
+    assert np.abs(broken[:, :2] - reference[:, :2]).max() > 1.0

@@ -57,6 +57,7 @@ class OptimizeResult:
     termination: str
     seconds: float
     log: _F64
+    outliers: List[int]
 
 class Marginals:
     """Marginal covariances at the values they were computed for."""
@@ -73,6 +74,7 @@ def optimize(
     solver: str = "lm",
     init: str = "file",
     robust: Optional[str] = None,
+    robust_factors: str = "loop-closures",
     max_iterations: int = 100,
     relative_tolerance: float = 1e-10,
 ) -> OptimizeResult: ...
