@@ -5,7 +5,7 @@
 
 use std::collections::BTreeMap;
 
-use numpy::{AllowTypeChange, PyArray2, PyArrayLike2};
+use numpy::{AllowTypeChange, IntoPyArray, PyArray2, PyArray3, PyArrayLike2, PyArrayLike3};
 use pyo3::prelude::*;
 use slam::backends::{self, BackendOptions};
 use slam::core::{Control, DynOnlineSlam, Estimate, LandmarkId, Observation, Step};
@@ -215,6 +215,41 @@ fn landmark_rows<'py>(py: Python<'py>, estimate: &Estimate) -> PyResult<Bound<'p
     array2(py, 3, flat)
 }
 
+/// Covariances as an `(n, k, k)` array, NaN where the back end gave none.
+fn covariance_stack<'py, const K: usize>(
+    py: Python<'py>,
+    covariances: impl Iterator<Item = Option<nalgebra::SMatrix<f64, K, K>>>,
+) -> PyResult<Bound<'py, PyArray3<f64>>> {
+    let flat: Vec<f64> = covariances
+        .flat_map(|c| {
+            let c = c.unwrap_or_else(|| nalgebra::SMatrix::repeat(f64::NAN));
+            (0..K)
+                .flat_map(move |r| (0..K).map(move |k| c[(r, k)]))
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    let n = flat.len() / (K * K);
+    Ok(numpy::ndarray::Array3::from_shape_vec((n, K, K), flat)
+        .map_err(error)?
+        .into_pyarray(py))
+}
+
+/// The metrics of an evaluation by name, as `slam run --json` prints them.
+fn metric_map(e: &slam::sim::Evaluation) -> BTreeMap<String, Option<f64>> {
+    BTreeMap::from([
+        ("ate_rmse".to_string(), e.ate_rmse),
+        ("ate_rmse_unaligned".to_string(), e.ate_rmse_unaligned),
+        ("ate_max".to_string(), e.ate_max),
+        ("rpe_translation".to_string(), e.rpe_translation),
+        ("rpe_rotation".to_string(), e.rpe_rotation),
+        ("final_position_error".to_string(), e.final_position_error),
+        ("landmark_rmse".to_string(), e.landmark_rmse),
+        ("nees_mean".to_string(), e.nees_mean),
+        ("landmarks".to_string(), Some(e.landmarks as f64)),
+        ("matched_landmarks".to_string(), Some(e.matched_landmarks as f64)),
+    ])
+}
+
 /// What [`run`] returns.
 #[pyclass(module = "slam", get_all)]
 pub struct RunResult {
@@ -225,6 +260,11 @@ pub struct RunResult {
     /// Its map, rows `[id, x, y]` (the id of the observation that made a landmark, or the
     /// back end's key when the ids were withheld).
     landmarks: Py<PyArray2<f64>>,
+    /// The pose covariances, `(n, 3, 3)` in `[x, y, theta]` (NaN where the back end has
+    /// none: dead reckoning, the graph's smoothed path).
+    pose_covariances: Py<PyArray3<f64>>,
+    /// The landmark covariances, `(m, 2, 2)` (NaN where the back end has none).
+    landmark_covariances: Py<PyArray3<f64>>,
     /// The metrics against the log's truth (`ate_rmse`, `landmark_rmse`, `nees_mean`, ...),
     /// as `slam run --json` prints them; a metric the truth cannot give is `None`.
     metrics: BTreeMap<String, Option<f64>>,
@@ -261,27 +301,81 @@ fn run(
             Ok((estimate, evaluation))
         })
         .map_err(error)?;
-    let metrics = BTreeMap::from([
-        ("ate_rmse".to_string(), evaluation.ate_rmse),
-        ("ate_rmse_unaligned".to_string(), evaluation.ate_rmse_unaligned),
-        ("ate_max".to_string(), evaluation.ate_max),
-        ("rpe_translation".to_string(), evaluation.rpe_translation),
-        ("rpe_rotation".to_string(), evaluation.rpe_rotation),
-        ("final_position_error".to_string(), evaluation.final_position_error),
-        ("landmark_rmse".to_string(), evaluation.landmark_rmse),
-        ("nees_mean".to_string(), evaluation.nees_mean),
-        ("landmarks".to_string(), Some(evaluation.landmarks as f64)),
-        (
-            "matched_landmarks".to_string(),
-            Some(evaluation.matched_landmarks as f64),
-        ),
-    ]);
     Ok(RunResult {
         backend: estimate.backend.clone(),
         poses: pose_rows(py, &estimate)?.unbind(),
         landmarks: landmark_rows(py, &estimate)?.unbind(),
-        metrics,
+        pose_covariances: covariance_stack(py, estimate.poses.iter().map(|p| p.covariance))?.unbind(),
+        landmark_covariances: covariance_stack(py, estimate.landmarks.iter().map(|l| l.covariance))?.unbind(),
+        metrics: metric_map(&evaluation),
     })
+}
+
+/// The metrics of an estimate given as arrays against `log`'s truth, as `slam run`
+/// computes them: `poses` rows `[time, x, y, theta]`, optionally `pose_covariances`
+/// `(n, 3, 3)` (for the NEES), `landmarks` rows `[id, x, y]`; with `ids_withheld` the map is
+/// matched one to one by position instead of by id.
+#[pyfunction]
+#[pyo3(signature = (log, poses, pose_covariances = None, landmarks = None, ids_withheld = false))]
+fn evaluate(
+    log: &Log,
+    poses: PyArrayLike2<'_, f64, AllowTypeChange>,
+    pose_covariances: Option<PyArrayLike3<'_, f64, AllowTypeChange>>,
+    landmarks: Option<PyArrayLike2<'_, f64, AllowTypeChange>>,
+    ids_withheld: bool,
+) -> PyResult<BTreeMap<String, Option<f64>>> {
+    let poses = poses.as_array();
+    if poses.ncols() != 4 {
+        return Err(error(format!(
+            "poses: needs 4 columns [time, x, y, theta], got {}",
+            poses.ncols()
+        )));
+    }
+    let covariances = pose_covariances.as_ref().map(|c| c.as_array());
+    if let Some(c) = &covariances
+        && c.shape() != [poses.nrows(), 3, 3]
+    {
+        return Err(error(format!(
+            "pose_covariances: needs shape ({}, 3, 3), got {:?}",
+            poses.nrows(),
+            c.shape()
+        )));
+    }
+    let mut estimate = Estimate {
+        backend: "python".into(),
+        poses: Vec::with_capacity(poses.nrows()),
+        landmarks: Vec::new(),
+    };
+    for (i, r) in poses.rows().into_iter().enumerate() {
+        estimate.poses.push(slam::core::EstimatedPose {
+            time: r[0],
+            pose: slam::core::Pose2::new(r[1], r[2], r[3]),
+            covariance: covariances
+                .as_ref()
+                .map(|c| nalgebra::Matrix3::from_fn(|a, b| c[[i, a, b]])),
+        });
+    }
+    if let Some(l) = &landmarks {
+        let l = l.as_array();
+        if l.nrows() > 0 && l.ncols() != 3 {
+            return Err(error(format!(
+                "landmarks: needs 3 columns [id, x, y], got {}",
+                l.ncols()
+            )));
+        }
+        for r in l.rows() {
+            if !(r[0] >= 0.0 && r[0].fract() == 0.0) {
+                return Err(error(format!("landmarks: id {} is not a non-negative integer", r[0])));
+            }
+            estimate.landmarks.push(slam::core::EstimatedLandmark {
+                id: LandmarkId(r[0] as usize),
+                position: slam::core::Point2::new(r[1], r[2]),
+                covariance: None,
+            });
+        }
+    }
+    let matching = slam::sim::LandmarkMatching::for_run(ids_withheld);
+    Ok(metric_map(&slam::sim::evaluate_with(&log.inner, &estimate, matching)))
 }
 
 /// A back end driven step by step from Python: `step(time, control, observations)` then
@@ -307,7 +401,21 @@ impl Filter {
             &options(backend, &log.inner, assoc, particles, seed),
         )
         .map_err(error)?;
-        let template = log.inner.steps.iter().find_map(|s| s.control);
+        // The kind of control the models take: the log's first, or for a velocity model
+        // without steps yet, a velocity control (the Python side gives all of v, omega, dt).
+        let template = log
+            .inner
+            .steps
+            .iter()
+            .find_map(|s| s.control)
+            .or(match log.inner.motion {
+                slam::core::MotionModelKind::Velocity(_) => Some(Control::Velocity {
+                    v: 0.0,
+                    omega: 0.0,
+                    dt: 0.0,
+                }),
+                _ => None,
+            });
         Ok(Self { slam, template })
     }
 
@@ -402,5 +510,6 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(load_dataset, m)?)?;
     m.add_function(wrap_pyfunction!(read_log, m)?)?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     Ok(())
 }

@@ -5,6 +5,7 @@ import json
 import math
 import pathlib
 import subprocess
+import sys
 import tempfile
 
 import numpy as np
@@ -136,3 +137,28 @@ def test_a_log_from_numpy_arrays_runs_as_the_simulated_one():
         slam.Log.from_arrays(times, controls[:-1], observations, (0.5, 0.1), (0.3, 0.03))
     with pytest.raises(slam.SlamError):
         slam.Log.from_arrays([0.2, 0.1], [[1.0, 0.0], [1.0, 0.0]], [np.zeros((0, 2))] * 2, (0.5, 0.1), (0.3, 0.03))
+
+
+def test_metrics_of_arrays_are_the_runs():
+    log = slam.simulate("loop", seed=2)
+    for backend, assoc in [("ekf", None), ("ekf", "jcbb"), ("graph", None)]:
+        result = slam.run(log, backend, assoc=assoc)
+        covariances = result.pose_covariances if backend == "ekf" else None
+        again = slam.evaluate(log, result.poses, covariances, result.landmarks, ids_withheld=assoc is not None)
+        assert again == result.metrics, backend
+    ekf = slam.run(log, "ekf")
+    assert ekf.pose_covariances.shape == (len(log) + 1, 3, 3)
+    assert ekf.landmark_covariances.shape == (8, 2, 2)
+    assert np.isfinite(ekf.landmark_covariances).all()
+    with pytest.raises(slam.SlamError, match="4 columns"):
+        slam.evaluate(log, np.zeros((3, 3)))
+
+
+def test_the_live_ekf_example_tracks_its_robot():
+    script = pathlib.Path(__file__).resolve().parents[3] / "examples" / "python" / "live_ekf.py"
+    run = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, check=True)
+    last = run.stdout.strip().splitlines()[-1]
+    error = float(last.split()[-2])
+    # 40 m of driving with 0.2 m/s of odometry noise: dead reckoning drifts by metres.
+    assert error < 0.5, run.stdout
+    assert run.stdout.count("landmarks 6") >= 1, run.stdout

@@ -111,11 +111,21 @@ class RunResult:
     backend: str
     poses: _F64
     landmarks: _F64
+    pose_covariances: _F64
+    landmark_covariances: _F64
     metrics: Dict[str, Optional[float]]
 
 def run(
     log: Log, backend: str = "ekf", assoc: Optional[str] = None, particles: int = 100, seed: int = 0
 ) -> RunResult: ...
+
+def evaluate(
+    log: Log,
+    poses: _Matrix,
+    pose_covariances: Optional[npt.ArrayLike] = None,
+    landmarks: Optional[_Matrix] = None,
+    ids_withheld: bool = False,
+) -> Dict[str, Optional[float]]: ...
 
 class Filter:
     """A back end stepped from Python."""
