@@ -1,6 +1,6 @@
 """SLAM toolkit: EKF SLAM, FastSLAM and graph SLAM with swappable data association.
 
-The numbers are those of the Rust library (``slam`` on crates.io, this repository): this
+The numbers are those of the Rust crates of this repository (``slam`` and its members): this
 package is a thin layer over it, built with PyO3. See ``README.md`` of the repository.
 """
 
@@ -26,6 +26,9 @@ from ._slam import (
     write_tum,
 )
 
+#: GTSAM's name for the reader (`gtsam.readG2o`); it reads TORO and iSAM files too.
+read_g2o = read_graph
+
 __all__ = [
     "Filter",
     "Graph",
@@ -40,6 +43,7 @@ __all__ = [
     "load_dataset",
     "marginals",
     "optimize",
+    "read_g2o",
     "read_graph",
     "read_log",
     "run",
