@@ -79,45 +79,65 @@ def test_m3500_equals_the_rust_library(data_file, slam_bin, tmp_path):
     np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-9)
 
 
-def test_m3500_against_gtsam_levenberg_marquardt_each_at_its_own_optimum(data_file):
+def test_m3500_poses_match_gtsam_levenberg_marquardt(data_file):
     """GTSAM 4.3 from PyPI (the wheel the peers harness uses) measures a Pose2 between
-    factor's error with the logarithm of the relative-pose error, `Pose2.Logmap(E)`, not
-    g2o's `(E.x, E.y, E.theta)` (checked below on the file's factors). The two objectives
-    have different minimizers, about 1e-5 m apart on M3500, so the comparison is: each
-    solver at the optimum of its own objective, ours the lower one in g2o's chi2, and the
-    poses equal to the size of that difference."""
+    factor's error as `Pose2.Logmap(E)`, not g2o's `(E.x, E.y, E.theta)` (checked first, on
+    a factor of the file): its BetweenFactorPose2 minimizes another objective, whose
+    minimizer is about 1e-5 m from g2o's on M3500. So GTSAM gets the g2o error as a
+    `CustomFactor` (with its Jacobians in GTSAM's body-frame tangent: `d e / d E = diag(R(theta_E), 1)`
+    times GTSAM's own Jacobians of `between` and `compose`) and solves the same problem
+    with its Levenberg-Marquardt; the optimized poses agree to 1e-6."""
     gtsam = pytest.importorskip("gtsam")
     path = data_file("pose_graph_2d/M3500.g2o")
     graph, values = slam.read_graph(path)
     ours = slam.optimize(graph, values)
     g, initial = gtsam.readG2o(str(path), False)
-    # Anchor pose 0 as our optimizer's gauge does (it holds the first pose fixed).
-    g.add(gtsam.PriorFactorPose2(0, initial.atPose2(0), gtsam.noiseModel.Diagonal.Sigmas(np.full(3, 1e-6))))
-    params = gtsam.LevenbergMarquardtParams()
-    params.setRelativeErrorTol(1e-14)
-    params.setAbsoluteErrorTol(1e-14)
-    params.setMaxIterations(200)
-    theirs = gtsam.LevenbergMarquardtOptimizer(g, initial, params).optimize()
     ids, poses = ours.values.poses2()
     at_ours = gtsam.Values()
     for i, p in zip(ids, poses):
         at_ours.insert(i, gtsam.Pose2(p[0], p[1], p[2]))
-    # GTSAM's between error is Logmap(E), E = z^-1 (x_i^-1 x_j).
     factor = g.at(3000)
     xi, xj = at_ours.atPose2(factor.keys()[0]), at_ours.atPose2(factor.keys()[1])
     e = factor.measured().inverse().compose(xi.inverse().compose(xj))
     np.testing.assert_allclose(factor.unwhitenedError(at_ours), gtsam.Pose2.Logmap(e), atol=1e-15)
-    # Each is at the optimum of its own objective.
-    assert g.error(theirs) <= g.error(at_ours) * (1 + 1e-12)
-    aligned = slam.Values()
+    assert abs(gtsam.Pose2.Logmap(e)[0] - e.x()) > 1e-5
+
+    def g2o_error(z):
+        z_inverse = z.inverse()
+
+        def error(this, v, jacobians):
+            keys = this.keys()
+            h1, h2 = np.zeros((3, 3), order="F"), np.zeros((3, 3), order="F")
+            between = v.atPose2(keys[0]).between(v.atPose2(keys[1]), h1, h2)
+            hz, hb = np.zeros((3, 3), order="F"), np.zeros((3, 3), order="F")
+            big_e = z_inverse.compose(between, hz, hb)
+            c, s = math.cos(big_e.theta()), math.sin(big_e.theta())
+            t = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            if jacobians is not None:
+                jacobians[0] = t @ hb @ h1
+                jacobians[1] = t @ hb @ h2
+            return np.array([big_e.x(), big_e.y(), big_e.theta()])
+
+        return error
+
+    same = gtsam.NonlinearFactorGraph()
+    for k in range(g.size()):
+        f = g.at(k)
+        same.add(gtsam.CustomFactor(f.noiseModel(), gtsam.KeyVector(list(f.keys())), g2o_error(f.measured())))
+    # Our optimizer holds pose 0 (the gauge) where the file has it; GTSAM needs a prior.
+    same.add(gtsam.PriorFactorPose2(0, initial.atPose2(0), gtsam.noiseModel.Diagonal.Sigmas(np.full(3, 1e-8))))
+    params = gtsam.LevenbergMarquardtParams()
+    params.setRelativeErrorTol(1e-14)
+    params.setAbsoluteErrorTol(1e-14)
+    theirs = gtsam.LevenbergMarquardtOptimizer(same, initial, params).optimize()
     worst = 0.0
     for i, p in zip(ids, poses):
         q = theirs.atPose2(i)
-        aligned.insert_pose2(i, [q.x(), q.y(), q.theta()])
         d = np.array([p[0] - q.x(), p[1] - q.y(), math.remainder(p[2] - q.theta(), 2 * math.pi)])
         worst = max(worst, float(np.abs(d).max()))
-    assert ours.chi2 <= graph.chi2(aligned) * (1 + 1e-12)
-    assert worst < 1e-4, worst
+    assert worst < 1e-6, worst
+    # GTSAM's error is half the chi2 (data README 3.0, C2).
+    assert 2.0 * same.error(theirs) == pytest.approx(ours.chi2, rel=1e-9)
 
 
 def test_sphere2500_reaches_the_reference_chi2(data_file):
