@@ -12,6 +12,7 @@
 
 mod arrays;
 mod graph;
+mod metrics;
 mod runs;
 
 use pyo3::prelude::*;
@@ -35,5 +36,6 @@ fn _slam(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     graph::register(m)?;
     runs::register(m)?;
+    metrics::register(m)?;
     Ok(())
 }

@@ -162,3 +162,25 @@ def test_the_live_ekf_example_tracks_its_robot():
     # 40 m of driving with 0.2 m/s of odometry noise: dead reckoning drifts by metres.
     assert error < 0.5, run.stdout
     assert run.stdout.count("landmarks 6") >= 1, run.stdout
+
+
+def test_nees_of_an_ekf_over_monte_carlo_runs_is_inside_its_bounds():
+    # The EKF's final pose NEES on `loop` over 20 seeds, averaged, against the 95% band for
+    # 20 runs of a 3-dof quantity; and the NEES by hand on one row.
+    values = []
+    for seed in range(20):
+        log = slam.simulate("loop", seed=seed)
+        result = slam.run(log, "ekf")
+        truth = log.truth_poses()
+        assert truth is not None
+        e = truth[-1, 1:4] - result.poses[-1, 1:4]
+        e[2] = math.remainder(e[2], 2 * math.pi)
+        values.append(slam.normalized_squared_error(e[None, :], result.pose_covariances[-1:])[0])
+        if seed == 0:
+            by_hand = e @ np.linalg.solve(result.pose_covariances[-1], e)
+            assert values[0] == pytest.approx(by_hand, rel=1e-10)
+    lower, upper = slam.chi_square_bounds(3, 20)
+    assert 0.0 < lower < 3.0 < upper
+    assert lower <= float(np.mean(values)) <= upper, np.mean(values)
+    with pytest.raises(slam.SlamError, match="row 0"):
+        slam.normalized_squared_error([[1.0, 0.0]], [[[1.0, 0.0], [0.0, -1.0]]])
