@@ -7,7 +7,7 @@
 use std::sync::OnceLock;
 
 use libfuzzer_sys::fuzz_target;
-use slam_core::{Checkpoint, Log, OnlineSlam as _};
+use slam_core::{Checkpoint, Log};
 
 fn log() -> &'static Log {
     static LOG: OnceLock<Log> = OnceLock::new();
