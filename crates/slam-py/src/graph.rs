@@ -104,27 +104,32 @@ impl Values {
 
     /// Every 2-D pose, in id order: `(ids, poses)` with `poses` of shape `(n, 3)`.
     fn poses2<'py>(&self, py: Python<'py>) -> PyResult<(Vec<u64>, Bound<'py, PyArray2<f64>>)> {
-        let (ids, rows): (Vec<u64>, Vec<[f64; 3]>) = self.inner.poses().map(|(k, p)| (k.0, from_pose2(&p))).unzip();
-        Ok((ids, array2(py, 3, rows.concat())?))
+        id_rows(py, self.inner.poses().map(|(k, p)| (k.0, from_pose2(&p))))
     }
 
     /// Every 3-D pose, in id order: `(ids, poses)` with `poses` of shape `(n, 7)`.
     fn poses3<'py>(&self, py: Python<'py>) -> PyResult<(Vec<u64>, Bound<'py, PyArray2<f64>>)> {
-        let (ids, rows): (Vec<u64>, Vec<[f64; 7]>) = self.inner.poses3().map(|(k, p)| (k.0, from_pose3(&p))).unzip();
-        Ok((ids, array2(py, 7, rows.concat())?))
+        id_rows(py, self.inner.poses3().map(|(k, p)| (k.0, from_pose3(&p))))
     }
 
     /// Every 2-D point, in id order: `(ids, points)` with `points` of shape `(n, 2)`.
     fn points2<'py>(&self, py: Python<'py>) -> PyResult<(Vec<u64>, Bound<'py, PyArray2<f64>>)> {
-        let (ids, rows): (Vec<u64>, Vec<[f64; 2]>) = self.inner.points().map(|(k, p)| (k.0, from_point2(&p))).unzip();
-        Ok((ids, array2(py, 2, rows.concat())?))
+        id_rows(py, self.inner.points().map(|(k, p)| (k.0, from_point2(&p))))
     }
 
     /// Every 3-D point, in id order: `(ids, points)` with `points` of shape `(n, 3)`.
     fn points3<'py>(&self, py: Python<'py>) -> PyResult<(Vec<u64>, Bound<'py, PyArray2<f64>>)> {
-        let (ids, rows): (Vec<u64>, Vec<[f64; 3]>) = self.inner.points3().map(|(k, p)| (k.0, from_point3(&p))).unzip();
-        Ok((ids, array2(py, 3, rows.concat())?))
+        id_rows(py, self.inner.points3().map(|(k, p)| (k.0, from_point3(&p))))
     }
+}
+
+/// `(ids, rows)`: the ids in order and the rows stacked as an `(n, W)` array.
+fn id_rows<'py, const W: usize>(
+    py: Python<'py>,
+    items: impl Iterator<Item = (u64, [f64; W])>,
+) -> PyResult<(Vec<u64>, Bound<'py, PyArray2<f64>>)> {
+    let (ids, rows): (Vec<u64>, Vec<[f64; W]>) = items.unzip();
+    Ok((ids, array2(py, W, rows.concat())?))
 }
 
 fn missing(key: Key) -> PyErr {

@@ -287,10 +287,11 @@ fn run(
 ) -> PyResult<RunResult> {
     let options = options(backend, &log.inner, assoc, particles, seed);
     let unknown = options.strategy().map_err(error)? != slam::assoc::Strategy::Known;
+    // The log is copied only when its ids must be withheld.
     let input = if unknown {
-        slam::sim::withhold_ids(&log.inner).0
+        std::borrow::Cow::Owned(slam::sim::withhold_ids(&log.inner).0)
     } else {
-        log.inner.clone()
+        std::borrow::Cow::Borrowed(&log.inner)
     };
     let (estimate, evaluation) = py
         .detach(|| -> Result<_, String> {
