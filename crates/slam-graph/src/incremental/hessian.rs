@@ -26,7 +26,6 @@ pub(crate) struct HessianFactor {
     /// Variable indices of the smoother.
     pub(crate) vars: Vec<usize>,
     /// Scalar offset of each variable's block in `h` and `g` (one more entry: its end).
-    /// The blocks need not start at 0: a marginal keeps the matrix it was computed in.
     pub(crate) offsets: Vec<usize>,
     pub(crate) h: DMatrix<f64>,
     pub(crate) g: DVector<f64>,
@@ -97,60 +96,83 @@ impl Conditional {
     }
 }
 
-/// Frontal dimension above which a clique is factored by faer's blocked dense kernels.
-const DENSE_MIN_FRONTAL: usize = 12;
+/// Frontal dimension above which a clique is factored by faer's blocked dense kernels (below,
+/// their set-up costs more than the flops they save: measured on the M3500 and sphere2500
+/// replays, where cliques of frontal dimension 13-30 took 8.6 us each through faer).
+const DENSE_MIN_FRONTAL: usize = 30;
 
 /// Why elimination stopped: the frontal block was not positive definite at this scalar
 /// column (counted from the first frontal's first).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) struct SingularPivot(pub(crate) usize);
 
-/// The lower Cholesky factor of the symmetric matrix whose upper triangle is the leading
-/// `dim x dim` block of `h` (column-major, `n` rows), or the first column whose pivot is not
-/// positive (Golub & Van Loan, *Matrix Computations*, Algorithm 4.2.1, by columns).
-fn cholesky_lower(h: &[f64], n: usize, dim: usize) -> Result<DMatrix<f64>, SingularPivot> {
-    let mut l = DMatrix::<f64>::zeros(dim, dim);
-    let ls = l.as_mut_slice();
-    for j in 0..dim {
-        let (done, rest) = ls.split_at_mut(j * dim);
-        // Column j from row j down: H[i, j] from the upper triangle (H[j, i]), minus the
-        // contributions of the columns before it (left-looking, contiguous columns).
-        let column = &mut rest[j..dim];
-        for (c, i) in column.iter_mut().zip(j..dim) {
-            *c = h[i * n + j];
-        }
-        for k in 0..j {
-            let earlier = &done[k * dim + j..(k + 1) * dim];
-            let ljk = earlier[0];
-            if ljk != 0.0 {
-                for (c, x) in column.iter_mut().zip(earlier) {
-                    *c -= ljk * x;
-                }
-            }
-        }
-        let pivot = column[0];
-        if !pivot.is_finite() || pivot <= 0.0 {
-            return Err(SingularPivot(j));
-        }
-        let root = pivot.sqrt();
-        column[0] = root;
-        for c in &mut column[1..] {
-            *c /= root;
-        }
-    }
-    Ok(l)
+/// Reusable buffers of [`eliminate`], kept across the cliques of an update so that a clique
+/// allocates only what it keeps.
+#[derive(Debug, Default)]
+pub(crate) struct EliminationScratch {
+    /// The joint matrix, column-major (its upper triangle is what is read and written).
+    h: Vec<f64>,
+    /// The joint gradient.
+    g: Vec<f64>,
+    /// One row of the factor being computed, contiguous.
+    row: Vec<f64>,
+    /// (variable, scalar offset in the joint system), sorted by variable.
+    slot: Vec<(usize, usize)>,
+    /// Runs of one factor's variables: (offset in the factor, offset in the joint system,
+    /// length).
+    runs: Vec<(usize, usize, usize)>,
+    /// Scalar offset of each variable in the joint system (frontals first), and the end.
+    offsets: Vec<usize>,
 }
 
-/// The partial Cholesky factorization of a big clique with faer's dense kernels (blocked
-/// Cholesky, triangular solve, matrix product) on the joint matrix `h` (upper triangle
-/// valid) in place: `R` (upper), `S`, `d`, and the Schur complement left in the trailing
-/// block of `h` and `g`.
-#[allow(clippy::type_complexity)]
-fn partial_cholesky_dense(
-    h: &mut DMatrix<f64>,
-    g: &mut DVector<f64>,
+/// The partial Cholesky factorization of the leading `dim` columns of the joint system
+/// (`h` column-major with `n` rows, upper triangle valid; `g` its gradient), in place and
+/// right-looking by rows (Golub & Van Loan, *Matrix Computations*, Algorithm 4.2.2, on the
+/// upper triangle): row `k` becomes row `k` of `[R S]`, `g_k` entry `k` of `R^-T g_a`, and
+/// the trailing block is left holding the Schur complement `H_bb - S^T S`,
+/// `g_b - S^T R^-T g_a`. For small cliques; the flops are few, so the kernel avoids every
+/// copy. Fails at the first pivot that is not positive.
+fn partial_cholesky_rows(
+    h: &mut [f64],
+    g: &mut [f64],
+    row: &mut Vec<f64>,
+    n: usize,
     dim: usize,
-) -> Result<(DMatrix<f64>, DMatrix<f64>, DVector<f64>), SingularPivot> {
+) -> Result<(), SingularPivot> {
+    row.clear();
+    row.resize(n, 0.0);
+    for k in 0..dim {
+        let pivot = h[k * n + k];
+        if !pivot.is_finite() || pivot <= 0.0 {
+            return Err(SingularPivot(k));
+        }
+        let root = pivot.sqrt();
+        h[k * n + k] = root;
+        for j in k + 1..n {
+            let value = h[j * n + k] / root;
+            h[j * n + k] = value;
+            row[j] = value;
+        }
+        let gk = g[k] / root;
+        g[k] = gk;
+        for j in k + 1..n {
+            let c = row[j];
+            if c == 0.0 {
+                continue;
+            }
+            let column = &mut h[j * n + k + 1..=j * n + j];
+            for (x, r) in column.iter_mut().zip(&row[k + 1..=j]) {
+                *x -= c * r;
+            }
+            g[j] -= c * gk;
+        }
+    }
+    Ok(())
+}
+
+/// The same partial factorization as [`partial_cholesky_rows`], for a big clique, with
+/// faer's blocked dense kernels (Cholesky, triangular solve, matrix product).
+fn partial_cholesky_dense(h: &mut [f64], g: &mut [f64], n: usize, dim: usize) -> Result<(), SingularPivot> {
     use faer::dyn_stack::{MemBuffer, MemStack};
     use faer::linalg::cholesky::llt::factor::{
         LltError, LltRegularization, cholesky_in_place, cholesky_in_place_scratch,
@@ -160,9 +182,7 @@ fn partial_cholesky_dense(
     use faer::reborrow::{Reborrow, ReborrowMut};
     use faer::{Accum, MatMut, Par};
 
-    let n = h.nrows();
-    let nb = n - dim;
-    let full = MatMut::from_column_major_slice_mut(h.as_mut_slice(), n, n);
+    let full = MatMut::from_column_major_slice_mut(h, n, n);
     let (left, right) = full.split_at_col_mut(dim);
     // The leading block's upper triangle is the lower triangle of its transpose; factored
     // there, it holds L, so the block's upper triangle holds R = L^T.
@@ -186,18 +206,13 @@ fn partial_cholesky_dense(
         -1.0,
         Par::Seq,
     );
-    let mut d = DVector::from_fn(dim, |i, _| -g[i]);
-    {
-        let dv = MatMut::from_column_major_slice_mut(d.as_mut_slice(), dim, 1);
-        solve_lower_triangular_in_place(l.rb(), dv, Par::Seq);
-    }
-    for j in 0..nb {
+    let (ga, gb) = g.split_at_mut(dim);
+    solve_lower_triangular_in_place(l.rb(), MatMut::from_column_major_slice_mut(ga, dim, 1), Par::Seq);
+    for (j, gj) in gb.iter_mut().enumerate() {
         let column = s.rb().col(j);
-        g[dim + j] += (0..dim).map(|k| column[k] * d[k]).sum::<f64>();
+        *gj -= (0..dim).map(|k| column[k] * ga[k]).sum::<f64>();
     }
-    let s_out = DMatrix::from_fn(dim, nb, |i, j| s[(i, j)]);
-    let r = DMatrix::from_fn(dim, dim, |i, j| if i <= j { l[(j, i)] } else { 0.0 });
-    Ok((r, s_out, d))
+    Ok(())
 }
 
 /// Eliminate the `frontals` (variable, dimension; one clique, eliminated together) from
@@ -208,92 +223,101 @@ pub(crate) fn eliminate(
     frontals: &[(usize, usize)],
     separator: &[(usize, usize)],
     factors: &[&HessianFactor],
+    scratch: &mut EliminationScratch,
 ) -> Result<(Conditional, HessianFactor), SingularPivot> {
-    // Scalar offset of every involved variable in the joint system: frontals first.
-    let dims: Vec<usize> = frontals.iter().chain(separator).map(|&(_, d)| d).collect();
-    let offsets = offsets_of(&dims);
-    let n = offsets[dims.len()];
-    let dim = offsets[frontals.len()];
-    let slot: std::collections::HashMap<usize, usize> = frontals
-        .iter()
-        .chain(separator)
-        .enumerate()
-        .map(|(i, &(v, _))| (v, offsets[i]))
-        .collect();
-    let place = |v: usize| -> usize { slot.get(&v).copied().unwrap_or(0) };
-    let mut h = DMatrix::<f64>::zeros(n, n);
-    let mut g = DVector::<f64>::zeros(n);
+    let EliminationScratch {
+        h,
+        g,
+        row,
+        slot,
+        runs,
+        offsets,
+    } = scratch;
+    offsets.clear();
+    offsets.push(0);
+    for &(_, d) in frontals.iter().chain(separator) {
+        offsets.push(offsets[offsets.len() - 1] + d);
+    }
+    let first = frontals.len();
+    let (n, dim) = (offsets[offsets.len() - 1], offsets[first]);
+    slot.clear();
+    slot.extend(
+        frontals
+            .iter()
+            .chain(separator)
+            .zip(offsets.iter())
+            .map(|(&(v, _), &o)| (v, o)),
+    );
+    slot.sort_unstable();
+    h.clear();
+    h.resize(n * n, 0.0);
+    g.clear();
+    g.resize(n, 0.0);
     for f in factors {
-        let at: Vec<usize> = f.vars.iter().map(|&v| place(v)).collect();
+        // Runs of the factor's variables that are contiguous, in the same order, in both
+        // the factor and the joint system (a child's marginal mostly is): one block each.
+        runs.clear();
+        for (i, &v) in f.vars.iter().enumerate() {
+            let to = slot.binary_search_by_key(&v, |&(u, _)| u).map_or(0, |k| slot[k].1);
+            let (from, len) = (f.offsets[i], f.offsets[i + 1] - f.offsets[i]);
+            match runs.last_mut() {
+                Some(run) if run.0 + run.2 == from && run.1 + run.2 == to => run.2 += len,
+                _ => runs.push((from, to, len)),
+            }
+        }
         let (f_rows, fs) = (f.h.nrows(), f.h.as_slice());
-        let dst = h.as_mut_slice();
-        for (i, &ri) in at.iter().enumerate() {
-            let (fi, di) = (f.offsets[i], f.offsets[i + 1] - f.offsets[i]);
-            for k in 0..di {
-                g[ri + k] += f.g[fi + k];
+        for (i, &(fi, ri, di)) in runs.iter().enumerate() {
+            for (a, b) in g[ri..ri + di].iter_mut().zip(&f.g.as_slice()[fi..fi + di]) {
+                *a += *b;
             }
             // Block (i, j) of the factor's upper triangle, into the joint upper triangle
-            // (transposed when the joint order of the two variables is the other way).
-            for (j, &cj) in at.iter().enumerate().skip(i) {
-                let (fj, dj) = (f.offsets[j], f.offsets[j + 1] - f.offsets[j]);
+            // (transposed when the joint order of the two runs is the other way).
+            for &(fj, cj, dj) in &runs[i..] {
                 for c in 0..dj {
                     let from = (fj + c) * f_rows + fi;
                     let column = &fs[from..from + di];
                     if ri <= cj {
                         let to = (cj + c) * n + ri;
-                        for (a, b) in dst[to..to + di].iter_mut().zip(column) {
+                        for (a, b) in h[to..to + di].iter_mut().zip(column) {
                             *a += *b;
                         }
                     } else {
                         for (r, b) in column.iter().enumerate() {
-                            dst[(ri + r) * n + cj + c] += *b;
+                            h[(ri + r) * n + cj + c] += *b;
                         }
                     }
                 }
             }
         }
     }
-    let nb = n - dim;
-    let first = frontals.len();
-    let (r, s, d) = if dim > DENSE_MIN_FRONTAL {
-        partial_cholesky_dense(&mut h, &mut g, dim)?
+    if dim > DENSE_MIN_FRONTAL {
+        partial_cholesky_dense(h, g, n, dim)?;
     } else {
-        let l = cholesky_lower(h.as_slice(), n, dim)?;
-        // S = L^-1 H_ab, d = -L^-1 g_a.
-        let mut s = DMatrix::from_fn(dim, nb, |i, j| h[(i, dim + j)]);
-        let mut d = DVector::from_fn(dim, |i, _| -g[i]);
-        if !l.solve_lower_triangular_mut(&mut s) || !l.solve_lower_triangular_mut(&mut d) {
-            return Err(SingularPivot(0));
+        partial_cholesky_rows(h, g, row, n, dim)?;
+    }
+    // What the clique keeps: R, S, d = -R^-T g_a, and the marginal (its upper triangle).
+    let columns = |rows: std::ops::Range<usize>, cols: std::ops::Range<usize>| -> DMatrix<f64> {
+        let (nr, nc) = (rows.len(), cols.len());
+        let mut out = Vec::with_capacity(nr * nc);
+        for j in cols {
+            out.extend_from_slice(&h[j * n + rows.start..j * n + rows.end]);
         }
-        // The marginal keeps the joint matrix: its blocks are the trailing ones, updated in
-        // place (no copy): H_bb -= S^T S, g_b += S^T d. A rank-`dim` update, `dim` far
-        // smaller than the separator: on the block upper triangle only (each column down to
-        // the end of its variable's diagonal block), as `dim` axpys per column.
-        let st = s.transpose();
-        g.rows_mut(dim, nb).gemv(1.0, &st, &d, 1.0);
-        let (sts, hs) = (st.as_slice(), h.as_mut_slice());
-        for b in first..first + separator.len() {
-            let end = offsets[b + 1] - dim;
-            for j in offsets[b] - dim..end {
-                let column = (dim + j) * n + dim;
-                let out = &mut hs[column..column + end];
-                for k in 0..dim {
-                    let c = sts[k * nb + j];
-                    for (o, x) in out.iter_mut().zip(&sts[k * nb..k * nb + end]) {
-                        *o -= c * x;
-                    }
-                }
-            }
-        }
-        (l.transpose(), s, d)
+        DMatrix::from_vec(nr, nc, out)
+    };
+    let mut r = columns(0..dim, 0..dim);
+    r.fill_lower_triangle(0.0, 1);
+    let conditional = Conditional {
+        r,
+        s: columns(0..dim, dim..n),
+        d: DVector::from_iterator(dim, g[..dim].iter().map(|x| -x)),
     };
     let marginal = HessianFactor {
         vars: separator.iter().map(|&(v, _)| v).collect(),
-        offsets: offsets[first..].to_vec(),
-        h,
-        g,
+        offsets: offsets[first..].iter().map(|o| o - dim).collect(),
+        h: columns(dim..n, dim..n),
+        g: DVector::from_column_slice(&g[dim..]),
     };
-    Ok((Conditional { r, s, d }, marginal))
+    Ok((conditional, marginal))
 }
 
 #[cfg(test)]
@@ -320,14 +344,20 @@ mod tests {
             h: h.clone(),
             g: g.clone(),
         };
-        let (conditional, marginal) = eliminate(&[(0, 3)], &[(1, 2), (2, 3)], &[&factor]).unwrap();
+        let (conditional, marginal) = eliminate(
+            &[(0, 3)],
+            &[(1, 2), (2, 3)],
+            &[&factor],
+            &mut EliminationScratch::default(),
+        )
+        .unwrap();
         // The full solution of H x = -g, with x ordered (x1, x0, x2).
         let x = h.clone().cholesky().unwrap().solve(&(-&g));
         let (x1, x0, x2) = (x.rows(0, 2), x.rows(2, 3), x.rows(5, 3));
         // The marginal on (x1, x2) has the same minimiser.
         // Only the upper triangle of the marginal is kept.
-        let hm = DMatrix::from_fn(5, 5, |i, j| marginal.h[(3 + i.min(j), 3 + i.max(j))]);
-        let xm = hm.cholesky().unwrap().solve(&(-marginal.g.rows(3, 5)));
+        let hm = DMatrix::from_fn(5, 5, |i, j| marginal.h[(i.min(j), i.max(j))]);
+        let xm = hm.cholesky().unwrap().solve(&(-&marginal.g));
         assert!((xm.rows(0, 2) - x1).norm() < 1e-10);
         assert!((xm.rows(2, 3) - x2).norm() < 1e-10);
         // Back-substitution recovers x0.
@@ -353,11 +383,12 @@ mod tests {
         };
         let frontals: Vec<(usize, usize)> = vars[..frontal_vars].iter().map(|&v| (v, 3)).collect();
         let separator: Vec<(usize, usize)> = vars[frontal_vars..].iter().map(|&v| (v, 3)).collect();
-        let (conditional, marginal) = eliminate(&frontals, &separator, &[&factor]).unwrap();
+        let (conditional, marginal) =
+            eliminate(&frontals, &separator, &[&factor], &mut EliminationScratch::default()).unwrap();
         let x = h.clone().cholesky().unwrap().solve(&(-&g));
         let (nf, nb) = (3 * frontal_vars, 3 * separator_vars);
-        let hm = DMatrix::from_fn(nb, nb, |i, j| marginal.h[(nf + i.min(j), nf + i.max(j))]);
-        let xm = hm.cholesky().unwrap().solve(&(-marginal.g.rows(nf, nb)));
+        let hm = DMatrix::from_fn(nb, nb, |i, j| marginal.h[(i.min(j), i.max(j))]);
+        let xm = hm.cholesky().unwrap().solve(&(-&marginal.g));
         assert!((&xm - x.rows(nf, nb)).norm() < 1e-9, "marginal");
         let mut step = vec![0.0; nf];
         conditional.solve_into(xm.as_slice(), &mut step);
@@ -370,10 +401,11 @@ mod tests {
 
     #[test]
     fn small_and_big_cliques_give_the_joint_solution() {
-        // 2 x 3 frontal dimensions: the scalar kernels; 6 x 3: faer's dense ones.
+        // 2 x 3 and 6 x 3 frontal dimensions: the row kernel; 11 x 3: faer's dense one.
         check_clique(2, 3, 1);
         check_clique(6, 4, 2);
-        check_clique(6, 0, 3);
+        check_clique(11, 4, 3);
+        check_clique(11, 0, 4);
     }
 
     #[test]
@@ -384,6 +416,9 @@ mod tests {
             h: DMatrix::zeros(2, 2),
             g: DVector::zeros(2),
         };
-        assert_eq!(eliminate(&[(0, 2)], &[], &[&factor]), Err(SingularPivot(0)));
+        assert_eq!(
+            eliminate(&[(0, 2)], &[], &[&factor], &mut EliminationScratch::default()),
+            Err(SingularPivot(0))
+        );
     }
 }

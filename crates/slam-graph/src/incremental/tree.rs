@@ -10,7 +10,7 @@
 //! eliminates each clique's frontal variables together (one dense partial Cholesky), so
 //! the marginals passed up the tree are as few as the cliques.
 
-use super::hessian::{HessianFactor, eliminate};
+use super::hessian::{EliminationScratch, HessianFactor, eliminate};
 use super::{Clique, IncrementalSmoother, Source};
 use crate::error::{GraphError, Result};
 
@@ -64,6 +64,7 @@ impl IncrementalSmoother {
             }
         }
         let mut made: Vec<Clique> = Vec::with_capacity(starts.len());
+        let mut scratch = EliminationScratch::default();
         for (k, &start) in starts.iter().enumerate() {
             let end = starts.get(k + 1).copied().unwrap_or(m);
             let frontals = order[start..end].to_vec();
@@ -80,7 +81,7 @@ impl IncrementalSmoother {
             let with_dims =
                 |vars: &[usize]| -> Vec<(usize, usize)> { vars.iter().map(|&u| (u, self.dims[u])).collect() };
             let (conditional, marginal) =
-                eliminate(&with_dims(&frontals), &with_dims(&separator), &factors).map_err(|pivot| {
+                eliminate(&with_dims(&frontals), &with_dims(&separator), &factors, &mut scratch).map_err(|pivot| {
                     // The frontal variable whose scalar column failed.
                     let mut column = pivot.0;
                     let failed = frontals
