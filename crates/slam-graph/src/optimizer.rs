@@ -409,8 +409,7 @@ fn run<O: Optimizer + ?Sized>(
                     reason: "the Newton step is not finite".into(),
                 });
             }
-            let trial = problem.retract(&dx);
-            let trial_cost = problem.cost(&trial)?;
+            let trial_cost = problem.try_step(&dx)?;
             // Predicted decrease of chi2 = 2 (L(0) - L(dx)) = dx^T (lambda D dx - g).
             let predicted: f64 = dx
                 .iter()
@@ -419,13 +418,13 @@ fn run<O: Optimizer + ?Sized>(
                 .map(|((d, g), w)| d * (damping.lambda * w * d - g))
                 .sum();
             match optimizer.judge(&mut damping, cost, trial_cost, predicted) {
-                Verdict::Accept => break Some((trial, trial_cost)),
+                Verdict::Accept => break Some(trial_cost),
                 Verdict::Reject => rejected += 1,
                 Verdict::GiveUp => break None,
             }
         };
         let step_norm = norm(&dx);
-        let Some((trial, trial_cost)) = accepted else {
+        let Some(trial_cost) = accepted else {
             termination = match (diverged, lowest.take()) {
                 (Some(variable), Some((state, lowest_cost))) => {
                     problem.state = state;
@@ -453,7 +452,7 @@ fn run<O: Optimizer + ?Sized>(
         if trial_cost > cost && lowest.as_ref().is_none_or(|(_, c)| cost < *c) {
             lowest = Some((problem.state.clone(), cost));
         }
-        problem.state = trial;
+        problem.accept_step();
         let old_cost = cost;
         let record = IterationRecord {
             iteration: iterations,
@@ -478,7 +477,8 @@ fn run<O: Optimizer + ?Sized>(
             cost = trial_cost;
             break;
         }
-        cost = problem.linearize()?;
+        cost = trial_cost;
+        problem.assemble();
         factored_lambda = None;
     }
     Ok(OptimizationResult {

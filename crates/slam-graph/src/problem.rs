@@ -1,6 +1,8 @@
 //! The optimizer's working form of a graph: variables in slots, factors resolved to slots,
-//! the gauge decided, the normal-equation structure laid out once, and one flat arena
-//! that holds every factor's whitened residual and Jacobian blocks.
+//! the gauge decided, the normal-equation structure laid out once, and flat arenas that
+//! hold every factor's whitened residual and Jacobian blocks, at the current state and at
+//! the trial step (a trial's cost is evaluated by linearizing there, so that an accepted
+//! step is linearized once).
 
 use faer::Par;
 use rayon::prelude::*;
@@ -63,6 +65,11 @@ pub(crate) struct Problem<'g> {
     arena_start: Vec<usize>,
     arena: Vec<f64>,
     costs: Vec<f64>,
+    /// A trial step's state, and every factor linearized there (`arena`'s and `costs`'
+    /// layout): kept, so that an accepted step's linearization is not computed again.
+    trial: Vec<Var>,
+    trial_arena: Vec<f64>,
+    trial_costs: Vec<f64>,
     /// Gradient terms `(factor-local key, free variable)`, flattened like `slots`.
     gradients: Vec<(usize, usize)>,
     gradient_start: Vec<usize>,
@@ -238,6 +245,7 @@ impl<'g> Problem<'g> {
         Ok(Self {
             graph,
             keys,
+            trial: state.clone(),
             state,
             free,
             slots,
@@ -246,6 +254,8 @@ impl<'g> Problem<'g> {
             arena_start,
             arena: vec![0.0; arena_len],
             costs: vec![0.0; graph.len()],
+            trial_arena: vec![0.0; arena_len],
+            trial_costs: vec![0.0; graph.len()],
             gradients,
             gradient_start,
             scatters,
@@ -290,18 +300,6 @@ impl<'g> Problem<'g> {
         }
     }
 
-    /// The objective `sum_k rho_k(|r_k|^2)` at `state` (the g2o chi2 without kernels).
-    pub(crate) fn cost(&self, state: &[Var]) -> Result<f64> {
-        let total: f64 = self
-            .graph
-            .factors()
-            .par_iter()
-            .enumerate()
-            .map_init(Vec::new, |buffer, (i, f)| self.factor_cost(f, i, state, buffer))
-            .sum();
-        self.check_finite(total, state)
-    }
-
     fn factor_cost(&self, f: &Factor, i: usize, state: &[Var], buffer: &mut Vec<f64>) -> f64 {
         let (slots, dims) = self.factor_slots(i);
         buffer.clear();
@@ -335,12 +333,13 @@ impl<'g> Problem<'g> {
         })
     }
 
-    /// Assemble `H` and `g` at the current state; returns the cost.
-    pub(crate) fn linearize(&mut self) -> Result<f64> {
+    /// Linearize every factor at `state` into `arena` (laid out by `arena_start`) and its
+    /// cost into `costs`, in parallel; returns the total cost, or the error naming the
+    /// first factor whose cost is not finite.
+    fn linearize_into(&self, state: &[Var], arena: &mut [f64], costs: &mut [f64]) -> Result<f64> {
         let factors = self.graph.factors();
-        let state = &self.state;
         let mut chunks: Vec<&mut [f64]> = Vec::with_capacity(factors.len());
-        let mut rest = self.arena.as_mut_slice();
+        let mut rest = arena;
         for w in self.arena_start.windows(2) {
             let (head, tail) = rest.split_at_mut(w[1] - w[0]);
             chunks.push(head);
@@ -349,18 +348,56 @@ impl<'g> Problem<'g> {
         let (slots, dims, slot_start) = (&self.slots, &self.dims, &self.slot_start);
         chunks
             .par_iter_mut()
-            .zip(self.costs.par_iter_mut())
+            .zip(costs.par_iter_mut())
             .enumerate()
             .for_each(|(i, (out, cost))| {
                 let r = slot_start[i]..slot_start[i + 1];
                 let vars = Vars::new(state, &slots[r.clone()]);
                 *cost = Self::linearize_one(&factors[i], &vars, &dims[r], out);
             });
-        let total: f64 = self.costs.iter().sum();
-        if !total.is_finite() {
-            let state = self.state.clone();
-            return self.check_finite(total, &state);
-        }
+        let total: f64 = costs.iter().sum();
+        self.check_finite(total, state)
+    }
+
+    /// Assemble `H` and `g` at the current state; returns the cost.
+    pub(crate) fn linearize(&mut self) -> Result<f64> {
+        let mut arena = std::mem::take(&mut self.arena);
+        let mut costs = std::mem::take(&mut self.costs);
+        let total = self.linearize_into(&self.state, &mut arena, &mut costs);
+        self.arena = arena;
+        self.costs = costs;
+        let total = total?;
+        self.assemble();
+        Ok(total)
+    }
+
+    /// The cost at the trial state `state (+) dx`, which is linearized there and kept
+    /// ([`Problem::accept_step`] takes it), so that the linearization an accepted step
+    /// needs next is this evaluation, not another (an optimizer evaluates each trial's
+    /// cost anyway; only a rejected step's Jacobians are spent for nothing).
+    pub(crate) fn try_step(&mut self, dx: &[f64]) -> Result<f64> {
+        let mut trial = std::mem::take(&mut self.trial);
+        self.retract_into(dx, &mut trial);
+        let mut arena = std::mem::take(&mut self.trial_arena);
+        let mut costs = std::mem::take(&mut self.trial_costs);
+        let total = self.linearize_into(&trial, &mut arena, &mut costs);
+        self.trial = trial;
+        self.trial_arena = arena;
+        self.trial_costs = costs;
+        total
+    }
+
+    /// Move to the state of the last [`Problem::try_step`], with its linearization; `H` and
+    /// `g` are those of the previous state until [`Problem::assemble`].
+    pub(crate) fn accept_step(&mut self) {
+        std::mem::swap(&mut self.state, &mut self.trial);
+        std::mem::swap(&mut self.arena, &mut self.trial_arena);
+        std::mem::swap(&mut self.costs, &mut self.trial_costs);
+    }
+
+    /// `H` and `g` from the linearization of the current state.
+    pub(crate) fn assemble(&mut self) {
+        let factors = self.graph.factors();
         self.eq.clear();
         for (i, f) in factors.iter().enumerate() {
             let m = f.dim();
@@ -379,22 +416,18 @@ impl<'g> Problem<'g> {
                     .add_jtj(s.position, s.row, s.col, block(s.row_key), block(s.col_key), m);
             }
         }
-        Ok(total)
     }
 
-    /// `state (+) dx`: every free variable retracted by its block of `dx`.
-    pub(crate) fn retract(&self, dx: &[f64]) -> Vec<Var> {
-        self.state
-            .iter()
-            .zip(&self.free)
-            .map(|(v, free)| match free {
-                None => *v,
-                Some(i) => {
-                    let o = self.eq.offset(*i);
-                    v.retract(&dx[o..o + v.dim()])
-                }
-            })
-            .collect()
+    /// `out = state (+) dx`: every free variable retracted by its block of `dx`.
+    fn retract_into(&self, dx: &[f64], out: &mut Vec<Var>) {
+        out.clear();
+        out.extend(self.state.iter().zip(&self.free).map(|(v, free)| match free {
+            None => *v,
+            Some(i) => {
+                let o = self.eq.offset(*i);
+                v.retract(&dx[o..o + v.dim()])
+            }
+        }));
     }
 
     /// The key of free variable `v`.
