@@ -19,8 +19,7 @@ use crate::key::Var;
 use crate::problem::Problem;
 
 /// A Gaussian factor `delta^T H delta + 2 g^T delta` over some variables (dense; only the
-/// block upper triangle of `H`, its diagonal blocks whole, is read, and for a marginal only
-/// that part is valid).
+/// upper triangle of `H` is read, and for a marginal only that part is valid).
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct HessianFactor {
     /// Variable indices of the smoother.
