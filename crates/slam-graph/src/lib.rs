@@ -42,6 +42,7 @@
 //! assert!((p1.x - 1.0).abs() < 1e-9 && p1.y.abs() < 1e-9);
 //! ```
 
+mod block_cholesky;
 mod chordal3;
 pub mod conformance;
 pub mod consistency;

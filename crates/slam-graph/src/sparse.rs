@@ -5,9 +5,11 @@
 //! once in compressed-column form, with the position of every block recorded, so each
 //! iteration only overwrites numbers. A fill-reducing approximate-minimum-degree ordering
 //! (Amestoy, Davis & Duff, SIAM J. Matrix Anal. Appl. 17(4), 1996) is computed on the
-//! variable graph and expanded to scalars, and the symbolic Cholesky analysis is done once
-//! (faer `factorize_symbolic_cholesky`); every iteration (and every Levenberg-Marquardt
-//! damping retry) runs only the numeric factorization.
+//! variable graph and expanded to scalars, and the symbolic Cholesky analysis is done once;
+//! every iteration (and every Levenberg-Marquardt damping retry) runs only the numeric
+//! factorization. When every variable is an SE(2) pose the factorization is
+//! [`crate::block_cholesky`]'s, in fixed 3x3 blocks; otherwise (3-D, landmarks, user
+//! variables) faer's (`factorize_symbolic_cholesky`).
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
@@ -19,6 +21,7 @@ use faer::sparse::linalg::cholesky::{
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
 
+use crate::block_cholesky::{self, BlockCholesky, BlockSource};
 use crate::error::{GraphError, Result};
 
 /// Position in the value array of one `dim_r x dim_c` block of the upper triangle: entry
@@ -49,8 +52,6 @@ pub(crate) struct NormalEquations {
     col_ptr: Vec<usize>,
     /// Values of the upper triangle of `H` (assembled).
     pub(crate) values: Vec<f64>,
-    /// Values handed to the factorization (assembled plus damping).
-    damped: Vec<f64>,
     diagonal: Vec<usize>,
     /// Gradient `g = J^T r`.
     pub(crate) gradient: Vec<f64>,
@@ -59,17 +60,50 @@ pub(crate) struct NormalEquations {
     block_start: Vec<usize>,
     block_rows: Vec<usize>,
     block_at: Vec<BlockPosition>,
-    symbolic: SymbolicCholesky<usize>,
-    factor_values: Vec<f64>,
-    scratch: MemBuffer,
+    factorization: Factorization,
     par: Par,
 }
 
+/// The factorization of `H` that [`NormalEquations`] reuses.
+enum Factorization {
+    /// faer's sparse Cholesky (simplicial or supernodal): any variable dimensions.
+    Faer {
+        symbolic: SymbolicCholesky<usize>,
+        factor_values: Vec<f64>,
+        scratch: MemBuffer,
+        /// Values handed to the factorization (assembled plus damping).
+        damped: Vec<f64>,
+    },
+    /// 3x3 blocks ([`BlockCholesky`]): every variable an SE(2) pose, where this is 3-5x
+    /// faster than faer's.
+    Blocks {
+        cholesky: BlockCholesky,
+        /// `lambda d` of the damped system.
+        shift: Vec<f64>,
+    },
+}
+
+/// `H`'s upper blocks in the [`NormalEquations`] layout, numbered as in `block_at`.
+struct UpperBlocks<'a> {
+    values: &'a [f64],
+    col_ptr: &'a [usize],
+    block_at: &'a [BlockPosition],
+}
+
+impl BlockSource for UpperBlocks<'_> {
+    #[inline]
+    fn entry(&self, index: usize, r: usize, c: usize) -> f64 {
+        let p = self.block_at[index];
+        self.values[self.col_ptr[p.col0 + c] + p.row_offset + r]
+    }
+}
+
 /// faer's switch between its simplicial and supernodal Cholesky (on the ratio of the
-/// factorization's flops to the factor's nonzeros; faer's default is 1). At 0.3 the
-/// loop-closure-rich 2-D graphs (M3500, manhattanOlson3500) go supernodal, which factors
-/// them 8% faster; the sparser ones (intel, ais2klinik, MIT) stay simplicial, and the 3-D
-/// graphs are supernodal either way.
+/// factorization's flops to the factor's nonzeros; faer's default is 1). Chosen when faer
+/// still factored the 2-D pose graphs: at 0.3 the loop-closure-rich ones (M3500,
+/// manhattanOlson3500) went supernodal, 8% faster, and the sparser ones (intel, ais2klinik,
+/// MIT) stayed simplicial. The 3-D graphs are supernodal either way; pose-only 2-D graphs
+/// now use [`BlockCholesky`].
 const SUPERNODAL_THRESHOLD: SupernodalThreshold = SupernodalThreshold(0.3);
 
 /// A failed numeric factorization: the free variable whose pivot was not positive.
@@ -140,21 +174,46 @@ impl NormalEquations {
         block_start.push(block_rows.len());
         let nnz = row_idx.len();
         let structure = SymbolicSparseColMat::new_checked(n, n, col_ptr.clone(), None, row_idx);
-        let symbolic = factorize_symbolic_cholesky(
-            structure.as_ref(),
-            Side::Upper,
-            SymmetricOrdering::Identity,
-            CholeskySymbolicParams {
-                supernodal_flop_ratio_threshold: SUPERNODAL_THRESHOLD,
-                ..Default::default()
-            },
-        )
-        .map_err(|e| GraphError::Sparse(format!("symbolic Cholesky: {e:?}")))?;
-        let scratch = MemBuffer::new(StackReq::any_of(&[
-            symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
-            symbolic.solve_in_place_scratch::<f64>(crate::sparse::SOLVE_BATCH, par),
-        ]));
-        let factor_values = vec![0.0; symbolic.len_val()];
+        let factorization = if dims.iter().all(|&d| d == block_cholesky::BLOCK) {
+            // The blocks in position order: the diagonal of column pc is its last.
+            let mut diagonal_blocks = Vec::with_capacity(nv);
+            let mut upper = Vec::with_capacity(block_rows.len().saturating_sub(nv));
+            for pc in 0..nv {
+                let blocks = block_start[pc]..block_start[pc + 1];
+                for (k, &pr) in blocks.clone().zip(&block_rows[blocks]) {
+                    if pr == pc {
+                        diagonal_blocks.push(k);
+                    } else {
+                        upper.push((pr, pc, k));
+                    }
+                }
+            }
+            Factorization::Blocks {
+                cholesky: BlockCholesky::new(nv, diagonal_blocks, &upper),
+                shift: vec![0.0; n],
+            }
+        } else {
+            let symbolic = factorize_symbolic_cholesky(
+                structure.as_ref(),
+                Side::Upper,
+                SymmetricOrdering::Identity,
+                CholeskySymbolicParams {
+                    supernodal_flop_ratio_threshold: SUPERNODAL_THRESHOLD,
+                    ..Default::default()
+                },
+            )
+            .map_err(|e| GraphError::Sparse(format!("symbolic Cholesky: {e:?}")))?;
+            let scratch = MemBuffer::new(StackReq::any_of(&[
+                symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
+                symbolic.solve_in_place_scratch::<f64>(crate::sparse::SOLVE_BATCH, par),
+            ]));
+            Factorization::Faer {
+                factor_values: vec![0.0; symbolic.len_val()],
+                symbolic,
+                scratch,
+                damped: vec![0.0; nnz],
+            }
+        };
         Ok(Self {
             offsets,
             position,
@@ -165,15 +224,12 @@ impl NormalEquations {
             structure,
             col_ptr,
             values: vec![0.0; nnz],
-            damped: vec![0.0; nnz],
             diagonal,
             gradient: vec![0.0; n],
             block_start,
             block_rows,
             block_at,
-            symbolic,
-            factor_values,
-            scratch,
+            factorization,
             par,
         })
     }
@@ -190,7 +246,10 @@ impl NormalEquations {
 
     /// Number of nonzeros in the Cholesky factor.
     pub(crate) fn factor_nnz(&self) -> usize {
-        self.symbolic.len_val()
+        match &self.factorization {
+            Factorization::Faer { symbolic, .. } => symbolic.len_val(),
+            Factorization::Blocks { cholesky, .. } => cholesky.nnz(),
+        }
     }
 
     /// Where the product of variables `a` and `b` goes: the block's position and whether
@@ -255,31 +314,57 @@ impl NormalEquations {
 
     /// Factor `H + lambda diag(d)` numerically (symbolic analysis reused).
     pub(crate) fn factorize(&mut self, lambda: f64, d: &[f64]) -> std::result::Result<(), NotPositiveDefinite> {
-        self.damped.copy_from_slice(&self.values);
-        if lambda != 0.0 {
-            for (&p, &dk) in self.diagonal.iter().zip(d) {
-                self.damped[p] += lambda * dk;
+        // On failure, the scalar column whose pivot was not positive.
+        let failed = match &mut self.factorization {
+            Factorization::Blocks { cholesky, shift } => {
+                if lambda != 0.0 {
+                    for (s, &dk) in shift.iter_mut().zip(d) {
+                        *s = lambda * dk;
+                    }
+                }
+                let h = UpperBlocks {
+                    values: &self.values,
+                    col_ptr: &self.col_ptr,
+                    block_at: &self.block_at,
+                };
+                cholesky
+                    .factorize(&h, (lambda != 0.0).then_some(shift.as_slice()))
+                    .map_err(|position| position * block_cholesky::BLOCK)
             }
-        }
-        let a = SparseColMatRef::new(self.structure.as_ref(), &self.damped);
-        let stack = MemStack::new(&mut self.scratch);
-        match self.symbolic.factorize_numeric_llt(
-            &mut self.factor_values,
-            a,
-            Side::Upper,
-            LltRegularization::default(),
-            self.par,
-            stack,
-            Default::default(),
-        ) {
-            Ok(_) => Ok(()),
-            Err(faer::linalg::cholesky::llt::factor::LltError::NonPositivePivot { index }) => {
-                let column = self.symbolic.perm().map_or(index, |p| p.arrays().0[index]);
-                Err(NotPositiveDefinite {
-                    variable: self.variable_of_column(column),
-                })
+            Factorization::Faer {
+                symbolic,
+                factor_values,
+                scratch,
+                damped,
+            } => {
+                damped.copy_from_slice(&self.values);
+                if lambda != 0.0 {
+                    for (&p, &dk) in self.diagonal.iter().zip(d) {
+                        damped[p] += lambda * dk;
+                    }
+                }
+                let a = SparseColMatRef::new(self.structure.as_ref(), damped);
+                symbolic
+                    .factorize_numeric_llt(
+                        factor_values,
+                        a,
+                        Side::Upper,
+                        LltRegularization::default(),
+                        self.par,
+                        MemStack::new(scratch),
+                        Default::default(),
+                    )
+                    .map(|_| ())
+                    .map_err(
+                        |faer::linalg::cholesky::llt::factor::LltError::NonPositivePivot { index }| {
+                            symbolic.perm().map_or(index, |p| p.arrays().0[index])
+                        },
+                    )
             }
-        }
+        };
+        failed.map_err(|column| NotPositiveDefinite {
+            variable: self.variable_of_column(column),
+        })
     }
 
     /// The free variable that scalar column `col` belongs to.
@@ -292,14 +377,23 @@ impl NormalEquations {
     /// `B` column-major with `n` rows.
     pub(crate) fn solve_in_place(&mut self, rhs: &mut [f64]) {
         let k = rhs.len() / self.n.max(1);
-        let llt = LltRef::new(&self.symbolic, &self.factor_values);
-        let stack = MemStack::new(&mut self.scratch);
-        llt.solve_in_place_with_conj(
-            Conj::No,
-            MatMut::from_column_major_slice_mut(rhs, self.n, k),
-            self.par,
-            stack,
-        );
+        match &mut self.factorization {
+            Factorization::Blocks { cholesky, .. } => cholesky.solve_in_place(rhs),
+            Factorization::Faer {
+                symbolic,
+                factor_values,
+                scratch,
+                ..
+            } => {
+                let llt = LltRef::new(symbolic, factor_values);
+                llt.solve_in_place_with_conj(
+                    Conj::No,
+                    MatMut::from_column_major_slice_mut(rhs, self.n, k),
+                    self.par,
+                    MemStack::new(scratch),
+                );
+            }
+        }
     }
 }
 
