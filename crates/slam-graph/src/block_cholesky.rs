@@ -152,10 +152,10 @@ impl BlockCholesky {
         self.rows.len() * BLOCK * BLOCK + self.diagonal.len() * BLOCK * (BLOCK + 1) / 2
     }
 
-    /// Factor `H + diag(shift)` (`shift` has one entry per scalar column, block column `j`
+    /// Factor `H + lambda diag(damping)` (`damping` has one entry per scalar column, block column `j`
     /// at `BLOCK j`), `H` read from `h`; on failure, the block column whose pivot is not
     /// positive, and the factor is not usable.
-    pub(crate) fn factorize(&mut self, h: &impl BlockSource, shift: Option<&[f64]>) -> Result<(), usize> {
+    pub(crate) fn factorize(&mut self, h: &impl BlockSource, lambda: f64, damping: &[f64]) -> Result<(), usize> {
         let n = self.diagonal.len();
         for j in 0..n {
             // Column j of H: the diagonal block (its lower triangle, from H's upper one),
@@ -166,8 +166,8 @@ impl BlockCholesky {
                 for r in c..BLOCK {
                     d[r + BLOCK * c] = h.entry(source, c, r);
                 }
-                if let Some(shift) = shift {
-                    d[c + BLOCK * c] += shift[BLOCK * j + c];
+                if lambda != 0.0 {
+                    d[c + BLOCK * c] += lambda * damping[BLOCK * j + c];
                 }
             }
             for &i in &self.rows[self.col_start[j]..self.col_start[j + 1]] {
@@ -346,16 +346,12 @@ mod tests {
             let (dense, diagonal, upper) = random(n, &pairs, seed);
             let mut chol = BlockCholesky::new(n, diagonal, &upper);
             let b = DVector::from_fn(BLOCK * n, |i, _| (i as f64 * 0.37 + seed as f64).sin());
-            for shift in [None, Some(vec![0.3; BLOCK * n])] {
-                chol.factorize(&dense, shift.as_deref()).unwrap();
+            let ones = vec![1.0; BLOCK * n];
+            for lambda in [0.0, 0.3] {
+                chol.factorize(&dense, lambda, &ones).unwrap();
                 let mut x = b.as_slice().to_vec();
                 chol.solve_in_place(&mut x);
-                let mut h = dense.h.clone();
-                if let Some(s) = &shift {
-                    for (i, v) in s.iter().enumerate() {
-                        h[(i, i)] += v;
-                    }
-                }
+                let h = &dense.h + DMatrix::identity(BLOCK * n, BLOCK * n) * lambda;
                 let expected = h.cholesky().unwrap().solve(&b);
                 let error = (DVector::from_vec(x) - &expected).amax() / expected.amax();
                 assert!(error < 1e-12, "seed {seed}: relative error {error:e}");
@@ -373,6 +369,6 @@ mod tests {
             dense.h[(BLOCK * 2 + i, BLOCK * 2 + i)] = -1.0;
         }
         let mut chol = BlockCholesky::new(n, diagonal, &upper);
-        assert_eq!(chol.factorize(&dense, None), Err(2));
+        assert_eq!(chol.factorize(&dense, 0.0, &[]), Err(2));
     }
 }

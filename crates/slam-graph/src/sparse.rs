@@ -47,7 +47,6 @@ pub(crate) struct NormalEquations {
     /// Dimension of each free variable.
     dims: Vec<usize>,
     n: usize,
-    structure: SymbolicSparseColMat<usize>,
     /// Start of each scalar column in `values`.
     col_ptr: Vec<usize>,
     /// Values of the upper triangle of `H` (assembled).
@@ -68,6 +67,8 @@ pub(crate) struct NormalEquations {
 enum Factorization {
     /// faer's sparse Cholesky (simplicial or supernodal): any variable dimensions.
     Faer {
+        /// The pattern of `H`'s upper triangle (the layout's).
+        structure: SymbolicSparseColMat<usize>,
         symbolic: SymbolicCholesky<usize>,
         factor_values: Vec<f64>,
         scratch: MemBuffer,
@@ -76,11 +77,7 @@ enum Factorization {
     },
     /// 3x3 blocks ([`BlockCholesky`]): every variable an SE(2) pose, where this is 3-5x
     /// faster than faer's.
-    Blocks {
-        cholesky: BlockCholesky,
-        /// `lambda d` of the damped system.
-        shift: Vec<f64>,
-    },
+    Blocks(BlockCholesky),
 }
 
 /// `H`'s upper blocks in the [`NormalEquations`] layout, numbered as in `block_at`.
@@ -173,7 +170,6 @@ impl NormalEquations {
         }
         block_start.push(block_rows.len());
         let nnz = row_idx.len();
-        let structure = SymbolicSparseColMat::new_checked(n, n, col_ptr.clone(), None, row_idx);
         let factorization = if dims.iter().all(|&d| d == block_cholesky::BLOCK) {
             // The blocks in position order: the diagonal of column pc is its last.
             let mut diagonal_blocks = Vec::with_capacity(nv);
@@ -188,11 +184,9 @@ impl NormalEquations {
                     }
                 }
             }
-            Factorization::Blocks {
-                cholesky: BlockCholesky::new(nv, diagonal_blocks, &upper),
-                shift: vec![0.0; n],
-            }
+            Factorization::Blocks(BlockCholesky::new(nv, diagonal_blocks, &upper))
         } else {
+            let structure = SymbolicSparseColMat::new_checked(n, n, col_ptr.clone(), None, row_idx);
             let symbolic = factorize_symbolic_cholesky(
                 structure.as_ref(),
                 Side::Upper,
@@ -209,6 +203,7 @@ impl NormalEquations {
             ]));
             Factorization::Faer {
                 factor_values: vec![0.0; symbolic.len_val()],
+                structure,
                 symbolic,
                 scratch,
                 damped: vec![0.0; nnz],
@@ -221,7 +216,6 @@ impl NormalEquations {
             position_offsets,
             dims,
             n,
-            structure,
             col_ptr,
             values: vec![0.0; nnz],
             diagonal,
@@ -248,7 +242,7 @@ impl NormalEquations {
     pub(crate) fn factor_nnz(&self) -> usize {
         match &self.factorization {
             Factorization::Faer { symbolic, .. } => symbolic.len_val(),
-            Factorization::Blocks { cholesky, .. } => cholesky.nnz(),
+            Factorization::Blocks(cholesky) => cholesky.nnz(),
         }
     }
 
@@ -316,22 +310,18 @@ impl NormalEquations {
     pub(crate) fn factorize(&mut self, lambda: f64, d: &[f64]) -> std::result::Result<(), NotPositiveDefinite> {
         // On failure, the scalar column whose pivot was not positive.
         let failed = match &mut self.factorization {
-            Factorization::Blocks { cholesky, shift } => {
-                if lambda != 0.0 {
-                    for (s, &dk) in shift.iter_mut().zip(d) {
-                        *s = lambda * dk;
-                    }
-                }
+            Factorization::Blocks(cholesky) => {
                 let h = UpperBlocks {
                     values: &self.values,
                     col_ptr: &self.col_ptr,
                     block_at: &self.block_at,
                 };
                 cholesky
-                    .factorize(&h, (lambda != 0.0).then_some(shift.as_slice()))
+                    .factorize(&h, lambda, d)
                     .map_err(|position| position * block_cholesky::BLOCK)
             }
             Factorization::Faer {
+                structure,
                 symbolic,
                 factor_values,
                 scratch,
@@ -343,7 +333,7 @@ impl NormalEquations {
                         damped[p] += lambda * dk;
                     }
                 }
-                let a = SparseColMatRef::new(self.structure.as_ref(), damped);
+                let a = SparseColMatRef::new(structure.as_ref(), damped);
                 symbolic
                     .factorize_numeric_llt(
                         factor_values,
@@ -378,7 +368,7 @@ impl NormalEquations {
     pub(crate) fn solve_in_place(&mut self, rhs: &mut [f64]) {
         let k = rhs.len() / self.n.max(1);
         match &mut self.factorization {
-            Factorization::Blocks { cholesky, .. } => cholesky.solve_in_place(rhs),
+            Factorization::Blocks(cholesky) => cholesky.solve_in_place(rhs),
             Factorization::Faer {
                 symbolic,
                 factor_values,
