@@ -90,29 +90,37 @@ impl BlockCholesky {
             fill[r] += 1;
         }
         // L's column j: H's column j below the diagonal and its children's columns without
-        // j (each child passes its pattern to its parent, its first row).
-        let mut pending: Vec<Vec<usize>> = vec![Vec::new(); n];
+        // j (a column's parent in the elimination tree is its first row). The children are
+        // kept as linked lists (`first_child`, `next_sibling`), so no column allocates.
+        let mut first_child = vec![usize::MAX; n];
+        let mut next_sibling = vec![usize::MAX; n];
         let mut mark = vec![usize::MAX; n];
-        let mut rows = Vec::new();
+        let mut rows = Vec::with_capacity(upper.len() * 2);
         let mut col_start = Vec::with_capacity(n + 1);
         col_start.push(0);
         for j in 0..n {
             let start = rows.len();
-            let from_children = std::mem::take(&mut pending[j]);
-            for i in h_lower[h_start[j]..h_start[j + 1]]
-                .iter()
-                .map(|&(i, _)| i)
-                .chain(from_children)
-            {
+            for &(i, _) in &h_lower[h_start[j]..h_start[j + 1]] {
                 if mark[i] != j {
                     mark[i] = j;
                     rows.push(i);
                 }
             }
+            let mut child = first_child[j];
+            while child != usize::MAX {
+                for s in col_start[child] + 1..col_start[child + 1] {
+                    let i = rows[s];
+                    if mark[i] != j {
+                        mark[i] = j;
+                        rows.push(i);
+                    }
+                }
+                child = next_sibling[child];
+            }
             rows[start..].sort_unstable();
             if let Some(&parent) = rows.get(start) {
-                let rest = rows[start + 1..].to_vec();
-                pending[parent].extend(rest);
+                next_sibling[j] = first_child[parent];
+                first_child[parent] = j;
             }
             col_start.push(rows.len());
         }
@@ -190,8 +198,10 @@ impl BlockCholesky {
                     subtract_product(&mut self.work[i], &self.below[s], &l_jk);
                 }
             }
-            // L_jj = chol(d), then L_ij = W_i L_jj^-T.
+            // L_jj = chol(d), then L_ij = W_i L_jj^-T (dividing by a pivot as a product
+            // with its reciprocal).
             let mut l = ZERO;
+            let mut reciprocal = [0.0; BLOCK];
             for c in 0..BLOCK {
                 let mut pivot = d[c + BLOCK * c];
                 for k in 0..c {
@@ -202,12 +212,13 @@ impl BlockCholesky {
                 }
                 let root = pivot.sqrt();
                 l[c + BLOCK * c] = root;
+                reciprocal[c] = 1.0 / root;
                 for r in c + 1..BLOCK {
                     let mut v = d[r + BLOCK * c];
                     for k in 0..c {
                         v -= l[r + BLOCK * k] * l[c + BLOCK * k];
                     }
-                    l[r + BLOCK * c] = v / root;
+                    l[r + BLOCK * c] = v * reciprocal[c];
                 }
             }
             self.diagonal[j] = l;
@@ -220,7 +231,7 @@ impl BlockCholesky {
                         for k in 0..c {
                             v -= x[r + BLOCK * k] * l[c + BLOCK * k];
                         }
-                        x[r + BLOCK * c] = v / l[c + BLOCK * c];
+                        x[r + BLOCK * c] = v * reciprocal[c];
                     }
                 }
             }

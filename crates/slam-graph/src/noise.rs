@@ -205,8 +205,15 @@ impl Information {
     /// `S v` in place (`v.len() == dim`): whitening of an error or of a Jacobian column.
     /// Row `i` of `S` only reads entries `i..` of `v`, so the rows are done top down.
     pub fn whiten_in_place(&self, v: &mut [f64]) {
-        for i in 0..self.dim().min(v.len()) {
-            v[i] = crate::sparse::dot(self.sqrt_row(i), &v[i..]);
+        self.whiten_sized(v, self.dim().min(v.len()));
+    }
+
+    /// [`Information::whiten_in_place`] of the first `n <= dim` entries (inlined where `n` is
+    /// a constant, so that the triangular product is unrolled).
+    #[inline(always)]
+    pub(crate) fn whiten_sized(&self, v: &mut [f64], n: usize) {
+        for i in 0..n {
+            v[i] = crate::sparse::dot_n(self.sqrt_row(i), &v[i..n], n - i);
         }
     }
 

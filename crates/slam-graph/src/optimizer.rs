@@ -42,11 +42,11 @@ pub struct OptimizerParams {
     /// Levenberg-Marquardt: damp with Marquardt's `diag(H)` (clamped to
     /// `[1e-6, 1e32]`, as in Ceres) instead of the identity.
     pub diagonal_damping: bool,
-    /// Threads for faer's sparse factorization (0 or 1: one); the 3x3 block factorization
-    /// of 2-D pose graphs is sequential. Linearization always runs on rayon's pool. The
+    /// Threads for faer's sparse factorization and for linearization, on rayon's pool (0
+    /// or 1: one); the 3x3 block factorization of 2-D pose graphs is sequential. The
     /// default is sequential: on few cores faer's parallel supernodal Cholesky loses more to
-    /// synchronisation than it gains (the README's pose-graph section gives the
-    /// measurement).
+    /// synchronisation than it gains, and so does the linearization loop (the README's
+    /// pose-graph section gives the measurements).
     pub threads: usize,
 }
 

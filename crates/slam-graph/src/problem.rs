@@ -63,6 +63,8 @@ pub(crate) struct Problem<'g> {
     slot_start: Vec<usize>,
     /// Start of factor `i`'s residual and Jacobians in `arena` (`arena_start[i + 1]` ends it).
     arena_start: Vec<usize>,
+    /// Residual dimension of factor `i` (kept here so that assembly reads no factor).
+    residual_dims: Vec<usize>,
     arena: Vec<f64>,
     costs: Vec<f64>,
     /// A trial step's state, and every factor linearized there (`arena`'s and `costs`'
@@ -77,6 +79,10 @@ pub(crate) struct Problem<'g> {
     scatter_start: Vec<usize>,
     pub(crate) gauge: Gauge,
     pub(crate) eq: NormalEquations,
+    /// Linearize on rayon's pool (`par` is not sequential). On this 2-core machine the
+    /// sequential loop was as fast on M3500 and intel and 25% faster on ais2klinik (median
+    /// of 7 runs), so it is the default with the optimizer's default threads.
+    parallel: bool,
 }
 
 /// Union-find root with path halving.
@@ -120,6 +126,7 @@ impl<'g> Problem<'g> {
         let mut slot_start = Vec::with_capacity(graph.len() + 1);
         let mut arena_start = Vec::with_capacity(graph.len() + 1);
         let mut arena_len = 0;
+        let residual_dims: Vec<usize> = graph.factors().iter().map(Factor::dim).collect();
         for f in graph.factors() {
             slot_start.push(slots.len());
             arena_start.push(arena_len);
@@ -252,6 +259,7 @@ impl<'g> Problem<'g> {
             dims,
             slot_start,
             arena_start,
+            residual_dims,
             arena: vec![0.0; arena_len],
             costs: vec![0.0; graph.len()],
             trial_arena: vec![0.0; arena_len],
@@ -262,6 +270,7 @@ impl<'g> Problem<'g> {
             scatter_start,
             gauge,
             eq,
+            parallel: !matches!(par, Par::Seq),
         })
     }
 
@@ -273,7 +282,17 @@ impl<'g> Problem<'g> {
     /// Linearize factor `f` at `vars` into `out` (residual then Jacobians), whitened and
     /// robust-weighted; returns its cost (NaN when its error function fails).
     pub(crate) fn linearize_one(f: &Factor, vars: &Vars<'_>, dims: &[usize], out: &mut [f64]) -> f64 {
-        let m = f.dim();
+        // The residual dimension as a constant for the built-in sizes (see `assemble`).
+        match f.dim() {
+            3 => Self::linearize_sized(f, vars, dims, out, 3),
+            6 => Self::linearize_sized(f, vars, dims, out, 6),
+            2 => Self::linearize_sized(f, vars, dims, out, 2),
+            m => Self::linearize_sized(f, vars, dims, out, m),
+        }
+    }
+
+    #[inline(always)]
+    fn linearize_sized(f: &Factor, vars: &Vars<'_>, dims: &[usize], out: &mut [f64], m: usize) -> f64 {
         let (residual, jacobians) = out.split_at_mut(m);
         if f.measurement()
             .linearize(vars, &mut Linearization::new(residual, Some(jacobians), dims))
@@ -282,11 +301,11 @@ impl<'g> Problem<'g> {
             return f64::NAN;
         }
         let info = f.information();
-        info.whiten_in_place(residual);
+        info.whiten_sized(residual, m);
         for col in jacobians.chunks_exact_mut(m) {
-            info.whiten_in_place(col);
+            info.whiten_sized(col, m);
         }
-        let sq: f64 = residual.iter().map(|r| r * r).sum();
+        let sq: f64 = residual[..m].iter().map(|r| r * r).sum();
         match f.robust() {
             None => sq,
             Some(kernel) => {
@@ -346,15 +365,20 @@ impl<'g> Problem<'g> {
             rest = tail;
         }
         let (slots, dims, slot_start) = (&self.slots, &self.dims, &self.slot_start);
-        chunks
-            .par_iter_mut()
-            .zip(costs.par_iter_mut())
-            .enumerate()
-            .for_each(|(i, (out, cost))| {
-                let r = slot_start[i]..slot_start[i + 1];
-                let vars = Vars::new(state, &slots[r.clone()]);
-                *cost = Self::linearize_one(&factors[i], &vars, &dims[r], out);
-            });
+        let one = |(i, (out, cost)): (usize, (&mut &mut [f64], &mut f64))| {
+            let r = slot_start[i]..slot_start[i + 1];
+            let vars = Vars::new(state, &slots[r.clone()]);
+            *cost = Self::linearize_one(&factors[i], &vars, &dims[r], out);
+        };
+        if self.parallel {
+            chunks
+                .par_iter_mut()
+                .zip(costs.par_iter_mut())
+                .enumerate()
+                .for_each(one);
+        } else {
+            chunks.iter_mut().zip(costs.iter_mut()).enumerate().for_each(one);
+        }
         let total: f64 = costs.iter().sum();
         self.check_finite(total, state)
     }
@@ -397,24 +421,35 @@ impl<'g> Problem<'g> {
 
     /// `H` and `g` from the linearization of the current state.
     pub(crate) fn assemble(&mut self) {
-        let factors = self.graph.factors();
         self.eq.clear();
-        for (i, f) in factors.iter().enumerate() {
-            let m = f.dim();
-            let base = self.arena_start[i];
-            let (residual, rest) = self.arena[base..self.arena_start[i + 1]].split_at(m);
-            let dims = &self.dims[self.slot_start[i]..self.slot_start[i + 1]];
-            let block = |k: usize| -> &[f64] {
-                let start = m * dims[..k].iter().sum::<usize>();
-                &rest[start..start + m * dims[k]]
-            };
-            for &(k, v) in &self.gradients[self.gradient_start[i]..self.gradient_start[i + 1]] {
-                self.eq.add_gradient(v, block(k), residual);
+        for i in 0..self.residual_dims.len() {
+            // The residual dimension as a constant for the built-in factors' sizes, so that
+            // the inner products below are unrolled (one body, specialized by inlining).
+            match self.residual_dims[i] {
+                3 => self.assemble_factor(i, 3),
+                6 => self.assemble_factor(i, 6),
+                2 => self.assemble_factor(i, 2),
+                m => self.assemble_factor(i, m),
             }
-            for s in &self.scatters[self.scatter_start[i]..self.scatter_start[i + 1]] {
-                self.eq
-                    .add_jtj(s.position, s.row, s.col, block(s.row_key), block(s.col_key), m);
-            }
+        }
+    }
+
+    /// Add factor `i`'s `J^T r` and `J^T J` blocks (residual dimension `m`) to `g` and `H`.
+    #[inline(always)]
+    fn assemble_factor(&mut self, i: usize, m: usize) {
+        let base = self.arena_start[i];
+        let (residual, rest) = self.arena[base..self.arena_start[i + 1]].split_at(m);
+        let dims = &self.dims[self.slot_start[i]..self.slot_start[i + 1]];
+        let block = |k: usize| -> &[f64] {
+            let start = m * dims[..k].iter().sum::<usize>();
+            &rest[start..start + m * dims[k]]
+        };
+        for &(k, v) in &self.gradients[self.gradient_start[i]..self.gradient_start[i + 1]] {
+            self.eq.add_gradient(v, block(k), residual, m);
+        }
+        for s in &self.scatters[self.scatter_start[i]..self.scatter_start[i + 1]] {
+            self.eq
+                .add_jtj(s.position, s.row, s.col, block(s.row_key), block(s.col_key), m);
         }
     }
 

@@ -139,8 +139,12 @@ impl NormalEquations {
         }
         let rows_at = relabelled(&rows_of, &position);
 
+        // The scalar row indices are faer's input only; the block factorization reads
+        // blocks through `block_at`.
+        let blocks_only = dims.iter().all(|&d| d == block_cholesky::BLOCK);
         let mut col_ptr = Vec::with_capacity(n + 1);
         let mut row_idx = Vec::new();
+        let mut nnz = 0;
         let mut diagonal = Vec::with_capacity(n);
         let mut block_start = Vec::with_capacity(nv + 1);
         let mut block_rows = Vec::new();
@@ -159,18 +163,22 @@ impl NormalEquations {
                 row_offset += dims[order[pr]];
             }
             for kc in 0..dims[c] {
-                for &pr in rows {
-                    let r = order[pr];
-                    row_idx.extend(offsets[r]..offsets[r] + dims[r]);
+                if blocks_only {
+                    nnz += row_offset - dims[c] + kc + 1;
+                } else {
+                    for &pr in rows {
+                        let r = order[pr];
+                        row_idx.extend(offsets[r]..offsets[r] + dims[r]);
+                    }
+                    row_idx.extend(offsets[c]..=offsets[c] + kc);
+                    nnz = row_idx.len();
                 }
-                row_idx.extend(offsets[c]..=offsets[c] + kc);
-                diagonal.push(row_idx.len() - 1);
-                col_ptr.push(row_idx.len());
+                diagonal.push(nnz - 1);
+                col_ptr.push(nnz);
             }
         }
         block_start.push(block_rows.len());
-        let nnz = row_idx.len();
-        let factorization = if dims.iter().all(|&d| d == block_cholesky::BLOCK) {
+        let factorization = if blocks_only {
             // The blocks in position order: the diagonal of column pc is its last.
             let mut diagonal_blocks = Vec::with_capacity(nv);
             let mut upper = Vec::with_capacity(block_rows.len().saturating_sub(nv));
@@ -266,24 +274,25 @@ impl NormalEquations {
 
     /// `g_v += J^T r` for free variable `v`: `j` is `m x dim_v` column-major, `r` has `m`
     /// entries.
-    pub(crate) fn add_gradient(&mut self, v: usize, j: &[f64], r: &[f64]) {
+    #[inline(always)]
+    pub(crate) fn add_gradient(&mut self, v: usize, j: &[f64], r: &[f64], m: usize) {
         let o = self.offsets[v];
-        let m = r.len();
         for (g, col) in self.gradient[o..o + self.dims[v]].iter_mut().zip(j.chunks_exact(m)) {
-            *g += dot(col, r);
+            *g += dot_n(col, r, m);
         }
     }
 
     /// `H_rc += J_r^T J_c` for the block at `pos` (`r` the block row, see
     /// [`NormalEquations::block`]), or its upper triangle when `r == c`: `jr`, `jc` are
     /// `m x dim` column-major, `m` rows.
+    #[inline(always)]
     pub(crate) fn add_jtj(&mut self, pos: BlockPosition, r: usize, c: usize, jr: &[f64], jc: &[f64], m: usize) {
         let dr = self.dims[r];
         for (j, cj) in jc.chunks_exact(m).enumerate() {
             let rows = if r == c { j + 1 } else { dr };
             let s = self.col_ptr[pos.col0 + j] + pos.row_offset;
             for (v, ri) in self.values[s..s + rows].iter_mut().zip(jr.chunks_exact(m)) {
-                *v += dot(ri, cj);
+                *v += dot_n(ri, cj, m);
             }
         }
     }
@@ -391,6 +400,12 @@ impl NormalEquations {
 #[inline]
 pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// `a[..n] . b[..n]`; inlined where `n` is a constant, so that the loop is unrolled.
+#[inline(always)]
+pub(crate) fn dot_n(a: &[f64], b: &[f64], n: usize) -> f64 {
+    a[..n].iter().zip(&b[..n]).map(|(x, y)| x * y).sum()
 }
 
 /// Right-hand sides solved per call when many columns are needed (marginals).
