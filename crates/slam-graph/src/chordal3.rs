@@ -24,7 +24,7 @@ use slam_core::Pose3;
 use crate::error::{GraphError, Result};
 use crate::factor::Measurement;
 use crate::graph::Graph;
-use crate::init::{LinearTerm, solve_linear, solve_linear_single};
+use crate::init::{LinearSolver, LinearTerm};
 use crate::key::{Key, Pose3Key};
 use crate::values::Values;
 
@@ -178,7 +178,9 @@ pub(crate) fn chordal_initialization_3d(graph: &Graph, values: &Values) -> Resul
             omega: &identity3 * e.kappa,
         });
     }
-    let rows = solve_linear(n, 3, &terms, name)?;
+    // The translation problem below pairs the same variables: one layout for both.
+    let mut solver = LinearSolver::new(n, 3, &terms)?;
+    let rows = solver.solve(&terms, name)?;
     let mut rotations: Vec<Matrix3<f64>> = Vec::with_capacity(n);
     for v in 0..n {
         let entry = |a: usize, c: usize| rows.get(a).and_then(|x| x.get(3 * v + c)).copied().unwrap_or(f64::NAN);
@@ -215,7 +217,7 @@ pub(crate) fn chordal_initialization_3d(graph: &Graph, values: &Values) -> Resul
             omega: DMatrix::from_fn(3, 3, |r, c| e.omega_tt[(r, c)]),
         });
     }
-    let t_free = solve_linear_single(n, 3, &terms, name)?;
+    let t_free = solver.solve(&terms, name)?.into_iter().next().unwrap_or_default();
 
     let mut out = values.clone();
     for (&k, &x) in &known {

@@ -129,68 +129,95 @@ pub(crate) struct LinearTerm {
     pub(crate) omega: DMatrix<f64>,
 }
 
-/// Minimize `sum e^T omega e` over `n` free variables of dimension `dim`, once per column
-/// of the terms' `e0`, by one sparse Cholesky factorization of the normal equations
-/// (exact: the terms are linear). Returns one solution per column, variable `v` at
-/// `dim * v`. `name` maps a free variable to its key for errors.
+/// The normal equations of linear least-squares terms `sum e^T omega e` over `n` free
+/// variables of dimension `dim`: laid out, ordered and analysed once for the terms' pairs
+/// of variables, then solved for any terms on the same pairs (the chordal initialization's
+/// rotation and translation problems share one).
+pub(crate) struct LinearSolver {
+    eq: NormalEquations,
+    n: usize,
+    dim: usize,
+}
+
+impl LinearSolver {
+    /// The layout for the variable pairs of `terms`.
+    pub(crate) fn new(n: usize, dim: usize, terms: &[LinearTerm]) -> Result<Self> {
+        let pairs: Vec<(usize, usize)> = terms
+            .iter()
+            .filter_map(|t| match t.vars {
+                [Some(a), Some(b)] => Some((a, b)),
+                _ => None,
+            })
+            .collect();
+        let eq = NormalEquations::new(vec![dim; n], &pairs, Par::Seq)?;
+        Ok(Self { eq, n, dim })
+    }
+
+    /// Minimize over the variables, once per column of the terms' `e0`, by one sparse
+    /// Cholesky factorization (exact: the terms are linear). Returns one solution per
+    /// column, variable `v` at `dim * v`. `terms` must pair only variables that the
+    /// layout's terms paired; `name` maps a free variable to its key for errors.
+    pub(crate) fn solve(&mut self, terms: &[LinearTerm], name: impl Fn(usize) -> Key) -> Result<Vec<Vec<f64>>> {
+        let (eq, n, dim) = (&mut self.eq, self.n, self.dim);
+        eq.clear();
+        let columns = terms.first().map_or(1, |t| t.e0.ncols());
+        let total = eq.dim();
+        let mut rhs = vec![0.0; total * columns];
+        for t in terms {
+            let m = t.e0.nrows();
+            let weighted = [&t.omega * &t.jacobians[0], &t.omega * &t.jacobians[1]];
+            for (k, var) in t.vars.iter().enumerate() {
+                let Some(v) = *var else { continue };
+                // rhs -= J^T omega e0, column by column.
+                let jt_we0 = weighted[k].transpose() * &t.e0;
+                for (c, col) in jt_we0.column_iter().enumerate() {
+                    let start = c * total + eq.offset(v);
+                    for (r, value) in rhs[start..start + dim].iter_mut().zip(col.iter()) {
+                        *r -= value;
+                    }
+                }
+                if let Some((pos, _)) = eq.block(v, v) {
+                    eq.add_jtj(pos, v, v, t.jacobians[k].as_slice(), weighted[k].as_slice(), m);
+                }
+            }
+            if let [Some(a), Some(b)] = t.vars
+                && a != b
+            {
+                let Some((pos, swapped)) = eq.block(a, b) else {
+                    return Err(GraphError::Sparse(format!(
+                        "the linear system has no block for variables {a} and {b}"
+                    )));
+                };
+                let (r, c, kr, kc) = if swapped { (b, a, 1, 0) } else { (a, b, 0, 1) };
+                eq.add_jtj(pos, r, c, t.jacobians[kr].as_slice(), weighted[kc].as_slice(), m);
+            }
+        }
+        let ones = vec![1.0; n * dim];
+        eq.factorize(0.0, &ones).map_err(|e| GraphError::Indeterminate {
+            key: name(e.variable),
+            reason: "the chordal initialization's linear system is singular".into(),
+        })?;
+        eq.solve_in_place(&mut rhs);
+        // The solver lays variables out in elimination order; return them in variable order.
+        Ok(rhs
+            .chunks_exact(total.max(1))
+            .map(|x| {
+                (0..n)
+                    .flat_map(|v| x[eq.offset(v)..eq.offset(v) + dim].to_vec())
+                    .collect()
+            })
+            .collect())
+    }
+}
+
+/// [`LinearSolver::solve`] of `terms` on their own layout.
 pub(crate) fn solve_linear(
     n: usize,
     dim: usize,
     terms: &[LinearTerm],
     name: impl Fn(usize) -> Key,
 ) -> Result<Vec<Vec<f64>>> {
-    let pairs: Vec<(usize, usize)> = terms
-        .iter()
-        .filter_map(|t| match t.vars {
-            [Some(a), Some(b)] => Some((a, b)),
-            _ => None,
-        })
-        .collect();
-    let mut eq = NormalEquations::new(vec![dim; n], &pairs, Par::Seq)?;
-    eq.clear();
-    let columns = terms.first().map_or(1, |t| t.e0.ncols());
-    let total = eq.dim();
-    let mut rhs = vec![0.0; total * columns];
-    for t in terms {
-        let m = t.e0.nrows();
-        let weighted = [&t.omega * &t.jacobians[0], &t.omega * &t.jacobians[1]];
-        for (k, var) in t.vars.iter().enumerate() {
-            let Some(v) = *var else { continue };
-            // rhs -= J^T omega e0, column by column.
-            let jt_we0 = weighted[k].transpose() * &t.e0;
-            for (c, col) in jt_we0.column_iter().enumerate() {
-                let start = c * total + eq.offset(v);
-                for (r, value) in rhs[start..start + dim].iter_mut().zip(col.iter()) {
-                    *r -= value;
-                }
-            }
-            if let Some((pos, _)) = eq.block(v, v) {
-                eq.add_jtj(pos, v, v, t.jacobians[k].as_slice(), weighted[k].as_slice(), m);
-            }
-        }
-        if let [Some(a), Some(b)] = t.vars
-            && a != b
-            && let Some((pos, swapped)) = eq.block(a, b)
-        {
-            let (r, c, kr, kc) = if swapped { (b, a, 1, 0) } else { (a, b, 0, 1) };
-            eq.add_jtj(pos, r, c, t.jacobians[kr].as_slice(), weighted[kc].as_slice(), m);
-        }
-    }
-    let ones = vec![1.0; n * dim];
-    eq.factorize(0.0, &ones).map_err(|e| GraphError::Indeterminate {
-        key: name(e.variable),
-        reason: "the chordal initialization's linear system is singular".into(),
-    })?;
-    eq.solve_in_place(&mut rhs);
-    // The solver lays variables out in elimination order; return them in variable order.
-    Ok(rhs
-        .chunks_exact(total.max(1))
-        .map(|x| {
-            (0..n)
-                .flat_map(|v| x[eq.offset(v)..eq.offset(v) + dim].to_vec())
-                .collect()
-        })
-        .collect())
+    LinearSolver::new(n, dim, terms)?.solve(terms, name)
 }
 
 /// The first solution of [`solve_linear`] (the terms have one right-hand side).

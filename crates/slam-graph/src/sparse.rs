@@ -7,16 +7,22 @@
 //! (Amestoy, Davis & Duff, SIAM J. Matrix Anal. Appl. 17(4), 1996) is computed on the
 //! variable graph and expanded to scalars, and the symbolic Cholesky analysis is done once;
 //! every iteration (and every Levenberg-Marquardt damping retry) runs only the numeric
-//! factorization. When every variable is an SE(2) pose the factorization is
-//! [`crate::block_cholesky`]'s, in fixed 3x3 blocks; otherwise (3-D, landmarks, user
-//! variables) faer's (`factorize_symbolic_cholesky`).
+//! factorization. When every variable has dimension 3 (SE(2) poses, the chordal
+//! initialization's rotation rows) and the factor is sparse (AMD predicts fewer than
+//! [`SECOND_AMD_FLOPS_PER_NONZERO`] flops per nonzero of `H`), the factorization is
+//! [`crate::block_cholesky`]'s, in fixed 3x3 blocks; otherwise (3-D poses, landmarks, user
+//! variables, dense factors such as torus3D's chordal systems, 20% faster in faer's
+//! supernodal kernels) faer's (`factorize_symbolic_cholesky`). A supernodal factorization
+//! gets `H`'s lower triangle, which its kernels read, so that it does not transpose the
+//! upper one at every factorization (8% of a sphere2500 solve).
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::linalg::amd;
 use faer::sparse::linalg::cholesky::{
-    CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky,
+    CholeskySymbolicParams, LltRef, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering,
+    factorize_symbolic_cholesky,
 };
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
@@ -64,11 +70,19 @@ pub(crate) struct NormalEquations {
 }
 
 /// The factorization of `H` that [`NormalEquations`] reuses.
+// One per `NormalEquations`, never in a collection: the variants' sizes do not matter.
+#[allow(clippy::large_enum_variant)]
 enum Factorization {
     /// faer's sparse Cholesky (simplicial or supernodal): any variable dimensions.
     Faer {
-        /// The pattern of `H`'s upper triangle (the layout's).
+        /// The pattern handed to faer: `H`'s upper triangle (the layout's), or its lower
+        /// triangle when the factorization is supernodal (faer's supernodal kernels read the
+        /// lower one and would transpose an upper one at every factorization).
         structure: SymbolicSparseColMat<usize>,
+        /// Which triangle `structure` is, and for the lower one where each entry of
+        /// `values` goes in `damped`.
+        side: Side,
+        to_lower: Vec<usize>,
         symbolic: SymbolicCholesky<usize>,
         factor_values: Vec<f64>,
         scratch: MemBuffer,
@@ -128,7 +142,7 @@ impl NormalEquations {
         }
         // Variables are laid out in elimination order, so the factorization needs no
         // permutation: `order[p]` is the variable at position `p`, `position[v]` its inverse.
-        let (order, position) = elimination_order(&rows_of)?;
+        let (order, position, dense) = elimination_order(&rows_of)?;
         let mut offsets = vec![0; nv];
         let mut position_offsets = Vec::with_capacity(nv);
         let mut n = 0;
@@ -141,7 +155,7 @@ impl NormalEquations {
 
         // The scalar row indices are faer's input only; the block factorization reads
         // blocks through `block_at`.
-        let blocks_only = dims.iter().all(|&d| d == block_cholesky::BLOCK);
+        let blocks_only = !dense && dims.iter().all(|&d| d == block_cholesky::BLOCK);
         let mut col_ptr = Vec::with_capacity(n + 1);
         let mut row_idx = Vec::new();
         let mut nnz = 0;
@@ -205,6 +219,13 @@ impl NormalEquations {
                 },
             )
             .map_err(|e| GraphError::Sparse(format!("symbolic Cholesky: {e:?}")))?;
+            let (structure, side, to_lower) = match symbolic.raw() {
+                SymbolicCholeskyRaw::Supernodal(_) => {
+                    let (lower, to_lower) = transposed_pattern(structure.as_ref());
+                    (lower, Side::Lower, to_lower)
+                }
+                SymbolicCholeskyRaw::Simplicial(_) => (structure, Side::Upper, Vec::new()),
+            };
             let scratch = MemBuffer::new(StackReq::any_of(&[
                 symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
                 symbolic.solve_in_place_scratch::<f64>(crate::sparse::SOLVE_BATCH, par),
@@ -212,6 +233,8 @@ impl NormalEquations {
             Factorization::Faer {
                 factor_values: vec![0.0; symbolic.len_val()],
                 structure,
+                side,
+                to_lower,
                 symbolic,
                 scratch,
                 damped: vec![0.0; nnz],
@@ -331,15 +354,26 @@ impl NormalEquations {
             }
             Factorization::Faer {
                 structure,
+                side,
+                to_lower,
                 symbolic,
                 factor_values,
                 scratch,
                 damped,
             } => {
-                damped.copy_from_slice(&self.values);
+                // `at(p)`: where entry `p` of the upper layout is in `damped`.
+                let lower = *side == Side::Lower;
+                let at = |p: usize| if lower { to_lower[p] } else { p };
+                if lower {
+                    for (&q, &v) in to_lower.iter().zip(&self.values) {
+                        damped[q] = v;
+                    }
+                } else {
+                    damped.copy_from_slice(&self.values);
+                }
                 if lambda != 0.0 {
                     for (&p, &dk) in self.diagonal.iter().zip(d) {
-                        damped[p] += lambda * dk;
+                        damped[at(p)] += lambda * dk;
                     }
                 }
                 let a = SparseColMatRef::new(structure.as_ref(), damped);
@@ -347,7 +381,7 @@ impl NormalEquations {
                     .factorize_numeric_llt(
                         factor_values,
                         a,
-                        Side::Upper,
+                        *side,
                         LltRegularization::default(),
                         self.par,
                         MemStack::new(scratch),
@@ -396,6 +430,36 @@ impl NormalEquations {
     }
 }
 
+/// The lower triangle of a matrix whose upper triangle has the pattern `upper` (sorted
+/// columns), with the position in it of every entry of `upper`: column `i` of the result
+/// holds row `i` of `upper`, its rows increasing.
+fn transposed_pattern(upper: SymbolicSparseColMatRef<'_, usize>) -> (SymbolicSparseColMat<usize>, Vec<usize>) {
+    let n = upper.ncols();
+    let mut col_ptr = vec![0usize; n + 1];
+    for &i in upper.row_idx() {
+        col_ptr[i + 1] += 1;
+    }
+    for i in 0..n {
+        col_ptr[i + 1] += col_ptr[i];
+    }
+    let mut next = col_ptr.clone();
+    let mut row_idx = vec![0usize; upper.row_idx().len()];
+    let mut to_lower = vec![0usize; row_idx.len()];
+    let (cp, ri) = (upper.col_ptr(), upper.row_idx());
+    for j in 0..n {
+        let column = cp[j]..cp[j + 1];
+        for (slot, &i) in to_lower[column.clone()].iter_mut().zip(&ri[column]) {
+            row_idx[next[i]] = j;
+            *slot = next[i];
+            next[i] += 1;
+        }
+    }
+    (
+        SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx),
+        to_lower,
+    )
+}
+
 /// `a . b` over the shorter length.
 #[inline]
 pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -426,12 +490,12 @@ const AMD_PASSES: usize = 4;
 /// how ties are broken, hence on the input's labelling: on sphere2500 the second pass cuts
 /// the factor's exact fill from 1.53M to 1.37M nonzeros (the fill of scalar AMD) and the
 /// solve by 11%; on torus3D four passes cut the predicted flops by 15% and the solve by 8%.
-fn elimination_order(rows_of: &[Vec<usize>]) -> Result<(Vec<usize>, Vec<usize>)> {
+fn elimination_order(rows_of: &[Vec<usize>]) -> Result<(Vec<usize>, Vec<usize>, bool)> {
     let (first, first_position, first_flops) = block_amd_ordering(rows_of)?;
     let nv = rows_of.len();
     let nnz: usize = rows_of.iter().map(Vec::len).sum::<usize>() + nv;
     if first_flops < SECOND_AMD_FLOPS_PER_NONZERO * nnz as f64 {
-        return Ok((first, first_position));
+        return Ok((first, first_position, false));
     }
     let (mut order, mut position, mut flops) = (first, first_position, first_flops);
     for _ in 1..AMD_PASSES {
@@ -445,7 +509,7 @@ fn elimination_order(rows_of: &[Vec<usize>]) -> Result<(Vec<usize>, Vec<usize>)>
         }
         flops = next_flops;
     }
-    Ok((order, position))
+    Ok((order, position, true))
 }
 
 /// The upper-triangle block pattern `rows_of` (rows above the diagonal of each variable's
