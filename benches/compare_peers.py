@@ -11,11 +11,15 @@ convention C1) of the poses it returned, so all rows are compared on one objecti
 table gives the best solve time of the runs (the library's own `solve_s`: optimizer
 construction plus the solve, without loading), the iterations and that chi2.
 
-torus3D is solved from the chordal initialization (`--init chordal`, whose time is added
-to ours): from the file's vertices every solver stops in a local minimum (data README 3.4).
-The peers start from the same chordal values, written once by `slam optimize --init
-chordal --max-iterations 0 --out`. `slam-1e-5` is `slam optimize` with GTSAM's stopping
-rule (relative decrease below 1e-5) instead of its own (1e-10).
+torus3D is solved from the chordal initialization: from the file's vertices every solver
+stops in a local minimum (data README 3.4). The chordal values are written once by `slam
+optimize --init chordal --max-iterations 0 --out`, and every solver, `slam` included,
+starts from that file; the rows `slam+chordal` and `slam-1e-5+chordal` run `slam optimize
+--init chordal` on the original file instead, with the initialization's time added, and
+`gtsam+chordal` is GTSAM's own pipeline on the original file (`benches/gtsam_chordal.py`:
+`InitializePose3` then LM, both timed).
+`slam-1e-5` is `slam optimize` with GTSAM's stopping rule (relative decrease below 1e-5)
+instead of its own (1e-10).
 
 Needs the release binary (`cargo build --release`), the Python peers
 (`pip install gtsam==4.3.0 g2opy numpy`) and, for factrs and apex, the peer-bench binary
@@ -47,17 +51,19 @@ def last_json(text):
     return json.loads(text.strip().splitlines()[-1])
 
 
-def solver_command(name, path, out, chordal):
+def solver_command(name, path, out):
     py = sys.executable
-    if name == "slam":
+    if name.startswith("slam"):
+        base, _, init = name.partition("+")
         cmd = [SLAM, "optimize", path, "--json", "--allow-unconverged", "--out", out]
-        return cmd + (["--init", "chordal"] if chordal else [])
-    if name == "slam-gn":
-        return [SLAM, "optimize", path, "--json", "--allow-unconverged", "--solver", "gn", "--out", out]
-    if name == "slam-1e-5":
-        # GTSAM's default stopping rule: relative decrease below 1e-5.
-        cmd = [SLAM, "optimize", path, "--json", "--allow-unconverged", "--relative-tolerance", "1e-5", "--out", out]
-        return cmd + (["--init", "chordal"] if chordal else [])
+        if base == "slam-gn":
+            cmd += ["--solver", "gn"]
+        if base == "slam-1e-5":
+            # GTSAM's default stopping rule: relative decrease below 1e-5.
+            cmd += ["--relative-tolerance", "1e-5"]
+        return cmd + (["--init", init] if init else [])
+    if name == "gtsam+chordal":
+        return [py, os.path.join(ROOT, "benches", "gtsam_chordal.py"), path, "--out", out]
     if name == "gtsam":
         return [py, os.path.join(PEERS_DIR, "gtsam_bench.py"), path, "--out", out]
     if name == "g2o-gn":
@@ -77,7 +83,7 @@ def main():
     ap.add_argument("--peers", default="gtsam,g2o-gn,factrs,apex")
     a = ap.parse_args()
     files = [f if os.path.exists(f) else os.path.join(DATA, f) for f in (a.files or DEFAULT_FILES)]
-    solvers = ["slam", "slam-gn", "slam-1e-5"] + a.peers.split(",")
+    peers = a.peers.split(",")
     tmp = tempfile.mkdtemp(prefix="slam-peers-")
     starts = {}
     for f in files:
@@ -87,24 +93,28 @@ def main():
             subprocess.run([SLAM, "optimize", f, "--init", "chordal", "--max-iterations", "0", "--out", start],
                            capture_output=True, check=True)
             starts[f] = start
+    def solvers_of(f):
+        if os.path.basename(f) in CHORDAL:
+            with_gtsam = ["gtsam+chordal"] if "gtsam" in peers else []
+            return ["slam", "slam-1e-5", "slam+chordal", "slam-1e-5+chordal"] + peers + with_gtsam
+        return ["slam", "slam-gn", "slam-1e-5"] + peers
+
     best = {}
     for run in range(a.runs):
         for f in files:
             name = os.path.basename(f)
-            chordal = name in CHORDAL
-            for s in solvers:
-                if s == "slam-gn" and chordal:
-                    continue
-                source = f if s.startswith("slam") else starts.get(f, f)
+            for s in solvers_of(f):
+                with_init = s.endswith("+chordal")
+                source = f if with_init else starts.get(f, f)
                 out = os.path.join(tmp, f"{s}-{name}")
-                r = subprocess.run(solver_command(s, source, out, chordal), capture_output=True, text=True)
+                r = subprocess.run(solver_command(s, source, out), capture_output=True, text=True)
                 if r.returncode != 0:
                     best.setdefault((name, s), {"status": "failed: " + r.stderr.strip()[-120:]})
                     continue
                 j = last_json(r.stdout)
                 seconds = j.get("solve_s") or j.get("solve_seconds")
-                if s.startswith("slam") and chordal:
-                    seconds += j["init_seconds"]
+                if with_init:
+                    seconds += j.get("init_seconds", j.get("init_s"))
                 row = best.setdefault((name, s), {"seconds": seconds, "iterations": j.get("iterations"), "out": out})
                 if "seconds" in row and seconds < row["seconds"]:
                     row.update(seconds=seconds, iterations=j.get("iterations"))
@@ -114,7 +124,7 @@ def main():
     for f in files:
         name = os.path.basename(f)
         ours = best.get((name, "slam"), {}).get("seconds")
-        for s in solvers:
+        for s in solvers_of(f):
             row = best.get((name, s))
             if row is None:
                 continue

@@ -101,25 +101,35 @@ fn is_pose(k: &Key) -> bool {
 impl<'g> Problem<'g> {
     pub(crate) fn new(graph: &'g Graph, values: &Values, par: Par) -> Result<Self> {
         let keys = graph.sorted_keys();
-        if let Some((k, _)) = values
-            .iter()
-            .map(|(k, v)| (k, v.is_finite()))
-            .find(|(k, finite)| !finite || keys.binary_search(k).is_err())
-        {
-            let reason = if keys.binary_search(&k).is_err() {
-                "no factor constrains it"
+        // `values` iterates in key order too, so one merge finds the state, the first value
+        // that no factor constrains or that is not finite, and the first key without one.
+        let mut state = Vec::with_capacity(keys.len());
+        let (mut bad, mut missing) = (None, None);
+        let mut next = 0;
+        for (k, v) in values.iter() {
+            while next < keys.len() && keys[next] < k {
+                missing = missing.or(Some(keys[next]));
+                next += 1;
+            }
+            if keys.get(next) == Some(&k) {
+                if !v.is_finite() {
+                    bad = bad.or(Some((k, "its initial value is not finite")));
+                }
+                state.push(v);
+                next += 1;
             } else {
-                "its initial value is not finite"
-            };
+                bad = bad.or(Some((k, "no factor constrains it")));
+            }
+        }
+        if let Some((key, reason)) = bad {
             return Err(GraphError::Indeterminate {
-                key: k,
+                key,
                 reason: reason.into(),
             });
         }
-        let state = keys
-            .iter()
-            .map(|&k| values.var(k).ok_or(GraphError::MissingValue { key: k }))
-            .collect::<Result<Vec<_>>>()?;
+        if let Some(&key) = missing.as_ref().or(keys.get(next)) {
+            return Err(GraphError::MissingValue { key });
+        }
         let slot = |k: &Key| keys.binary_search(k).unwrap_or(0);
         let mut slots = Vec::new();
         let mut dims = Vec::new();
@@ -202,14 +212,19 @@ impl<'g> Problem<'g> {
                 free_dims.push(k.dim());
             }
         }
+        // The free variables of one factor, (factor-local index, free index); one buffer
+        // for every factor.
+        let mut fv: Vec<(usize, usize)> = Vec::new();
+        let free_of = |i: usize, fv: &mut Vec<(usize, usize)>| {
+            fv.clear();
+            let s = &slots[slot_start[i]..slot_start[i + 1]];
+            fv.extend(s.iter().enumerate().filter_map(|(k, &s)| free[s].map(|v| (k, v))));
+        };
         let mut pairs = Vec::with_capacity(slots.len());
         for i in 0..graph.len() {
-            let fv: Vec<usize> = slots[slot_start[i]..slot_start[i + 1]]
-                .iter()
-                .filter_map(|&s| free[s])
-                .collect();
-            for (a, &va) in fv.iter().enumerate() {
-                for &vb in &fv[a + 1..] {
+            free_of(i, &mut fv);
+            for (a, &(_, va)) in fv.iter().enumerate() {
+                for &(_, vb) in &fv[a + 1..] {
                     pairs.push((va, vb));
                 }
             }
@@ -217,16 +232,12 @@ impl<'g> Problem<'g> {
         let eq = NormalEquations::new(free_dims, &pairs, par)?;
         let mut gradients = Vec::with_capacity(slots.len());
         let mut gradient_start = Vec::with_capacity(graph.len() + 1);
-        let mut scatters = Vec::new();
+        let mut scatters = Vec::with_capacity(slots.len() + pairs.len());
         let mut scatter_start = Vec::with_capacity(graph.len() + 1);
         for i in 0..graph.len() {
             gradient_start.push(gradients.len());
             scatter_start.push(scatters.len());
-            let fv: Vec<(usize, usize)> = slots[slot_start[i]..slot_start[i + 1]]
-                .iter()
-                .enumerate()
-                .filter_map(|(k, &s)| free[s].map(|v| (k, v)))
-                .collect();
+            free_of(i, &mut fv);
             for (a, &(ka, va)) in fv.iter().enumerate() {
                 gradients.push((ka, va));
                 for &(kb, vb) in &fv[a..] {
