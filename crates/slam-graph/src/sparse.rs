@@ -477,7 +477,9 @@ pub(crate) const SOLVE_BATCH: usize = 48;
 
 /// More AMD passes are run when the first ordering predicts at least this many block flops
 /// per block nonzero, i.e. when the factorization costs far more than an ordering pass
-/// (O(nonzeros)). The 3-D pose graphs predict 120-220, the 2-D ones 1.5-13.
+/// (O(nonzeros)). The 3-D pose graphs predict 120-220, the 2-D ones 1.5-13. Such a dense
+/// factor also goes to faer's supernodal kernels even when its blocks are 3x3 (torus3D's
+/// chordal rotation system), not to [`BlockCholesky`].
 const SECOND_AMD_FLOPS_PER_NONZERO: f64 = 32.0;
 
 /// At most this many AMD passes.
