@@ -313,3 +313,16 @@ fn a_start_at_the_optimum_is_converged_without_a_step() {
         assert_eq!(result.values, at_truth, "{name}: the values are returned as given");
     }
 }
+
+/// The documented extension example exists (the build fails without it) and adds its
+/// factor type in at most 60 lines, as the README says; `cargo test` also builds it.
+#[test]
+fn the_custom_factor_example_is_at_most_60_lines() {
+    let example = include_str!("../examples/custom_factor.rs");
+    let lines = example.lines().count();
+    assert!(lines <= 60, "examples/custom_factor.rs has {lines} lines");
+    assert!(
+        example.contains("impl FactorModel for"),
+        "the example implements FactorModel"
+    );
+}
