@@ -219,8 +219,9 @@ impl Information {
 
     /// `e^T Omega e = |S e|^2` (`e.len() == dim`).
     pub fn chi2(&self, e: &[f64]) -> f64 {
-        (0..self.dim().min(e.len()))
-            .map(|i| crate::sparse::dot(self.sqrt_row(i), &e[i..]).powi(2))
+        let n = self.dim().min(e.len());
+        (0..n)
+            .map(|i| crate::sparse::dot_n(self.sqrt_row(i), &e[i..n], n - i).powi(2))
             .sum()
     }
 }

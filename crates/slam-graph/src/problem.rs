@@ -80,8 +80,8 @@ pub(crate) struct Problem<'g> {
     pub(crate) gauge: Gauge,
     pub(crate) eq: NormalEquations,
     /// Linearize on rayon's pool (`par` is not sequential). On this 2-core machine the
-    /// sequential loop was as fast on M3500 and intel and 25% faster on ais2klinik (median
-    /// of 7 runs), so it is the default with the optimizer's default threads.
+    /// sequential loop was as fast on M3500 and intel and 30% faster on ais2klinik (median
+    /// of 7 runs: 0.074 against 0.106 s), so it is the default with the optimizer's default threads.
     parallel: bool,
 }
 

@@ -460,12 +460,6 @@ fn transposed_pattern(upper: SymbolicSparseColMatRef<'_, usize>) -> (SymbolicSpa
     )
 }
 
-/// `a . b` over the shorter length.
-#[inline]
-pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
-}
-
 /// `a[..n] . b[..n]`; inlined where `n` is a constant, so that the loop is unrolled.
 #[inline(always)]
 pub(crate) fn dot_n(a: &[f64], b: &[f64], n: usize) -> f64 {
