@@ -32,7 +32,8 @@ pub struct Marginals {
 
 impl Marginals {
     /// The covariance of any free variable in its tangent space (for a pose, of the
-    /// right step `delta` of `x * Exp(delta)`, translation first).
+    /// body-frame step `delta` the optimizer retracts with, translation first; to first
+    /// order that of `x * Exp(delta)`, see [`crate::variable`]).
     pub fn covariance(&self, key: Key) -> Option<&DMatrix<f64>> {
         self.tangent.get(&key)
     }

@@ -6,11 +6,21 @@
 //! is the step that gets from `x` to `y`; every factor's Jacobians are taken with respect
 //! to `delta` at `delta = 0`.
 //!
-//! - SE(3) poses retract on the group from the right, `x (+) d = x * Exp(d)`,
-//!   `y (-) x = Log(x^-1 y)`, with tangent vectors ordered translation first,
-//!   `d = (rho, phi)` (Solà, Deray & Atchuthan, *A micro Lie theory for state estimation
-//!   in robotics*, 2018, eqs. 25-26): a step is expressed in the body frame, and
-//!   translation first is the order of g2o's 6x6 information matrices.
+//! - SE(3) poses retract on the group from the right by the pose whose translation is
+//!   `d_t` and whose rotation is `Exp(d_phi)`: `(t, R) (+) d = (t, R) * (d_t, Exp(d_phi)) =
+//!   (t + R d_t, R Exp(d_phi))`, `y (-) x = (R_x^T (t_y - t_x), Log(R_x^T R_y))`, with
+//!   tangent vectors ordered translation first, `d = (d_t, d_phi)`. This is g2o's
+//!   `VertexSE3` update (`x * fromVectorMQT(d)`, the translation in the body frame), with
+//!   the rotation by the exponential map (Solà, Deray & Atchuthan, *A micro Lie theory for
+//!   state estimation in robotics*, 2018, eq. 25 on SO(3)) where g2o takes the quaternion
+//!   with vector part `d_phi`; translation first is the order of g2o's 6x6 information
+//!   matrices. To first order in `d` it equals the SE(3) exponential, `x * Exp(d)`
+//!   (translation `t + R V(phi) rho`, `V = I + O(phi)`), so every Jacobian at `d = 0` is the
+//!   same for both; only the step taken differs, and the data decide as for SE(2): the
+//!   residual of g2o's 3-D edges is the error pose's translation and rotation apart, and
+//!   with `x * Exp(d)` Levenberg-Marquardt took 4 iterations from torus3D's chordal start to
+//!   GTSAM's stopping rule (relative decrease 1e-5) instead of 3, 14642.5 after the first
+//!   step instead of 14587.8 (optimum 14574.746).
 //! - SE(2) poses retract on the product group R^2 x SO(2), g2o's `VertexSE2` convention:
 //!   `(t, theta) (+) d = (t + d_t, wrap(theta + d_theta))`, where `R(theta) Exp(d_theta) =
 //!   R(theta + d_theta)` is the SO(2) group operation. The optimum does not depend on the
@@ -22,7 +32,8 @@
 //!
 //! [`local`]: Variable::local
 
-use nalgebra::{Vector3, Vector6};
+use nalgebra::Vector3;
+use slam_core::pose3::{so3_exp, so3_log};
 use slam_core::{Point2, Point3, Pose2, Pose3};
 
 /// A manifold-valued unknown: its tangent dimension, retraction and local coordinates.
@@ -88,20 +99,26 @@ impl Variable for Point2 {
 impl Variable for Pose3 {
     const DIM: usize = 6;
     fn retract(&self, d: &[f64]) -> Self {
-        if d.len() == 6 {
-            Pose3::retract(self, &Vector6::from_column_slice(d))
-        } else {
-            Pose3::new(Vector3::repeat(f64::NAN), self.rotation)
+        match d {
+            [tx, ty, tz, rx, ry, rz] => Pose3::new(
+                self.translation + self.rotation * Vector3::new(*tx, *ty, *tz),
+                self.rotation * so3_exp(&Vector3::new(*rx, *ry, *rz)),
+            ),
+            _ => Pose3::new(Vector3::repeat(f64::NAN), self.rotation),
         }
     }
     fn local(&self, other: &Self, out: &mut [f64]) {
-        copy_out(Pose3::local(self, other).as_slice(), out);
+        let t = self
+            .rotation
+            .inverse_transform_vector(&(other.translation - self.translation));
+        let phi = so3_log(&(self.rotation.inverse() * other.rotation));
+        copy_out(&[t.x, t.y, t.z, phi.x, phi.y, phi.z], out);
     }
     fn is_finite(&self) -> bool {
         Pose3::is_finite(self)
     }
     fn norm_squared(&self) -> f64 {
-        self.translation.norm_squared() + slam_core::pose3::so3_log(&self.rotation).norm_squared()
+        self.translation.norm_squared() + so3_log(&self.rotation).norm_squared()
     }
 }
 

@@ -455,7 +455,8 @@ impl Marginals {
     }
 
     /// The 6x6 covariance of 3-D pose `id` in its tangent space (`[x, y, z, rx, ry, rz]`,
-    /// the right perturbation `x * Exp(delta)` the optimizer retracts with).
+    /// the body-frame step the optimizer retracts with, to first order the right
+    /// perturbation `x * Exp(delta)` of GTSAM's Pose3).
     fn pose3<'py>(&self, py: Python<'py>, id: u64) -> PyResult<Bound<'py, PyArray2<f64>>> {
         self.of(py, Pose3Key(id).into())
     }
