@@ -12,7 +12,7 @@ use slam_graph::{LevenbergMarquardt, Optimizer, OptimizerParams};
 
 /// A GPS fix: the pose, the antenna's lever arm `a` in the body frame, the measured antenna position `z`.
 #[derive(Debug)]
-struct GpsFix(PoseKey, Vector2<f64>, Vector2<f64>);
+pub struct GpsFix(pub PoseKey, pub Vector2<f64>, pub Vector2<f64>);
 
 impl FactorModel for GpsFix {
     fn keys(&self) -> Vec<Key> {

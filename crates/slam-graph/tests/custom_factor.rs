@@ -1,9 +1,9 @@
 //! The extension point for a user's own factor ([`slam_graph::FactorModel`] wrapped by
-//! [`Factor::custom`]), with the factor of `examples/custom_factor.rs`: a GPS fix of an
-//! antenna at a lever arm on an SE(2) pose. Its Jacobians pass the conformance check and a
-//! wrong one does not, it is optimized with the built-in factors (exactly, on a
-//! zero-residual problem), robust kernels apply to it, and a factor naming a variable twice
-//! is rejected.
+//! [`Factor::custom`]), with the factor of `examples/custom_factor.rs`, built here from that
+//! file: a GPS fix of an antenna at a lever arm on an SE(2) pose. Its Jacobians pass the
+//! conformance check and a wrong one does not, it is optimized with the built-in factors
+//! (exactly, on a zero-residual problem), robust kernels apply to it, and a factor naming a
+//! variable twice is rejected.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::f64::consts::PI;
@@ -19,35 +19,30 @@ use slam_graph::{
     Optimizer, OptimizerParams, PoseKey, RobustKernel, Values, Vars,
 };
 
-/// A GPS fix `z` of an antenna at `lever` in the body frame of `pose`:
-/// `e = t + R(theta) lever - z`. With `wrong_jacobian`, the Jacobian leaves out the
-/// lever-arm column `dR/dtheta lever` (the mistake the conformance check must catch).
-#[derive(Debug)]
-struct GpsFix {
-    pose: PoseKey,
-    lever: Vector2<f64>,
-    z: Vector2<f64>,
-    wrong_jacobian: bool,
-}
+/// The example's factor, `e = t + R(theta) lever - z` (the test builds the example's file as a
+/// module, so this is the factor users read).
+#[allow(dead_code)]
+#[path = "../examples/custom_factor.rs"]
+mod example;
+use example::GpsFix;
 
-impl FactorModel for GpsFix {
+/// [`GpsFix`] with the mistake the conformance check must catch: its Jacobian leaves out
+/// the lever-arm column `dR/dtheta lever`.
+#[derive(Debug)]
+struct WithoutLeverColumn(GpsFix);
+
+impl FactorModel for WithoutLeverColumn {
     fn keys(&self) -> Vec<Key> {
-        vec![Key::Pose(self.pose)]
+        self.0.keys()
     }
 
     fn dim(&self) -> usize {
-        2
+        self.0.dim()
     }
 
     fn linearize(&self, vars: &Vars<'_>, out: &mut Linearization<'_>) -> slam_graph::Result<()> {
-        let x = vars.get::<Pose2>(0)?;
-        let ra = x.rotation() * self.lever;
-        out.set_error(&(x.translation() + ra - self.z))?;
-        if out.wants_jacobians() {
-            let (cx, cy) = if self.wrong_jacobian { (0.0, 0.0) } else { (-ra.y, ra.x) };
-            out.set_jacobian(0, &Matrix2x3::new(1.0, 0.0, cx, 0.0, 1.0, cy))?;
-        }
-        Ok(())
+        self.0.linearize(vars, out)?;
+        out.set_jacobian(0, &Matrix2x3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0))
     }
 }
 
@@ -67,13 +62,12 @@ fn antenna(x: &Pose2) -> Vector2<f64> {
 }
 
 fn gps(pose: u64, z: Vector2<f64>, wrong_jacobian: bool) -> Factor {
-    let model = GpsFix {
-        pose: PoseKey(pose),
-        lever: LEVER,
-        z,
-        wrong_jacobian,
-    };
-    Factor::custom(Arc::new(model), gps_sigma()).unwrap()
+    let model = GpsFix(PoseKey(pose), LEVER, z);
+    if wrong_jacobian {
+        Factor::custom(Arc::new(WithoutLeverColumn(model)), gps_sigma()).unwrap()
+    } else {
+        Factor::custom(Arc::new(model), gps_sigma()).unwrap()
+    }
 }
 
 /// Test poses, including headings near +-pi where the retraction wraps the angle.
@@ -263,12 +257,7 @@ fn a_custom_factor_naming_a_variable_twice_is_rejected() {
         "{err}"
     );
     // So is an information matrix of the wrong size.
-    let model = GpsFix {
-        pose: PoseKey(0),
-        lever: LEVER,
-        z: Vector2::zeros(),
-        wrong_jacobian: false,
-    };
+    let model = GpsFix(PoseKey(0), LEVER, Vector2::zeros());
     let err = Factor::custom(Arc::new(model), odometry_sigma()).unwrap_err();
     assert!(
         matches!(&err, GraphError::InvalidParameter { name, .. } if name == "information"),
