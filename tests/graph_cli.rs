@@ -435,6 +435,37 @@ fn intel_ends_within_half_a_percent_of_the_batch_optimum() {
 }
 
 #[test]
+fn step_times_list_every_update_and_sum_to_the_total() {
+    let Some(path) = data("pose_graph_2d/intel.g2o") else {
+        return;
+    };
+    let csv = std::env::temp_dir().join(format!("slam-replay-steps-{}.csv", std::process::id()));
+    let (ok, stdout, stderr) = replay(&[&path, "--json", "--step-times", csv.to_str().unwrap()]);
+    assert!(ok, "{stderr}");
+    let json: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    let text = std::fs::read_to_string(&csv).unwrap();
+    std::fs::remove_file(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("step,seconds"));
+    let rows: Vec<(usize, f64)> = lines
+        .map(|l| {
+            let (k, s) = l.split_once(',').unwrap();
+            (k.parse().unwrap(), s.parse().unwrap())
+        })
+        .collect();
+    assert_eq!(rows.len(), 1728);
+    assert!(
+        rows.iter()
+            .enumerate()
+            .all(|(i, &(k, s))| k == i && s.is_finite() && s > 0.0)
+    );
+    let (sum, max) = rows.iter().fold((0.0, 0.0_f64), |(t, m), &(_, s)| (t + s, m.max(s)));
+    let total = json["total_s"].as_f64().unwrap();
+    assert!((sum - total).abs() <= 1e-9 * total, "sum {sum} vs total {total}");
+    assert_eq!(max, json["max_step_s"].as_f64().unwrap());
+}
+
+#[test]
 fn m3500_ends_within_half_a_percent_of_the_batch_optimum() {
     check("pose_graph_2d/M3500.g2o", 3500, 137.912951);
 }

@@ -1,6 +1,6 @@
 //! `slam replay FILE [--relinearize-threshold T] [--relinearize-skip K] [--wildfire-threshold W]
-//! [--json]`: feed a 2-D or 3-D pose graph to the incremental smoother pose by pose and
-//! report the update times and the final chi2 (`slam_graph::incremental::replay`).
+//! [--json] [--step-times CSV]`: feed a 2-D or 3-D pose graph to the incremental smoother pose
+//! by pose and report the update times and the final chi2 (`slam_graph::incremental::replay`).
 
 use std::path::PathBuf;
 
@@ -26,6 +26,10 @@ pub struct Args {
     /// Print one JSON object (the peer's keys) instead of the report.
     #[arg(long)]
     pub json: bool,
+    /// Also write every update's time to this CSV file (`step,seconds`, one row per update
+    /// in order), to see where a replay's time goes.
+    #[arg(long, value_name = "CSV")]
+    pub step_times: Option<PathBuf>,
 }
 
 /// Run the command.
@@ -45,6 +49,13 @@ pub fn execute(args: &Args) -> Result<(), String> {
         report.max_step_seconds(),
         report.step_quantile(0.99),
     );
+    if let Some(path) = &args.step_times {
+        let mut csv = String::from("step,seconds\n");
+        for (k, s) in report.step_seconds.iter().enumerate() {
+            csv += &format!("{k},{s:e}\n");
+        }
+        slam::core::persist::write_file(path, csv.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
+    }
     if args.json {
         let json = serde_json::json!({
             "peer": "slam-incremental",
