@@ -100,18 +100,16 @@ impl Variable for Pose3 {
     const DIM: usize = 6;
     fn retract(&self, d: &[f64]) -> Self {
         match d {
-            [tx, ty, tz, rx, ry, rz] => Pose3::new(
-                self.translation + self.rotation * Vector3::new(*tx, *ty, *tz),
-                self.rotation * so3_exp(&Vector3::new(*rx, *ry, *rz)),
-            ),
+            [tx, ty, tz, rx, ry, rz] => self.compose(&Pose3::new(
+                Vector3::new(*tx, *ty, *tz),
+                so3_exp(&Vector3::new(*rx, *ry, *rz)),
+            )),
             _ => Pose3::new(Vector3::repeat(f64::NAN), self.rotation),
         }
     }
     fn local(&self, other: &Self, out: &mut [f64]) {
-        let t = self
-            .rotation
-            .inverse_transform_vector(&(other.translation - self.translation));
-        let phi = so3_log(&(self.rotation.inverse() * other.rotation));
+        let step = self.between(other);
+        let (t, phi) = (step.translation, so3_log(&step.rotation));
         copy_out(&[t.x, t.y, t.z, phi.x, phi.y, phi.z], out);
     }
     fn is_finite(&self) -> bool {
