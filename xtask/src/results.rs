@@ -285,11 +285,40 @@ fn compare(key: &str, stored: &Value, fresh: &Value) -> Vec<String> {
     out
 }
 
+/// [`execute`] every run on `workers` threads (each run is its own `slam` process), the
+/// outcomes in the order of `runs`.
+fn execute_all(slam: &Path, runs: &[Run], workers: usize) -> Vec<Result<Value, String>> {
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let outcomes: Vec<std::sync::Mutex<Option<Result<Value, String>>>> =
+        runs.iter().map(|_| std::sync::Mutex::new(None)).collect();
+    std::thread::scope(|scope| {
+        for _ in 0..workers.clamp(1, runs.len().max(1)) {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some(run) = runs.get(i) else { break };
+                    eprintln!("xtask results: slam {}", run.args.join(" "));
+                    let outcome = execute(slam, run, i);
+                    *outcomes[i].lock().unwrap_or_else(std::sync::PoisonError::into_inner) = Some(outcome);
+                }
+            });
+        }
+    });
+    outcomes
+        .into_iter()
+        .map(|m| {
+            m.into_inner()
+                .unwrap_or_else(std::sync::PoisonError::into_inner)
+                .unwrap_or_else(|| Err("a run was not executed".into()))
+        })
+        .collect()
+}
+
 /// Run `slam` with `run.args`: the `--json` summary (its last line), or the decision table
-/// it prints for `--decisions`.
-fn execute(slam: &Path, run: &Run) -> Result<Value, String> {
+/// it prints for `--decisions` (written to a scratch file named by the process and `slot`).
+fn execute(slam: &Path, run: &Run, slot: usize) -> Result<Value, String> {
     let mut args = run.args.clone();
-    let scratch = std::env::temp_dir().join(format!("xtask-decisions-{}.csv", std::process::id()));
+    let scratch = std::env::temp_dir().join(format!("xtask-decisions-{}-{slot}.csv", std::process::id()));
     if run.decisions {
         args.push(scratch.display().to_string());
     }
@@ -401,13 +430,22 @@ pub fn main(args: &[String]) -> Result<(), String> {
     let slam = build_slam(!check)?;
     let mut differences = Vec::new();
     let mut fresh = stored.clone();
-    for run in runs() {
-        let selected = only.is_empty() || only.iter().any(|p| run.key.starts_with(p.as_str()));
-        if !selected || !(run.tier == Tier::Fast || (full && !check)) || !has_data(&run) {
-            continue;
-        }
-        eprintln!("xtask results: slam {}", run.args.join(" "));
-        let value = execute(&slam, &run)?;
+    let selected: Vec<Run> = runs()
+        .into_iter()
+        .filter(|run| {
+            let wanted = only.is_empty() || only.iter().any(|p| run.key.starts_with(p.as_str()));
+            wanted && (run.tier == Tier::Fast || (full && !check)) && has_data(run)
+        })
+        .collect();
+    // `--check` compares accuracy figures only, so its runs share the machine's cores; the
+    // regenerating modes record run times and keep one run at a time.
+    let workers = if check {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        1
+    };
+    for (run, value) in selected.iter().zip(execute_all(&slam, &selected, workers)) {
+        let value = value?;
         match stored.get(&run.key) {
             Some(old) => differences.extend(compare(&run.key, old, &value)),
             None => differences.push(format!("{}: not in {RESULTS_FILE}", run.key)),
