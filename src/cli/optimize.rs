@@ -207,13 +207,19 @@ pub fn execute(args: &Args) -> Result<(), Failure> {
 
     say(format!("gauge: {}", result.gauge));
     say(format!(
-        "{:>4} {:>18} {:>10} {:>10} {:>4} {:>9}",
-        "iter", "cost", "lambda", "|dx|", "rej", "time[s]"
+        "{:>4} {:>18} {:>10} {:>10} {:>4} {:>6} {:>9}",
+        "iter", "cost", "lambda", "|dx|", "rej", "factor", "time[s]"
     ));
     for r in &result.log {
         say(format!(
-            "{:>4} {:>18.9e} {:>10.3e} {:>10.3e} {:>4} {:>9.4}",
-            r.iteration, r.cost, r.lambda, r.step_norm, r.rejected, r.seconds
+            "{:>4} {:>18.9e} {:>10.3e} {:>10.3e} {:>4} {:>6} {:>9.4}",
+            r.iteration,
+            r.cost,
+            r.lambda,
+            r.step_norm,
+            r.rejected,
+            if r.reused_factor { "kept" } else { "new" },
+            r.seconds
         ));
     }
     let vertices = file.values.len();

@@ -181,3 +181,89 @@ fn prior_gauge_and_levenberg_marquardt_recover_from_a_bad_start() {
         );
     }
 }
+
+/// Two laps of a 20 m square (1 m steps) with odometry whose length and turn errors vary
+/// deterministically from step to step, and a loop closure from every pose of the second
+/// lap to the pose of the first lap at the same place; the start is the odometry chain.
+fn two_lap_square() -> (Graph, Values) {
+    let true_pose = |i: u64| {
+        let (side, along) = ((i % 80) / 20, (i % 20) as f64);
+        let corner = [(0.0, 0.0), (20.0, 0.0), (20.0, 20.0), (0.0, 20.0)][side as usize];
+        let heading = side as f64 * std::f64::consts::FRAC_PI_2;
+        Pose2::new(
+            corner.0 + along * heading.cos(),
+            corner.1 + along * heading.sin(),
+            heading,
+        )
+    };
+    let mut graph = Graph::new();
+    let mut values = Values::new();
+    let mut start = true_pose(0);
+    values.insert(PoseKey(0), start);
+    for i in 0..159u64 {
+        let t = true_pose(i).between(&true_pose(i + 1));
+        let k = i as f64;
+        let measured = Pose2::new(
+            t.x * (1.0 + 0.02 * (1.3 * k).sin()),
+            t.y + 0.01 * (0.7 * k).cos(),
+            t.theta + 0.01 * (1.9 * k).sin(),
+        );
+        graph.add_factor(Factor::between(PoseKey(i), PoseKey(i + 1), measured, odo()).unwrap());
+        start = start.compose(&measured);
+        values.insert(PoseKey(i + 1), start);
+    }
+    for i in 80..160u64 {
+        let closure = true_pose(i - 80).between(&true_pose(i));
+        graph.add_factor(Factor::between(PoseKey(i - 80), PoseKey(i), closure, odo()).unwrap());
+    }
+    (graph, values)
+}
+
+#[test]
+fn chord_steps_reach_the_optimum_that_factoring_every_iteration_reaches() {
+    let (graph, values) = two_lap_square();
+    let params = |reuse_factor| OptimizerParams {
+        reuse_factor,
+        ..OptimizerParams::default()
+    };
+    let runs = [
+        (
+            GaussNewton::new(params(true)).optimize(&graph, values.clone()).unwrap(),
+            GaussNewton::new(params(false))
+                .optimize(&graph, values.clone())
+                .unwrap(),
+        ),
+        (
+            LevenbergMarquardt::new(params(true))
+                .optimize(&graph, values.clone())
+                .unwrap(),
+            LevenbergMarquardt::new(params(false))
+                .optimize(&graph, values.clone())
+                .unwrap(),
+        ),
+    ];
+    for (reused, factored) in runs {
+        assert!(reused.converged && factored.converged);
+        assert!(
+            reused.log.iter().any(|r| r.reused_factor),
+            "no chord step: {:?}",
+            reused.log
+        );
+        assert!(factored.log.iter().all(|r| !r.reused_factor));
+        // Every kept step lowered the cost.
+        let mut cost = reused.initial_cost;
+        for r in &reused.log {
+            assert!(r.cost < cost, "{r:?} after cost {cost}");
+            cost = r.cost;
+        }
+        let (a, b) = (reused.final_cost, factored.final_cost);
+        assert!((a - b).abs() <= 1e-9 * b, "chi2 {a} with chord steps, {b} without");
+        for i in 0..160u64 {
+            let (p, q) = (
+                reused.values.get(PoseKey(i)).unwrap(),
+                factored.values.get(PoseKey(i)).unwrap(),
+            );
+            assert!(p.vector_difference(&q).norm() < 1e-6, "pose {i}: {p:?} vs {q:?}");
+        }
+    }
+}
