@@ -14,18 +14,18 @@ impl Associator for KnownIds {
     }
 
     fn associate(&mut self, problem: &AssociationProblem<'_>) -> Result<Vec<Association>> {
-        problem
-            .observations
-            .iter()
-            .enumerate()
-            .map(|(i, o)| {
-                let id = o.id.ok_or(AssocError::MissingId { observation: i })?;
-                Ok(problem
+        // One allocation of the final size (collecting `Result`s cannot reserve it).
+        let mut out = Vec::with_capacity(problem.observations.len());
+        for (i, o) in problem.observations.iter().enumerate() {
+            let id = o.id.ok_or(AssocError::MissingId { observation: i })?;
+            out.push(
+                problem
                     .candidates
                     .iter()
                     .find(|c| c.id == Some(id))
-                    .map_or(Association::New, |c| Association::Landmark(c.landmark)))
-            })
-            .collect()
+                    .map_or(Association::New, |c| Association::Landmark(c.landmark)),
+            );
+        }
+        Ok(out)
     }
 }
