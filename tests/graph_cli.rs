@@ -194,6 +194,31 @@ fn json_output_is_the_json_object_alone() {
 }
 
 #[test]
+fn chord_steps_are_counted_and_can_be_switched_off_at_the_same_optimum() {
+    let Some(file) = data("pose_graph_2d/intel.g2o") else {
+        return;
+    };
+    let run = |extra: &[&str]| {
+        let mut args = vec![file.as_str(), "--json"];
+        args.extend_from_slice(extra);
+        let (ok, stdout, stderr) = optimize(&args);
+        assert!(ok, "{stderr}");
+        (last_json(&stdout), stderr)
+    };
+    let (reused, log) = run(&[]);
+    let (factored, _) = run(&["--factor-every-iteration"]);
+    // intel at the default rule: 5 iterations, the 3rd and the 5th on the last factor.
+    assert!(reused["reused_factor_iterations"].as_u64().unwrap() >= 1, "{reused}");
+    assert!(log.contains(" kept "), "{log}");
+    assert_eq!(factored["reused_factor_iterations"], 0, "{factored}");
+    let (a, b) = (
+        reused["final_chi2"].as_f64().unwrap(),
+        factored["final_chi2"].as_f64().unwrap(),
+    );
+    assert!(rel(a, 45.004696) < 1e-6 && rel(a, b) < 1e-9, "{a} and {b}");
+}
+
+#[test]
 fn formats_are_detected_by_content_and_can_be_forced() {
     let Some(file) = data("landmark_2d/city_trees/cityTrees10000.txt") else {
         return;

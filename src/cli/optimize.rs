@@ -77,6 +77,11 @@ pub struct Args {
     /// graphs (0 or 1: one; the 2-D pose-graph factorization is sequential).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
+    /// Factor the normal equations at every iteration; by default, once the steps are in
+    /// the quadratic regime, an iteration first tries the last factor (a chord step, kept
+    /// only when its gain ratio is within 5%; `slam_graph::optimizer`).
+    #[arg(long)]
+    pub factor_every_iteration: bool,
     /// Write the optimized graph here (g2o).
     #[arg(long, value_name = "OUT.g2o")]
     pub out: Option<PathBuf>,
@@ -199,6 +204,7 @@ pub fn execute(args: &Args) -> Result<(), Failure> {
         max_iterations: args.max_iterations,
         relative_tolerance: args.relative_tolerance,
         threads: args.threads,
+        reuse_factor: !args.factor_every_iteration,
         ..OptimizerParams::default()
     };
     let before = args.plot.as_ref().map(|_| initial.clone());
@@ -303,6 +309,7 @@ pub fn execute(args: &Args) -> Result<(), Failure> {
             "initial_error": 0.5 * initial_chi2,
             "final_error": 0.5 * final_chi2,
             "iterations": result.iterations,
+            "reused_factor_iterations": result.log.iter().filter(|r| r.reused_factor).count(),
             "max_iterations": args.max_iterations,
             "converged": result.converged,
             "status": result.termination.to_string(),
