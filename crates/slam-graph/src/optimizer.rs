@@ -12,17 +12,21 @@
 //!
 //! **Chord steps.** Near the optimum the Hessian hardly changes from one iterate to the
 //! next, and the last Cholesky factor is nearly that of the new `H`. After an accepted step
-//! whose quadratic model predicted the actual decrease to within [`CHORD_MODEL_TOLERANCE`]
-//! (gain ratio `rho` within 1%), the next iteration first solves with the factor it already
-//! has, `(H_old + lambda D) dx = -g(x)` (the chord, or simplified Newton, method: Kelley,
-//! *Iterative Methods for Linear and Nonlinear Equations*, SIAM 1995, section 5.4; reusing
-//! a factor over several steps is Shamanskii's method). The step is kept when it lowers the
-//! cost and its own gain ratio, against the model of the factor it was solved with, is
-//! within the same 1%: that model, and so the step, are then as good as Newton's to the
-//! accuracy the stopping rules see. Otherwise the iteration factors `H(x)` and takes the
-//! usual step, having spent one triangular solve and one cost evaluation. Every stopping
-//! rule applies to a chord step as to any other. On sphere2500 this replaces the
-//! factorization of the last 1-3 iterations, 80% of an iteration's time in 3-D.
+//! that lowered the cost by at most [`CHORD_MODEL_TOLERANCE`] (5%) and whose quadratic model
+//! predicted that decrease to within the same 5% (gain ratio `rho` in [0.95, 1.05]), the
+//! next iteration first solves with the factor it already has, `(H_old + lambda D) dx =
+//! -g(x)` (the chord, or simplified Newton, method: Kelley, *Iterative Methods for Linear
+//! and Nonlinear Equations*, SIAM 1995, section 5.4; reusing a factor over several steps is
+//! Shamanskii's method). The step is kept when it lowers the cost and its own gain ratio,
+//! against the model of the factor it was solved with, is within the same 5%; otherwise
+//! the iteration factors `H(x)` and takes the usual step, having spent one triangular solve
+//! and one cost evaluation. A model that predicts its step's decrease to 5% has a Hessian
+//! close to the true one along that step, and the step's decrease is then close to
+//! Newton's: on sphere2500 the kept chord step of the sixth iteration (gain ratio 0.981)
+//! lowered chi2 by 2.344e-3 where the Newton step lowered it by 2.396e-3. Every stopping
+//! rule applies to a chord step as to any other. At GTSAM's stopping rule (relative
+//! decrease 1e-5) the last iteration on sphere2500 and on torus3D is a chord step, which
+//! saves the factorization, about 70% of a 3-D iteration (README, pose-graph section).
 
 use std::time::Instant;
 
@@ -91,7 +95,8 @@ impl Default for OptimizerParams {
 }
 
 /// Largest `|rho - 1|` (gain ratio: actual over predicted cost decrease) of a step after
-/// which the next iteration tries the last factor first, and of a chord step that is kept
+/// which the next iteration tries the last factor first, and of a chord step that is kept;
+/// also the largest relative cost decrease of a step after which a chord step is tried
 /// (module docs, "Chord steps").
 pub const CHORD_MODEL_TOLERANCE: f64 = 0.05;
 
