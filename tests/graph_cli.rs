@@ -194,7 +194,7 @@ fn json_output_is_the_json_object_alone() {
 }
 
 #[test]
-fn chord_steps_are_counted_and_can_be_switched_off_at_the_same_optimum() {
+fn chord_steps_are_counted_and_reach_the_same_optimum() {
     let Some(file) = data("pose_graph_2d/intel.g2o") else {
         return;
     };
@@ -205,8 +205,8 @@ fn chord_steps_are_counted_and_can_be_switched_off_at_the_same_optimum() {
         assert!(ok, "{stderr}");
         (last_json(&stdout), stderr)
     };
-    let (reused, log) = run(&[]);
-    let (factored, _) = run(&["--factor-every-iteration"]);
+    let (reused, log) = run(&["--reuse-factor"]);
+    let (factored, _) = run(&[]);
     // intel at the default rule: 5 iterations, the 3rd and the 5th on the last factor.
     assert!(reused["reused_factor_iterations"].as_u64().unwrap() >= 1, "{reused}");
     assert!(log.contains(" kept "), "{log}");

@@ -77,11 +77,11 @@ pub struct Args {
     /// graphs (0 or 1: one; the 2-D pose-graph factorization is sequential).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
-    /// Factor the normal equations at every iteration; by default, once the steps are in
-    /// the quadratic regime, an iteration first tries the last factor (a chord step, kept
-    /// only when its gain ratio is within 5%; `slam_graph::optimizer`).
+    /// Once the steps are in the quadratic regime, first try the last factor (a chord step,
+    /// kept only when its gain ratio is within 5%; `slam_graph::optimizer`): fewer
+    /// factorizations, the same chi2, a less converged state along weakly curved directions.
     #[arg(long)]
-    pub factor_every_iteration: bool,
+    pub reuse_factor: bool,
     /// Write the optimized graph here (g2o).
     #[arg(long, value_name = "OUT.g2o")]
     pub out: Option<PathBuf>,
@@ -204,7 +204,7 @@ pub fn execute(args: &Args) -> Result<(), Failure> {
         max_iterations: args.max_iterations,
         relative_tolerance: args.relative_tolerance,
         threads: args.threads,
-        reuse_factor: !args.factor_every_iteration,
+        reuse_factor: args.reuse_factor,
         ..OptimizerParams::default()
     };
     let before = args.plot.as_ref().map(|_| initial.clone());

@@ -27,6 +27,11 @@
 //! rule applies to a chord step as to any other. At GTSAM's stopping rule (relative
 //! decrease 1e-5) the last iteration on sphere2500 and on torus3D is a chord step, which
 //! saves the factorization, about 70% of a 3-D iteration (README, pose-graph section).
+//! Chord steps are opt-in ([`OptimizerParams::reuse_factor`]): the gain ratio tests the
+//! cost, not the state, and on M3500 two chord steps of 5.9e-3 and 6.8e-3 (Newton's were
+//! 6.9e-3 and 4.8e-5) ended the run at the same chi2 (to 1e-9) with poses 1.8e-6 from the
+//! converged ones. A test of the step itself (the residual of the current Newton system,
+//! as inexact Newton methods use) would make them safe to use by default.
 
 use std::time::Instant;
 
@@ -67,15 +72,12 @@ pub struct OptimizerParams {
     /// pose-graph section gives the measurements).
     pub threads: usize,
     /// Try the last Cholesky factor first once the steps are in the quadratic regime (chord
-    /// steps, module docs); `false` factors at every iteration.
-    #[serde(default = "reuse_factor_by_default")]
+    /// steps, module docs). Off by default: a kept chord step lowers the cost as much as
+    /// Newton's, but along weakly curved directions it can move the state further than
+    /// Newton's step, so at a strict tolerance the final state is less converged (M3500:
+    /// poses 1.8e-6 from GTSAM's converged ones, against under 1e-6 without).
+    #[serde(default)]
     pub reuse_factor: bool,
-}
-
-/// The default of [`OptimizerParams::reuse_factor`], also for parameters saved before it
-/// existed.
-fn reuse_factor_by_default() -> bool {
-    true
 }
 
 impl Default for OptimizerParams {
@@ -89,7 +91,7 @@ impl Default for OptimizerParams {
             max_lambda: 1e16,
             diagonal_damping: true,
             threads: 0,
-            reuse_factor: true,
+            reuse_factor: false,
         }
     }
 }
