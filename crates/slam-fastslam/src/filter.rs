@@ -243,10 +243,12 @@ impl FastSlam {
         plan: &mut ParticlePlan,
     ) -> Result<()> {
         let seed = stream_seed(self.config.seed, self.step_index, index as u64);
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        // The particle's stream, seeded only at a step that draws (2.0 draws at observations
+        // only; seeding is a tenth of a blind step).
+        let stream = || ChaCha8Rng::seed_from_u64(seed);
         let old = &self.particles[index];
         plan.reset(old);
-        // The strategy draws from its own stream (a sampled one), not from `rng`.
+        // The strategy draws from its own stream (a sampled one), not from `stream`.
         let mut associator = (self.associator)(splitmix64(seed));
         let observations = &step.observations;
         // The 2.0 proposal weighs the associated observations itself (`proposal_log_w`).
@@ -275,7 +277,7 @@ impl FastSlam {
                     let noise = (Some(&sigma), Some(sigma));
                     self.decide(old, &predicted, observations, noise, associator.as_mut(), plan)?;
                     let (pose, log_w) =
-                        self.sample_proposal(&predicted, &sigma, observations, &plan.pairings, &mut rng)?;
+                        self.sample_proposal(&predicted, &sigma, observations, &plan.pairings, &mut stream())?;
                     plan.pose = pose;
                     Some(log_w)
                 }
@@ -283,7 +285,7 @@ impl FastSlam {
             (_, noise) => {
                 let mut motion_noise = None;
                 if let Some(noise) = noise {
-                    plan.pose = self.motion.predict(&old.pose, &noise.sample(&mut rng))?;
+                    plan.pose = self.motion.predict(&old.pose, &noise.sample(&mut stream()))?;
                     if associator.uses_joint_innovation() {
                         let lin = self.motion.linearize(&old.pose, noise.control())?;
                         motion_noise = Some(noise.state_noise(&lin));

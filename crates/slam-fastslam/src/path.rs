@@ -1,5 +1,14 @@
 //! A persistent singly linked list of poses: each particle's path, shared with its
 //! ancestors after resampling (Montemerlo et al. 2002 keep the path posterior the same way).
+//!
+//! The list is unrolled: a node holds up to [`CHUNK`] consecutive poses, and a path appends
+//! to its newest node in place while it is that node's only owner (`Arc::get_mut`); a node
+//! shared with another path (after resampling) is never changed, and the next pose starts a
+//! node of its own. A step then costs one allocation per particle per [`CHUNK`] poses (and
+//! one per particle after each resampling) instead of one per particle, and dropping a
+//! dead branch frees `CHUNK` poses at a time: on UTIAS robot 1 (about 98,000 steps), one
+//! node per pose had FastSLAM 2.0 spend 44% of its time in `malloc`, `free` and the
+//! nodes' drop.
 
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -7,10 +16,13 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 use slam_core::Pose2;
 
+/// Most poses one node of a [`Path`] holds.
+pub const CHUNK: usize = 64;
+
 #[derive(Debug)]
 struct PathNode {
-    time: f64,
-    pose: Pose2,
+    /// Consecutive poses `(time, pose)`, oldest first; never empty.
+    poses: Vec<(f64, Pose2)>,
     previous: Option<Arc<PathNode>>,
 }
 
@@ -43,11 +55,20 @@ impl Path {
         p
     }
 
-    /// Append a pose.
+    /// Append a pose: in place when this path alone holds its newest node and the node has
+    /// room, else in a new node.
     pub fn push(&mut self, time: f64, pose: Pose2) {
-        let previous = self.head.take();
-        self.head = Some(Arc::new(PathNode { time, pose, previous }));
         self.len += 1;
+        if let Some(node) = self.head.as_mut().and_then(Arc::get_mut)
+            && node.poses.len() < CHUNK
+        {
+            node.poses.push((time, pose));
+            return;
+        }
+        let previous = self.head.take();
+        let mut poses = Vec::with_capacity(4);
+        poses.push((time, pose));
+        self.head = Some(Arc::new(PathNode { poses, previous }));
     }
 
     /// Number of poses.
@@ -65,7 +86,7 @@ impl Path {
         let mut out = Vec::with_capacity(self.len);
         let mut node = self.head.as_deref();
         while let Some(n) = node {
-            out.push((n.time, n.pose));
+            out.extend(n.poses.iter().rev());
             node = n.previous.as_deref();
         }
         out.reverse();
@@ -121,6 +142,7 @@ pub struct PathTableWriter {
 
 impl PathTableWriter {
     /// Add the poses of `path` that are not in the table yet (iteratively: paths are long).
+    /// A node is identified by its address; the index of its newest pose stands for it.
     pub fn add(&mut self, path: &Path) -> PathRecord {
         let mut fresh = Vec::new();
         let mut node = path.head.as_ref();
@@ -135,14 +157,14 @@ impl PathTableWriter {
         }
         let mut previous = known;
         for n in fresh.into_iter().rev() {
-            let i = self.nodes.len() as u32;
-            self.nodes.push(PathNodeRecord {
-                time: n.time,
-                pose: n.pose,
-                previous,
-            });
-            self.index.insert(Arc::as_ptr(n) as usize, i);
-            previous = Some(i);
+            for &(time, pose) in &n.poses {
+                let i = self.nodes.len() as u32;
+                self.nodes.push(PathNodeRecord { time, pose, previous });
+                previous = Some(i);
+            }
+            if let Some(last) = previous {
+                self.index.insert(Arc::as_ptr(n) as usize, last);
+            }
         }
         PathRecord {
             head: previous,
@@ -175,9 +197,9 @@ impl PathTableReader {
                     None => return Err(malformed(format!("pose {i} points back to {p}, not an earlier pose"))),
                 },
             };
+            // One pose per node: any pose may be where paths branch.
             let node = Arc::new(PathNode {
-                time: record.time,
-                pose: record.pose,
+                poses: vec![(record.time, record.pose)],
                 previous,
             });
             nodes.push((node, len));
@@ -210,6 +232,53 @@ mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
 
     use super::*;
+
+    fn nodes(path: &Path) -> usize {
+        let (mut n, mut node) = (0, path.head.as_deref());
+        while let Some(x) = node {
+            n += 1;
+            node = x.previous.as_deref();
+        }
+        n
+    }
+
+    /// Pushes fill a node in place up to `CHUNK` poses while one path owns it; a shared node
+    /// is left as it is, and each path sees exactly its own poses, also after a table round
+    /// trip.
+    #[test]
+    fn an_unshared_node_fills_in_place_and_a_shared_one_never_changes() {
+        let pose = |k: usize| Pose2::new(k as f64, -(k as f64), 0.001 * k as f64);
+        let mut a = Path::start(0.0, pose(0));
+        let mut expected_a = vec![(0.0, pose(0))];
+        for k in 1..70 {
+            a.push(k as f64, pose(k));
+            expected_a.push((k as f64, pose(k)));
+        }
+        assert_eq!((a.len(), nodes(&a)), (70, 2));
+        let mut b = a.clone();
+        let mut expected_b = expected_a.clone();
+        for k in 70..75 {
+            a.push(k as f64, pose(k));
+            expected_a.push((k as f64, pose(k)));
+            b.push(-(k as f64), pose(1000 + k));
+            expected_b.push((-(k as f64), pose(1000 + k)));
+        }
+        assert_eq!(a.to_vec(), expected_a);
+        assert_eq!(b.to_vec(), expected_b);
+        assert_eq!((nodes(&a), nodes(&b)), (3, 3), "each branch starts one node of its own");
+        let mut writer = PathTableWriter::default();
+        let records = [writer.add(&a), writer.add(&b)];
+        let table = writer.finish();
+        assert_eq!(table.len(), 70 + 5 + 5, "the common 70 poses are stored once");
+        let reader = PathTableReader::new(table).unwrap();
+        let (mut ra, rb) = (reader.path(&records[0]).unwrap(), reader.path(&records[1]).unwrap());
+        drop(reader);
+        assert_eq!(ra.to_vec(), expected_a);
+        assert_eq!(rb.to_vec(), expected_b);
+        ra.push(99.0, pose(99));
+        expected_a.push((99.0, pose(99)));
+        assert_eq!((ra.to_vec(), rb.to_vec()), (expected_a, expected_b));
+    }
 
     #[test]
     fn a_path_table_keeps_common_ancestry_once() {
