@@ -289,29 +289,28 @@ fn compare(key: &str, stored: &Value, fresh: &Value) -> Vec<String> {
 /// outcomes in the order of `runs`.
 fn execute_all(slam: &Path, runs: &[Run], workers: usize) -> Vec<Result<Value, String>> {
     let next = std::sync::atomic::AtomicUsize::new(0);
-    let outcomes: Vec<std::sync::Mutex<Option<Result<Value, String>>>> =
-        runs.iter().map(|_| std::sync::Mutex::new(None)).collect();
-    std::thread::scope(|scope| {
-        for _ in 0..workers.clamp(1, runs.len().max(1)) {
-            scope.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    let Some(run) = runs.get(i) else { break };
-                    eprintln!("xtask results: slam {}", run.args.join(" "));
-                    let outcome = execute(slam, run, i);
-                    *outcomes[i].lock().unwrap_or_else(std::sync::PoisonError::into_inner) = Some(outcome);
-                }
-            });
-        }
+    // Each worker takes the next run and keeps its outcomes with their indices.
+    let mut outcomes: Vec<(usize, Result<Value, String>)> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..workers.clamp(1, runs.len().max(1)))
+            .map(|_| {
+                scope.spawn(|| {
+                    let mut done = Vec::new();
+                    loop {
+                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        let Some(run) = runs.get(i) else { break done };
+                        eprintln!("xtask results: slam {}", run.args.join(" "));
+                        done.push((i, execute(slam, run, i)));
+                    }
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)))
+            .collect()
     });
-    outcomes
-        .into_iter()
-        .map(|m| {
-            m.into_inner()
-                .unwrap_or_else(std::sync::PoisonError::into_inner)
-                .unwrap_or_else(|| Err("a run was not executed".into()))
-        })
-        .collect()
+    outcomes.sort_by_key(|(i, _)| *i);
+    outcomes.into_iter().map(|(_, outcome)| outcome).collect()
 }
 
 /// Run `slam` with `run.args`: the `--json` summary (its last line), or the decision table

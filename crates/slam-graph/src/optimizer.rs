@@ -118,6 +118,14 @@ fn predicted_decrease(dx: &[f64], gradient: &[f64], d: &[f64], lambda: f64) -> f
         .sum()
 }
 
+/// `dx = -(H + lambda D)^-1 g` with the last factorization, whichever `H` it was of.
+fn solve_for_step(problem: &mut Problem<'_>, dx: &mut [f64]) {
+    for (d, g) in dx.iter_mut().zip(&problem.eq.gradient) {
+        *d = -g;
+    }
+    problem.eq.solve_in_place(dx);
+}
+
 /// One line of the iteration log.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct IterationRecord {
@@ -437,10 +445,7 @@ fn run<O: Optimizer + ?Sized>(
         let mut rejected = 0;
         let mut chord = None;
         if let (true, Some(lambda)) = (std::mem::take(&mut chord_ready), factored_lambda) {
-            for (d, g) in dx.iter_mut().zip(&problem.eq.gradient) {
-                *d = -g;
-            }
-            problem.eq.solve_in_place(&mut dx);
+            solve_for_step(&mut problem, &mut dx);
             if dx.iter().all(|d| d.is_finite()) {
                 let trial_cost = problem.try_step(&dx)?;
                 let predicted = predicted_decrease(&dx, &problem.eq.gradient, &diagonal, lambda);
@@ -480,10 +485,7 @@ fn run<O: Optimizer + ?Sized>(
                     }
                     factored_lambda = Some(damping.lambda);
                 }
-                for (d, g) in dx.iter_mut().zip(&problem.eq.gradient) {
-                    *d = -g;
-                }
-                problem.eq.solve_in_place(&mut dx);
+                solve_for_step(&mut problem, &mut dx);
                 if let Some(bad) = dx.iter().position(|d| !d.is_finite()) {
                     return Err(GraphError::Indeterminate {
                         key: problem.key_of_free(problem.eq.variable_of_column(bad)),
