@@ -176,7 +176,7 @@ fn partial_cholesky_dense(h: &mut [f64], g: &mut [f64], n: usize, dim: usize) ->
     use faer::linalg::cholesky::llt::factor::{
         LltError, LltRegularization, cholesky_in_place, cholesky_in_place_scratch,
     };
-    use faer::linalg::matmul::matmul;
+    use faer::linalg::matmul::triangular::{BlockStructure, matmul};
     use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
     use faer::reborrow::{Reborrow, ReborrowMut};
     use faer::{Accum, MatMut, Par};
@@ -197,11 +197,15 @@ fn partial_cholesky_dense(h: &mut [f64], g: &mut [f64], n: usize, dim: usize) ->
     .map_err(|LltError::NonPositivePivot { index }| SingularPivot(index.min(dim - 1)))?;
     let (mut s, mut trailing) = right.split_at_row_mut(dim);
     solve_lower_triangular_in_place(l.rb(), s.rb_mut(), Par::Seq);
+    // The Schur complement's upper triangle only, the half the next eliminations read.
     matmul(
         trailing.rb_mut(),
+        BlockStructure::TriangularUpper,
         Accum::Add,
         s.rb().transpose(),
+        BlockStructure::Rectangular,
         s.rb(),
+        BlockStructure::Rectangular,
         -1.0,
         Par::Seq,
     );
@@ -248,8 +252,16 @@ pub(crate) fn eliminate(
             .map(|(&(v, _), &o)| (v, o)),
     );
     slot.sort_unstable();
-    h.clear();
-    h.resize(n * n, 0.0);
+    // Only the upper triangle is assembled, factored and read (and the leading block whole,
+    // which faer's dense Cholesky gets); the rest of the scratch keeps whatever it held.
+    if h.len() < n * n {
+        h.resize(n * n, 0.0);
+    }
+    let h = &mut h[..n * n];
+    for j in 0..n {
+        let rows = if j < dim { dim } else { j + 1 };
+        h[j * n..j * n + rows].fill(0.0);
+    }
     g.clear();
     g.resize(n, 0.0);
     for f in factors {
@@ -310,10 +322,18 @@ pub(crate) fn eliminate(
         s: columns(0..dim, dim..n),
         d: DVector::from_iterator(dim, g[..dim].iter().map(|x| -x)),
     };
+    // The marginal's upper triangle, zeros below (the scratch's lower triangle is stale).
+    let m = n - dim;
+    let mut upper = Vec::with_capacity(m * m);
+    for j in 0..m {
+        let start = (dim + j) * n + dim;
+        upper.extend_from_slice(&h[start..=start + j]);
+        upper.resize((j + 1) * m, 0.0);
+    }
     let marginal = HessianFactor {
         vars: separator.iter().map(|&(v, _)| v).collect(),
         offsets: offsets[first..].iter().map(|o| o - dim).collect(),
-        h: columns(dim..n, dim..n),
+        h: DMatrix::from_vec(m, m, upper),
         g: DVector::from_column_slice(&g[dim..]),
     };
     Ok((conditional, marginal))
