@@ -348,9 +348,9 @@ fn execute(slam: &Path, run: &Run, slot: usize) -> Result<Value, String> {
     serde_json::from_str(last).map_err(|e| format!("slam {}: {e} in {last:?}", args.join(" ")))
 }
 
-/// Build `slam` (release, or the development profile) and return its path. The build is of
-/// the workspace's `slam` binary, so that its dependencies have the features of the
-/// workspace's other builds (the tests') and their units are reused.
+/// Build `slam` (release, or the development profile) and return its path. Its features are
+/// resolved for the whole workspace (`--workspace`), as in CI's other builds, so that their
+/// dependency units are reused rather than built again with other features.
 fn build_slam(release: bool) -> Result<PathBuf, String> {
     let mut args = vec!["build", "--quiet", "--workspace", "--bin", "slam"];
     if release {

@@ -259,8 +259,7 @@ pub(crate) fn eliminate(
     }
     let h = &mut h[..n * n];
     for j in 0..n {
-        let rows = if j < dim { dim } else { j + 1 };
-        h[j * n..j * n + rows].fill(0.0);
+        h[j * n..j * n + (j + 1).max(dim)].fill(0.0);
     }
     g.clear();
     g.resize(n, 0.0);
