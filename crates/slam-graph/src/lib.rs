@@ -75,7 +75,7 @@ pub use gnc::{GncParams, GncResult, GncStart, GraduatedNonConvexity, InlierThres
 pub use graph::Graph;
 pub use incremental::{IncrementalParams, IncrementalSmoother, UpdateResult};
 pub use key::{Key, Point3Key, PointKey, Pose3Key, PoseKey, Var, VarAccess, VariableKey};
-pub use marginals::{Marginals, marginals};
+pub use marginals::{MarginalSolver, Marginals, marginals};
 pub use noise::{Information, InformationRepair};
 pub use optimizer::{
     Damping, GaussNewton, IterationObserver, IterationRecord, LevenbergMarquardt, OptimizationResult, Optimizer,

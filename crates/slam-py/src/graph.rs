@@ -428,20 +428,23 @@ fn optimize(
     })
 }
 
-/// Marginal covariances of every variable at `values` (the inverse of the Gauss-Newton
-/// Hessian's diagonal blocks), in each variable's tangent order.
+/// Marginal covariances at `values` (diagonal blocks of the inverse of the Gauss-Newton
+/// Hessian), in each variable's tangent order. The Hessian is factored once; each call
+/// solves only the asked variable's columns (GTSAM's `Marginals.marginalCovariance`).
 #[pyclass(module = "slam")]
 pub struct Marginals {
-    inner: slam::graph::Marginals,
+    inner: slam::graph::MarginalSolver,
 }
 
 impl Marginals {
-    fn of<'py>(&self, py: Python<'py>, key: Key) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let m = self
-            .inner
-            .covariance(key)
-            .ok_or_else(|| error(format!("no marginal for variable {key}")))?;
-        matrix(py, m)
+    fn of<'py>(&mut self, py: Python<'py>, key: Key) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let solver = &mut self.inner;
+        let m = py.detach(|| solver.covariance(key)).ok_or_else(|| {
+            error(format!(
+                "no marginal for variable {key}: it is fixed or not in the graph"
+            ))
+        })?;
+        matrix(py, &m)
     }
 }
 
@@ -450,33 +453,35 @@ impl Marginals {
     /// The 3x3 covariance of 2-D pose `id`, in world-frame increments `[x, y, theta]`. A
     /// library that retracts in the body frame (`x * Exp(d)`, GTSAM) has
     /// `Sigma_body = T^T Sigma T` with `T = diag(R(theta), 1)`.
-    fn pose2<'py>(&self, py: Python<'py>, id: u64) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn pose2<'py>(&mut self, py: Python<'py>, id: u64) -> PyResult<Bound<'py, PyArray2<f64>>> {
         self.of(py, PoseKey(id).into())
     }
 
     /// The 6x6 covariance of 3-D pose `id` in its tangent space (`[x, y, z, rx, ry, rz]`,
     /// the body-frame step the optimizer retracts with, to first order the right
     /// perturbation `x * Exp(delta)` of GTSAM's Pose3).
-    fn pose3<'py>(&self, py: Python<'py>, id: u64) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn pose3<'py>(&mut self, py: Python<'py>, id: u64) -> PyResult<Bound<'py, PyArray2<f64>>> {
         self.of(py, Pose3Key(id).into())
     }
 
     /// The 2x2 covariance of 2-D point `id`.
-    fn point2<'py>(&self, py: Python<'py>, id: u64) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn point2<'py>(&mut self, py: Python<'py>, id: u64) -> PyResult<Bound<'py, PyArray2<f64>>> {
         self.of(py, PointKey(id).into())
     }
 
     /// The 3x3 covariance of 3-D point `id`.
-    fn point3<'py>(&self, py: Python<'py>, id: u64) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn point3<'py>(&mut self, py: Python<'py>, id: u64) -> PyResult<Bound<'py, PyArray2<f64>>> {
         self.of(py, Point3Key(id).into())
     }
 }
 
-/// Marginal covariances of `graph` at `values` (GIL released).
+/// The factored information of `graph` at `values`, for marginal covariances (GIL released).
 #[pyfunction]
 fn marginals(py: Python<'_>, graph: &Graph, values: &Values) -> PyResult<Marginals> {
     let (graph, values) = (&graph.inner, &values.inner);
-    let inner = py.detach(|| slam::graph::marginals(graph, values)).map_err(error)?;
+    let inner = py
+        .detach(|| slam::graph::MarginalSolver::new(graph, values))
+        .map_err(error)?;
     Ok(Marginals { inner })
 }
 

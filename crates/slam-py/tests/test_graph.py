@@ -54,6 +54,23 @@ def test_the_marginal_of_a_single_prior_is_its_covariance():
     np.testing.assert_allclose(m.pose2(7), np.linalg.inv(info), rtol=1e-12)
 
 
+def test_only_free_variables_have_marginals():
+    # No prior: the optimizer anchors pose 0, which then has no marginal; pose 1 has the
+    # covariance of the one between factor.
+    graph = slam.Graph()
+    info = np.diag([4.0, 9.0, 25.0])
+    graph.add_between(0, 1, [1.0, 0.0, 0.0], info)
+    values = slam.Values()
+    values.insert_pose2(0, [0.0, 0.0, 0.0])
+    values.insert_pose2(1, [1.0, 0.0, 0.0])
+    m = slam.marginals(graph, values)
+    with pytest.raises(slam.SlamError, match="fixed"):
+        m.pose2(0)
+    with pytest.raises(slam.SlamError, match="not in the graph"):
+        m.pose2(5)
+    np.testing.assert_allclose(m.pose2(1), np.linalg.inv(info), rtol=1e-12)
+
+
 def test_m3500_equals_the_rust_library(data_file, slam_bin, tmp_path):
     path = data_file("pose_graph_2d/M3500.g2o")
     graph, values = slam.read_graph(path)
@@ -79,14 +96,15 @@ def test_m3500_equals_the_rust_library(data_file, slam_bin, tmp_path):
     np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-9)
 
 
-def test_m3500_poses_match_gtsam_levenberg_marquardt(data_file):
+def test_m3500_poses_match_gtsam(data_file):
     """GTSAM 4.3 from PyPI (the wheel the peers harness uses) measures a Pose2 between
     factor's error as `Pose2.Logmap(E)`, not g2o's `(E.x, E.y, E.theta)` (checked first, on
     a factor of the file): its BetweenFactorPose2 minimizes another objective, whose
     minimizer is about 1e-5 m from g2o's on M3500. So GTSAM gets the g2o error as a
     `CustomFactor` (with its Jacobians in GTSAM's body-frame tangent: `d e / d E = diag(R(theta_E), 1)`
     times GTSAM's own Jacobians of `between` and `compose`) and solves the same problem
-    with its Levenberg-Marquardt; the optimized poses agree to 1e-6."""
+    from the file's start: Levenberg-Marquardt on its own factors, then Gauss-Newton on
+    the g2o error; the optimized poses agree to 1e-6."""
     gtsam = pytest.importorskip("gtsam")
     path = data_file("pose_graph_2d/M3500.g2o")
     graph, values = slam.read_graph(path)
@@ -125,11 +143,24 @@ def test_m3500_poses_match_gtsam_levenberg_marquardt(data_file):
         f = g.at(k)
         same.add(gtsam.CustomFactor(f.noiseModel(), gtsam.KeyVector(list(f.keys())), g2o_error(f.measured())))
     # Our optimizer holds pose 0 (the gauge) where the file has it; GTSAM needs a prior.
-    same.add(gtsam.PriorFactorPose2(0, initial.atPose2(0), gtsam.noiseModel.Diagonal.Sigmas(np.full(3, 1e-8))))
-    params = gtsam.LevenbergMarquardtParams()
-    params.setRelativeErrorTol(1e-14)
-    params.setAbsoluteErrorTol(1e-14)
-    theirs = gtsam.LevenbergMarquardtOptimizer(same, initial, params).optimize()
+    prior = gtsam.PriorFactorPose2(0, initial.atPose2(0), gtsam.noiseModel.Diagonal.Sigmas(np.full(3, 1e-8)))
+    same.add(prior)
+    g.add(prior)
+    # From the file's start, GTSAM's LM on its own factors (C++, no Python call per
+    # factor) converges to its objective's minimizer, about 1e-5 m from g2o's. From there,
+    # Gauss-Newton steps on the g2o error, each GTSAM's linearization, sparse solve and
+    # retraction, until the error stops falling. (GTSAM's optimizer classes take 15-20 s per
+    # iteration here with Python factors, against 1 s for the same linearize-and-solve.)
+    theirs = gtsam.LevenbergMarquardtOptimizer(g, initial, gtsam.LevenbergMarquardtParams()).optimize()
+    error = same.error(theirs)
+    for _ in range(10):
+        trial = theirs.retract(same.linearize(theirs).optimize())
+        new = same.error(trial)
+        if new > error:
+            break
+        theirs, decrease, error = trial, error - new, new
+        if decrease <= 1e-14 * error:
+            break
     worst = 0.0
     for i, p in zip(ids, poses):
         q = theirs.atPose2(i)

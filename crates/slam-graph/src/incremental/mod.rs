@@ -2,11 +2,13 @@
 //!
 //! The estimate is kept as a Bayes tree, the factored square-root information of the whole
 //! graph organised by its elimination (Kaess, Johannsson, Roberts, Ila, Leonard & Dellaert,
-//! *iSAM2: Incremental smoothing and mapping using the Bayes tree*, IJRR 31(2), 2012). Each
-//! variable has one clique: its Gaussian conditional given its separator
-//! `R delta_v + S delta_sep = d` (the variables eliminated after it that its elimination
-//! connected it to) and the marginal factor it passed up to its parent, the separator
-//! variable eliminated first. Every update
+//! *iSAM2: Incremental smoothing and mapping using the Bayes tree*, IJRR 31(2), 2012). A clique
+//! holds one or more frontal variables (a fundamental supernode of the elimination: a chain
+//! of variables each of whose separators is the next variable plus the next one's
+//! separator), their Gaussian conditional given the separator
+//! `R delta_f + S delta_sep = d` (the variables eliminated after them that their
+//! elimination connected them to), and the marginal factor it passed up to its parent, the
+//! clique of the separator variable eliminated first. Every update
 //!
 //! 1. adds the new variables and factors, and relinearizes, every `relinearize_skip` updates,
 //!    the variables whose step exceeds `relinearize_threshold` (fluid relinearization,
@@ -25,9 +27,9 @@
 //!
 //! The factors are kept in information (Hessian) form ([`hessian`]); every variable and
 //! factor of the core works, robust kernels included (their IRLS weights are those of the
-//! linearization point). Clique conditionals have one frontal variable (GTSAM merges chains
-//! into supernodes; here the Bayes tree is the elimination tree), so the tree holds no
-//! symbolic structure beyond each clique's separator. The gauge comes from the factors:
+//! linearization point). The supernodes are found by a symbolic pass over the re-eliminated top
+//! (`tree`), and the tree holds no symbolic structure beyond each clique's frontals and
+//! separator. The gauge comes from the factors:
 //! the first update needs a prior (or the elimination names the variable it cannot
 //! determine).
 //!

@@ -60,7 +60,9 @@ class OptimizeResult:
     outliers: List[int]
 
 class Marginals:
-    """Marginal covariances at the values they were computed for."""
+    """Marginal covariances at the values they were computed for: the information is
+    factored once, and each call solves only the asked variable's columns. A fixed
+    variable (the anchored first pose of a graph without a prior) raises SlamError."""
 
     def pose2(self, id: int) -> _F64: ...
     def pose3(self, id: int) -> _F64: ...
