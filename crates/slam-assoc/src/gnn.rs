@@ -45,14 +45,21 @@ impl Associator for Gnn {
             }
         }
         let assignment = min_cost_assignment(&cost, n, cols);
+        let paired = |i: usize, j: usize| j < m && self.gate.accepts(d.get(i, j));
+        let mut taken = vec![false; m];
+        for (i, &j) in assignment.iter().enumerate() {
+            if paired(i, j) {
+                taken[j] = true;
+            }
+        }
         Ok(assignment
             .iter()
             .enumerate()
             .map(|(i, &j)| {
-                if j < m && self.gate.accepts(d.get(i, j)) {
+                if paired(i, j) {
                     Association::Landmark(problem.candidates[j].landmark)
                 } else {
-                    self.gate.unpaired(&d, i)
+                    self.gate.unpaired_excluding(&d, i, &taken)
                 }
             })
             .collect())

@@ -174,7 +174,11 @@ impl Associator for Jcbb {
             found: false,
         };
         search.explore(self, 0, 0.0)?;
-        let mut out: Vec<Association> = (0..n).map(|i| self.gate.unpaired(&d, i)).collect();
+        let mut taken = vec![false; problem.candidates.len()];
+        for p in &search.best {
+            taken[p.candidate] = true;
+        }
+        let mut out: Vec<Association> = (0..n).map(|i| self.gate.unpaired_excluding(&d, i, &taken)).collect();
         for p in &search.best {
             out[p.observation] = Association::Landmark(problem.candidates[p.candidate].landmark);
         }

@@ -185,6 +185,17 @@ impl PairwiseDistances {
         let row = &self.squared[i * self.candidates..(i + 1) * self.candidates];
         row.iter().copied().enumerate().min_by(|a, b| a.1.total_cmp(&b.1))
     }
+
+    /// The nearest candidate of observation `i` among those not `taken` (one flag per
+    /// candidate), and its squared distance.
+    pub fn nearest_free(&self, i: usize, taken: &[bool]) -> Option<(usize, f64)> {
+        let row = &self.squared[i * self.candidates..(i + 1) * self.candidates];
+        row.iter()
+            .copied()
+            .enumerate()
+            .filter(|&(j, _)| !taken.get(j).copied().unwrap_or(false))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+    }
 }
 
 impl AssociationProblem<'_> {

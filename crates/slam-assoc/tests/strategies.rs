@@ -182,12 +182,12 @@ fn gnn_never_gives_one_landmark_to_two_observations() {
             Association::Landmark(LandmarkKey(11))
         ]
     );
-    // With only one landmark, the farther observation is left unpaired and, being within
-    // the new-landmark gate, rejected as ambiguous.
+    // With only one landmark, the farther observation is left unpaired; the landmark it
+    // is near is the other observation's, so it starts a landmark.
     let p1 = problem(&observations, &candidates[..1], &model, None);
     assert_eq!(
         run(&mut Gnn::default(), &p1),
-        vec![Association::Landmark(LandmarkKey(10)), Association::Rejected]
+        vec![Association::Landmark(LandmarkKey(10)), Association::New]
     );
 }
 
@@ -204,7 +204,17 @@ fn far_observations_start_landmarks_and_middling_ones_are_rejected() {
         Association::Landmark(LandmarkKey(0)),
     ];
     assert_eq!(run(&mut Mahalanobis::new(Gate::default()), &p), expected);
-    assert_eq!(run(&mut Jcbb::default(), &p), expected);
+    // JCBB gives landmark 0 to the third observation, which leaves the first nothing to
+    // be ambiguous with.
+    let exclusive = vec![
+        Association::New,
+        Association::New,
+        Association::Landmark(LandmarkKey(0)),
+    ];
+    assert_eq!(run(&mut Jcbb::default(), &p), exclusive);
+    // Alone in its scan, the first observation is in landmark 0's gray zone: rejected.
+    let p = problem(&observations[..1], &candidates, &model, None);
+    assert_eq!(run(&mut Jcbb::default(), &p), vec![Association::Rejected]);
 }
 
 #[test]
@@ -294,4 +304,34 @@ fn sampled_likelihood_is_seeded_and_proportional() {
         let f = *c as f64 / n as f64;
         assert!((f - q).abs() < 5.0 * sd, "frequency {f} vs probability {q}");
     }
+}
+
+/// Two observations in one scan, both within landmark 1's gate: the nearer takes it. A
+/// landmark gives at most one observation per scan, so for GNN and JCBB the other is not
+/// landmark 1 and starts a new landmark (nothing else is near it), where the two-gate rule
+/// alone would reject it as ambiguous with landmark 1. A free landmark in its gray zone
+/// (between the gates) still makes it ambiguous. Mahalanobis decides each observation on
+/// its own and pairs both with landmark 1.
+#[test]
+fn a_landmark_taken_in_the_scan_does_not_make_another_observation_ambiguous() {
+    let model = WorldOffset::new(0.1, 0.1).unwrap();
+    let s = Matrix2::identity() * 0.01;
+    // d^2 to landmark 1: 0 and 0.25^2 / 0.01 = 6.25, both inside the 9.21 gate.
+    let observations = [obs(0.0, 0.0), obs(0.25, 0.0)];
+    let alone = [cand(1, 0.0, 0.0, s)];
+    let p = problem(&observations, &alone, &model, None);
+    let taken_then_new = vec![Association::Landmark(LandmarkKey(1)), Association::New];
+    assert_eq!(run(&mut Gnn::default(), &p), taken_then_new);
+    assert_eq!(run(&mut Jcbb::default(), &p), taken_then_new);
+    assert_eq!(
+        run(&mut Mahalanobis::default(), &p),
+        vec![Association::Landmark(LandmarkKey(1)); 2]
+    );
+    // Landmark 2 at d^2 = 0.4^2 / 0.01 = 16 from the second observation: between the
+    // association gate (9.21) and the new-landmark gate (27.6), so it is rejected.
+    let with_gray = [cand(1, 0.0, 0.0, s), cand(2, 0.25, 0.4, s)];
+    let p = problem(&observations, &with_gray, &model, None);
+    let taken_then_rejected = vec![Association::Landmark(LandmarkKey(1)), Association::Rejected];
+    assert_eq!(run(&mut Gnn::default(), &p), taken_then_rejected);
+    assert_eq!(run(&mut Jcbb::default(), &p), taken_then_rejected);
 }
