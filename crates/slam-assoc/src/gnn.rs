@@ -10,7 +10,8 @@ use crate::problem::{Association, AssociationProblem, Associator};
 /// squared Mahalanobis distance, so two observations never take one landmark. Each
 /// observation may also stay unassigned at cost equal to the association gate, solved
 /// exactly by [`min_cost_assignment`] on the observations x (candidates + one "none"
-/// column per observation) cost matrix.
+/// column per observation) cost matrix. An unassigned observation is decided by
+/// [`Gate::unpaired_excluding`], blind to the landmarks the assignment gave to others.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Gnn {
     gate: Gate,

@@ -13,7 +13,8 @@ use crate::problem::{Association, AssociationProblem, Associator, MEASUREMENT_DI
 /// reach as many pairings as the best hypothesis so far. The result has the most
 /// pairings, ties broken by the smallest `D^2_H`. `S_H` comes from the back end's
 /// [`crate::JointInnovation`] (EKF: the correlations through the pose), or block-diagonal
-/// when absent. Unpaired observations are decided by [`Gate::unpaired`].
+/// when absent. Unpaired observations are decided by [`Gate::unpaired_excluding`]: the
+/// landmarks the hypothesis gave to other observations do not make them ambiguous.
 ///
 /// The search is exponential in the worst case: where every observation is individually
 /// compatible with tens of landmarks (a gate as wide as the odometry drift of a long loop),
