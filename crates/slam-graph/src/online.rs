@@ -4,7 +4,7 @@
 //! motion model's state-space noise `R = V M V^T` rotated into the frame of `x_k`
 //! (`Sigma = B R B^T`, `B = diag(R(theta_k)^T, 1)`, the Jacobian of `between` with respect
 //! to its second argument). Poses are variables only at steps that observe something
-//! ([`keyframes`]): the increments in between are composed into one SE(2) between factor.
+//! (`keyframes`): the increments in between are composed into one SE(2) between factor.
 //! Every observation becomes a landmark factor through the
 //! measurement model; new landmarks are initialized from the inverse model. Association
 //! goes through [`slam_assoc::Associator`], with each landmark's predicted measurement and an

@@ -16,7 +16,7 @@ pub struct LandmarkSlot {
     /// The id of the observation that created it, or of the known map.
     pub id: Option<LandmarkId>,
     /// The landmark's position when it was initialized: the linearization point of its
-    /// measurement Jacobians under [`Linearization::FirstEstimates`].
+    /// measurement Jacobians under [`crate::Linearization::FirstEstimates`].
     pub first_estimate: Point2,
 }
 

@@ -25,7 +25,7 @@
 //!    re-eliminated or its separator moved by more than `wildfire_threshold` (partial state
 //!    updates, Algorithm 7).
 //!
-//! The factors are kept in information (Hessian) form ([`hessian`]); every variable and
+//! The factors are kept in information (Hessian) form (`hessian`); every variable and
 //! factor of the core works, robust kernels included (their IRLS weights are those of the
 //! linearization point). The supernodes are found by a symbolic pass over the re-eliminated top
 //! (`tree`), and the tree holds no symbolic structure beyond each clique's frontals and
@@ -523,7 +523,7 @@ impl IncrementalSmoother {
     }
 
     /// The marginal covariance of one variable (in its tangent space at the estimate), from
-    /// the Bayes tree ([`covariance`]).
+    /// the Bayes tree (`covariance`).
     pub fn marginal_covariance(&self, key: Key) -> Result<DMatrix<f64>> {
         let &v = self.index.get(&key).ok_or(GraphError::MissingValue { key })?;
         covariance::marginal(self, v)

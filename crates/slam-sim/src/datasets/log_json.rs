@@ -43,7 +43,7 @@ fn first_version() -> u32 {
     1
 }
 
-/// Write `log` to `path` in the interchange format (atomically, see [`write_text`]).
+/// Write `log` to `path` in the interchange format (atomically, see `write_text`).
 pub fn write_log_json(path: &Path, log: &Log) -> Result<()> {
     write_text(path, &log_to_json(log, path)?)
 }
