@@ -58,7 +58,7 @@ impl Gate {
 
     /// The decision for observation `i` when no landmark was assigned to it.
     pub fn unpaired(&self, distances: &PairwiseDistances, i: usize) -> Association {
-        self.decide_unpaired(distances.nearest(i))
+        self.unpaired_excluding(distances, i, &[])
     }
 
     /// [`Gate::unpaired`] under mutual exclusion: a landmark gives at most one observation
@@ -66,11 +66,7 @@ impl Gate {
     /// one's and do not make it ambiguous (the exclusivity of GNN's and JCBB's
     /// interpretations, Neira & Tardos 2001, section II).
     pub fn unpaired_excluding(&self, distances: &PairwiseDistances, i: usize, taken: &[bool]) -> Association {
-        self.decide_unpaired(distances.nearest_free(i, taken))
-    }
-
-    fn decide_unpaired(&self, nearest: Option<(usize, f64)>) -> Association {
-        match nearest {
+        match distances.nearest_free(i, taken) {
             Some((_, d2)) if d2 <= self.new_landmark => Association::Rejected,
             _ => Association::New,
         }

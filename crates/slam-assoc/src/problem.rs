@@ -182,12 +182,11 @@ impl PairwiseDistances {
 
     /// Smallest squared distance of observation `i` and its candidate index, if any.
     pub fn nearest(&self, i: usize) -> Option<(usize, f64)> {
-        let row = &self.squared[i * self.candidates..(i + 1) * self.candidates];
-        row.iter().copied().enumerate().min_by(|a, b| a.1.total_cmp(&b.1))
+        self.nearest_free(i, &[])
     }
 
     /// The nearest candidate of observation `i` among those not `taken` (one flag per
-    /// candidate), and its squared distance.
+    /// candidate; a candidate past the end of `taken` is free), and its squared distance.
     pub fn nearest_free(&self, i: usize, taken: &[bool]) -> Option<(usize, f64)> {
         let row = &self.squared[i * self.candidates..(i + 1) * self.candidates];
         row.iter()
