@@ -83,7 +83,9 @@ fn the_barcode_erratum_puts_every_known_id_map_on_the_survey() {
     }
     // With Barcodes.dat as published, subjects 11 and 17 alone are 6.0-6.3 m off, so the
     // RMSE over the 15 landmarks is at least sqrt(2 * 36 / 15) = 2.19 m (2.21-2.51 m measured).
-    for (n, bound) in (1..=UTIAS_ROBOTS).zip([0.3, 0.3, 0.3, 0.3, 1.2]) {
+    // Robot 5's EKF map is the loosest, 1.30 m with the turn-dependent motion noise (1.03 m
+    // without; its graph and FastSLAM maps are 0.11-0.16 m), still well apart from 2.19 m.
+    for (n, bound) in (1..=UTIAS_ROBOTS).zip([0.3, 0.3, 0.3, 0.3, 1.4]) {
         let (s, _) = run("ekf", &format!("utias:robot{n}"));
         let rmse = s["landmark_rmse"].as_f64().unwrap();
         assert_eq!(s["matched_landmarks"], 15, "robot {n}");

@@ -44,7 +44,7 @@ pub struct Input {
     /// `dx`, `dy`, robot_frame_offset `x`, `y` (m); optionally `id` (empty: unknown).
     #[arg(long, value_name = "FILE", requires = "odometry")]
     pub observations: Option<std::path::PathBuf>,
-    /// With --odometry: the motion model and its noise, `velocity:SIGMA_V,SIGMA_OMEGA`,
+    /// With --odometry: the motion model and its noise, `velocity:SIGMA_V,SIGMA_OMEGA[,TURN_VARIANCE]`,
     /// `ackermann:WHEELBASE,ENCODER_OFFSET,SIGMA_SPEED,SIGMA_STEERING`,
     /// `odometry_increment:SIGMA_DX,SIGMA_DY,SIGMA_DTHETA`, `rot_trans_rot:A1,A2,A3,A4` or
     /// `world_translation:SIGMA_X,SIGMA_Y` (m, rad, s).

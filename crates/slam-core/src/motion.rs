@@ -228,19 +228,38 @@ impl MotionModel for RotTransRotOdometry {
 /// Velocity motion model: speed `v` and turn rate `omega` held for `dt`, driven exactly
 /// along the arc `x' = x * exp(v dt, 0, omega dt)` (*Probabilistic Robotics* eq. 5.9),
 /// which stays exact as `omega -> 0` (the series of [`Pose2::exp`]). Noise: independent
-/// Gaussian on `v` and `omega`.
+/// Gaussian on `v` and `omega`, the turn rate's growing with the turn: `var(omega) =
+/// sigma_omega^2 + turn_variance |omega| / dt`, so that the heading error of a motion has
+/// the variance `sigma_omega^2 dt^2 + turn_variance |omega dt|`, a random walk in the angle
+/// turned as well as in time (wheel slip while turning; *Probabilistic Robotics* section
+/// 5.3.1 lets the turn-rate variance grow with `omega^2`; a variance linear in the angle
+/// turned is what keeps the heading error of a turn independent of how finely it is
+/// sampled).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct VelocityMotion {
     /// Standard deviation of the speed, m/s.
     pub sigma_v: f64,
     /// Standard deviation of the turn rate, rad/s.
     pub sigma_omega: f64,
+    /// Variance of the heading per radian turned, rad (0: none).
+    #[serde(default)]
+    pub turn_variance: f64,
 }
 
 impl VelocityMotion {
-    /// A model with the given control noise standard deviations.
+    /// A model with the given control noise standard deviations (no turn noise).
     pub fn new(sigma_v: f64, sigma_omega: f64) -> Result<Self> {
-        let m = Self { sigma_v, sigma_omega };
+        Self::with_turn_variance(sigma_v, sigma_omega, 0.0)
+    }
+
+    /// A model with the given control noise standard deviations and heading variance per
+    /// radian turned.
+    pub fn with_turn_variance(sigma_v: f64, sigma_omega: f64, turn_variance: f64) -> Result<Self> {
+        let m = Self {
+            sigma_v,
+            sigma_omega,
+            turn_variance,
+        };
         m.validate()?;
         Ok(m)
     }
@@ -258,7 +277,8 @@ impl MotionModel for VelocityMotion {
     }
     fn validate(&self) -> Result<()> {
         ensure_non_negative("sigma_v", self.sigma_v)?;
-        ensure_non_negative("sigma_omega", self.sigma_omega)
+        ensure_non_negative("sigma_omega", self.sigma_omega)?;
+        ensure_non_negative("turn_variance", self.turn_variance)
     }
     fn linearize(&self, pose: &Pose2, control: &Control) -> Result<MotionLinearization> {
         let Control::Velocity { v, omega, dt } = *control else {
@@ -276,7 +296,14 @@ impl MotionModel for VelocityMotion {
     }
     fn control_covariance(&self, control: &Control) -> Result<DMatrix<f64>> {
         match control {
-            Control::Velocity { .. } => Ok(diagonal(&[self.sigma_v.powi(2), self.sigma_omega.powi(2)])),
+            &Control::Velocity { omega, dt, .. } => {
+                let turn = if dt > 0.0 {
+                    self.turn_variance * omega.abs() / dt
+                } else {
+                    0.0
+                };
+                Ok(diagonal(&[self.sigma_v.powi(2), self.sigma_omega.powi(2) + turn]))
+            }
             _ => Err(mismatch(self.name(), control)),
         }
     }

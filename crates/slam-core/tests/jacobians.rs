@@ -364,6 +364,43 @@ fn rot_trans_rot_noise_follows_probabilistic_robotics() {
 }
 
 #[test]
+fn turn_noise_of_a_velocity_model_is_linear_in_the_angle_turned_however_it_is_sampled() {
+    // Heading variance of a motion: the (theta, theta) entry of R = V M V^T.
+    let heading_variance = |m: &VelocityMotion, c: &Control| {
+        let lin = m.linearize(&Pose2::new(0.3, -0.2, 0.4), c).unwrap();
+        let cov = m.control_covariance(c).unwrap();
+        (&lin.jac_control * cov * lin.jac_control.transpose())[(2, 2)]
+    };
+    let (sigma_omega, kappa) = (0.085, 0.019);
+    let m = VelocityMotion::with_turn_variance(0.05, sigma_omega, kappa).unwrap();
+    let one = Control::Velocity {
+        v: 0.086,
+        omega: -0.4,
+        dt: 0.02,
+    };
+    let expected = sigma_omega.powi(2) * 0.02f64.powi(2) + kappa * 0.4 * 0.02;
+    assert!((heading_variance(&m, &one) - expected).abs() < 1e-15);
+    // A 0.8 rad turn in 1, 10 or 100 steps: the turn's share of the variance is kappa * 0.8.
+    let turn_only = VelocityMotion::with_turn_variance(0.05, 0.0, kappa).unwrap();
+    for steps in [1, 10, 100] {
+        let dt = 2.0 / steps as f64;
+        let c = Control::Velocity {
+            v: 0.05,
+            omega: 0.4,
+            dt,
+        };
+        let total = steps as f64 * heading_variance(&turn_only, &c);
+        assert!((total - kappa * 0.8).abs() < 1e-14, "{steps} steps: {total}");
+    }
+    // Without turn noise the model is the plain one; a negative density is refused.
+    assert_eq!(
+        VelocityMotion::with_turn_variance(0.05, 0.2, 0.0).unwrap(),
+        VelocityMotion::new(0.05, 0.2).unwrap()
+    );
+    assert!(VelocityMotion::with_turn_variance(0.05, 0.2, -1e-3).is_err());
+}
+
+#[test]
 fn bearing_innovation_wraps_across_pi() {
     let m = RangeBearing::new(0.1, 0.01).unwrap();
     let nu = m.innovation(&Vector2::new(5.0, PI - 0.01), &Vector2::new(5.0, -PI + 0.01));

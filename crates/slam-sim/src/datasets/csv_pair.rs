@@ -49,7 +49,7 @@ use crate::export::write_text;
 /// A motion or measurement model with its parameters, as `NAME:P1,P2,...` on the command
 /// line (the names of the log's JSON format):
 ///
-/// - `velocity:SIGMA_V,SIGMA_OMEGA`
+/// - `velocity:SIGMA_V,SIGMA_OMEGA[,TURN_VARIANCE]` (the last in rad^2 of heading per radian turned)
 /// - `ackermann:WHEELBASE,ENCODER_OFFSET,SIGMA_SPEED,SIGMA_STEERING`
 /// - `odometry_increment:SIGMA_DX,SIGMA_DY,SIGMA_DTHETA` (a diagonal covariance)
 /// - `rot_trans_rot:ALPHA1,ALPHA2,ALPHA3,ALPHA4`
@@ -79,7 +79,10 @@ impl FromStr for ModelSpec {
             |expected: &str| SimError::invalid(format!("model `{spec}`"), format!("expected {name}:{expected}"));
         Ok(match (name, p.as_slice()) {
             ("velocity", &[v, w]) => ModelSpec::Motion(MotionModelKind::Velocity(VelocityMotion::new(v, w)?)),
-            ("velocity", _) => return Err(wrong("SIGMA_V,SIGMA_OMEGA")),
+            ("velocity", &[v, w, k]) => {
+                ModelSpec::Motion(MotionModelKind::Velocity(VelocityMotion::with_turn_variance(v, w, k)?))
+            }
+            ("velocity", _) => return Err(wrong("SIGMA_V,SIGMA_OMEGA[,TURN_VARIANCE]")),
             ("ackermann", &[l, h, s, g]) => {
                 ModelSpec::Motion(MotionModelKind::Ackermann(AckermannMotion::new(l, h, s, g)?))
             }
@@ -129,7 +132,12 @@ impl std::fmt::Display for ModelSpec {
     /// diagonal.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let (name, p): (&str, Vec<f64>) = match self {
-            ModelSpec::Motion(MotionModelKind::Velocity(m)) => ("velocity", vec![m.sigma_v, m.sigma_omega]),
+            ModelSpec::Motion(MotionModelKind::Velocity(m)) if m.turn_variance == 0.0 => {
+                ("velocity", vec![m.sigma_v, m.sigma_omega])
+            }
+            ModelSpec::Motion(MotionModelKind::Velocity(m)) => {
+                ("velocity", vec![m.sigma_v, m.sigma_omega, m.turn_variance])
+            }
             ModelSpec::Motion(MotionModelKind::Ackermann(m)) => (
                 "ackermann",
                 vec![m.wheelbase, m.encoder_offset, m.sigma_speed, m.sigma_steering],

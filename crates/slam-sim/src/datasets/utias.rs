@@ -48,9 +48,17 @@ pub const MRCLAM_BARCODE_ERRATUM: [(usize, usize); 2] = [(11, 18), (17, 61)];
 
 /// Sampling period of the resampled files, seconds.
 pub const UTIAS_DT: f64 = 0.02;
-/// Odometry noise assumed for the MRCLAM robots (sigma of v in m/s and of omega in rad/s;
-/// not published with the data).
-pub const UTIAS_MOTION_SIGMA: (f64, f64) = (0.05, 0.2);
+/// Odometry noise of the MRCLAM robots (sigma of v in m/s and of omega in rad/s; not
+/// published with the data). The turn-rate sigma and [`UTIAS_TURN_VARIANCE`] were fitted on
+/// robot 2 of MRCLAM 1 alone, from its commanded velocities against its ground truth: over
+/// 2 s windows the RMS heading error is 0.017 rad where the robot does not turn and grows
+/// with the angle turned, 0.050 / 0.098 / 0.108 rad at a mean 0.12 / 0.44 / 0.72 rad
+/// (variance 2.9e-4 rad^2 plus 0.019 rad^2 per radian; robots 1 and 3-5 show the same
+/// shape). The speed sigma is the assumption it was before the fit.
+pub const UTIAS_MOTION_SIGMA: (f64, f64) = (0.05, 0.085);
+/// Heading variance per radian turned of the MRCLAM robots, rad ([`VelocityMotion`]'s
+/// `turn_variance`; fitted with [`UTIAS_MOTION_SIGMA`]).
+pub const UTIAS_TURN_VARIANCE: f64 = 0.019;
 /// Range (m) and bearing (rad) noise assumed for the MRCLAM cameras.
 pub const UTIAS_SENSOR_SIGMA: (f64, f64) = (0.15, 0.05);
 /// The largest share of a measurement file's measurements that may have barcodes missing
@@ -308,7 +316,11 @@ pub fn utias_from_readers<R: BufRead>(dir: &Path, robot: &str, files: UtiasReade
             extra,
             warnings,
         },
-        motion: MotionModelKind::Velocity(VelocityMotion::new(UTIAS_MOTION_SIGMA.0, UTIAS_MOTION_SIGMA.1)?),
+        motion: MotionModelKind::Velocity(VelocityMotion::with_turn_variance(
+            UTIAS_MOTION_SIGMA.0,
+            UTIAS_MOTION_SIGMA.1,
+            UTIAS_TURN_VARIANCE,
+        )?),
         measurement: MeasurementModelKind::RangeBearing(RangeBearing::new(UTIAS_SENSOR_SIGMA.0, UTIAS_SENSOR_SIGMA.1)?),
         start_time: 0.0,
         initial_pose: Pose2::new(first.position.x, first.position.y, first.heading.unwrap_or(0.0)),
