@@ -30,8 +30,11 @@
 //! Chord steps are opt-in ([`OptimizerParams::reuse_factor`]): the gain ratio tests the
 //! cost, not the state, and on M3500 two chord steps of 5.9e-3 and 6.8e-3 (Newton's were
 //! 6.9e-3 and 4.8e-5) ended the run at the same chi2 (to 1e-9) with poses 1.8e-6 from the
-//! converged ones. A test of the step itself (the residual of the current Newton system,
-//! as inexact Newton methods use) would make them safe to use by default.
+//! converged ones. Tested against the current Newton system instead, they fail: at GTSAM's
+//! rule the kept chord step of sphere2500 has norm 0.111 where Newton's has 0.0286, and
+//! refining it toward Newton's with the old factor takes six preconditioned conjugate
+//! gradient iterations (iterative refinement diverges), more than the factorization it saves
+//! (README, "Chord steps").
 
 use std::time::Instant;
 
