@@ -109,7 +109,7 @@ fn run(args: &Args, log: &Log) -> Result<Outcome, String> {
         solve_every: args.solve_every,
         incremental: args.incremental,
     };
-    let unknown = options.strategy()? != slam::assoc::Strategy::Known;
+    let unknown = !options.strategy()?.uses_ids();
     let (input, withheld) = if unknown {
         let (input, ids) = withhold_ids(log);
         (std::borrow::Cow::Owned(input), Some(ids))

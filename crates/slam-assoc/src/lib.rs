@@ -7,7 +7,8 @@
 //! [`JointInnovation`]). EKF SLAM, FastSLAM (per particle) and a graph front end all call
 //! it, so a strategy is swapped with one line:
 //!
-//! - [`KnownIds`]: the observation's id;
+//! - [`KnownIds`]: the observation's id; [`GatedKnownIds`] rejects an id its landmark's
+//!   chi-square gate refuses (a misread);
 //! - [`NearestNeighbor`]: Euclidean distance in measurement space, gated;
 //! - [`Mahalanobis`]: individual compatibility against a chi-square [`Gate`];
 //! - [`Gnn`]: one-to-one minimum total Mahalanobis distance ([`min_cost_assignment`]);
@@ -43,7 +44,7 @@ pub use error::{AssocError, Result};
 pub use gate::Gate;
 pub use gnn::Gnn;
 pub use jcbb::Jcbb;
-pub use known::KnownIds;
+pub use known::{GatedKnownIds, KNOWN_ID_OUTLIER_PROBABILITY, KnownIds};
 pub use likelihood::{LikelihoodSelection, MaximumLikelihood};
 pub use mahalanobis::Mahalanobis;
 pub use named::{STRATEGIES, Strategy, by_name};

@@ -2,10 +2,20 @@
 
 use crate::error::{AssocError, Result};
 use crate::gate::Gate;
-use crate::{Associator, Gnn, Jcbb, KnownIds, Mahalanobis, MaximumLikelihood, NearestNeighbor};
+use crate::known::KNOWN_ID_OUTLIER_PROBABILITY;
+use crate::{Associator, GatedKnownIds, Gnn, Jcbb, KnownIds, Mahalanobis, MaximumLikelihood, NearestNeighbor};
 
 /// The names [`by_name`] accepts.
-pub const STRATEGIES: &[&str] = &["known", "nn", "mahalanobis", "gnn", "jcbb", "ml", "ml-sampled"];
+pub const STRATEGIES: &[&str] = &[
+    "known",
+    "known-gated",
+    "nn",
+    "mahalanobis",
+    "gnn",
+    "jcbb",
+    "ml",
+    "ml-sampled",
+];
 
 /// Euclidean gate of `nn` built by name, in measurement units (metres and radians for
 /// range-bearing). Chosen on simulation: on the `loop` scenario with noise-free
@@ -33,6 +43,8 @@ pub const DEFAULT_P0: f64 = 1e-3;
 pub enum Strategy {
     /// [`KnownIds`].
     Known,
+    /// [`GatedKnownIds`] at [`KNOWN_ID_OUTLIER_PROBABILITY`].
+    KnownGated,
     /// [`NearestNeighbor`] with [`DEFAULT_NN_GATE`].
     Nearest,
     /// [`Mahalanobis`] with [`Gate::default`].
@@ -52,6 +64,7 @@ impl Strategy {
     pub fn parse(name: &str) -> Result<Self> {
         Ok(match name {
             "known" => Self::Known,
+            "known-gated" => Self::KnownGated,
             "nn" => Self::Nearest,
             "mahalanobis" => Self::Mahalanobis,
             "gnn" => Self::Gnn,
@@ -71,6 +84,7 @@ impl Strategy {
     pub fn build(self, seed: u64) -> Box<dyn Associator> {
         match self {
             Self::Known => Box::new(KnownIds),
+            Self::KnownGated => Box::new(GatedKnownIds::at_probability_2d(KNOWN_ID_OUTLIER_PROBABILITY)),
             Self::Nearest => Box::new(NearestNeighbor::with_valid_gate(DEFAULT_NN_GATE)),
             Self::Mahalanobis => Box::new(Mahalanobis::new(Gate::default())),
             Self::Gnn => Box::new(Gnn::new(Gate::default())),
@@ -82,10 +96,17 @@ impl Strategy {
 }
 
 impl Strategy {
+    /// Whether the strategy reads the observations' ids (`known`, `known-gated`); every
+    /// other strategy must be given a log whose ids are withheld.
+    pub fn uses_ids(self) -> bool {
+        matches!(self, Self::Known | Self::KnownGated)
+    }
+
     /// Its command-line name, one of [`STRATEGIES`].
     pub fn name(self) -> &'static str {
         match self {
             Self::Known => "known",
+            Self::KnownGated => "known-gated",
             Self::Nearest => "nn",
             Self::Mahalanobis => "mahalanobis",
             Self::Gnn => "gnn",

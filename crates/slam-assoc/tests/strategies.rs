@@ -6,8 +6,9 @@ use std::f64::consts::PI;
 
 use nalgebra::{DMatrix, Matrix2, Vector2};
 use slam_assoc::{
-    Association, AssociationProblem, Associator, Candidate, Gate, Gnn, Jcbb, JointInnovation, KnownIds, Mahalanobis,
-    MaximumLikelihood, NearestNeighbor, Pairing,
+    Association, AssociationProblem, Associator, Candidate, Gate, GatedKnownIds, Gnn, Jcbb, JointInnovation,
+    KNOWN_ID_OUTLIER_PROBABILITY, KnownIds, Mahalanobis, MaximumLikelihood, NearestNeighbor, Pairing, Strategy,
+    chi_square_quantile,
 };
 use slam_core::{LandmarkId, LandmarkKey, MeasurementModel, Observation, RangeBearing, WorldOffset};
 
@@ -240,6 +241,55 @@ fn known_ids_map_to_candidates_or_new_landmarks() {
     let anonymous = [obs(0.0, 0.0)];
     let err = KnownIds
         .associate(&problem(&anonymous, std::slice::from_ref(&c), &model, None))
+        .unwrap_err();
+    assert!(err.to_string().contains("observation 0"), "{err}");
+}
+
+/// A misread id: the observation carries landmark 3's id but lies 6 sigmas from it (squared
+/// distance 36 against the 99.99% gate, 18.42); one 2 sigmas away (4) is kept.
+#[test]
+fn gated_known_ids_reject_a_misread_and_keep_the_rest() {
+    let model = WorldOffset::new(0.1, 0.1).unwrap();
+    let mut c = cand(3, 1.0, 2.0, Matrix2::new(0.04, 0.0, 0.0, 0.25));
+    c.id = Some(LandmarkId(7));
+    let with_id = |x: f64, y: f64, id: usize| Observation {
+        z: Vector2::new(x, y),
+        id: Some(LandmarkId(id)),
+    };
+    // 2 sigmas in x; 6 sigmas in y; an id no landmark has yet.
+    let observations = [with_id(1.4, 2.0, 7), with_id(1.0, 5.0, 7), with_id(9.0, 9.0, 8)];
+    let p = problem(&observations, std::slice::from_ref(&c), &model, None);
+    let mut gated = Strategy::parse("known-gated").unwrap().build(0);
+    assert_eq!(gated.name(), "known-gated");
+    assert_eq!(
+        run(gated.as_mut(), &p),
+        vec![
+            Association::Landmark(LandmarkKey(3)),
+            Association::Rejected,
+            Association::New
+        ]
+    );
+    assert_eq!(
+        run(&mut KnownIds, &p),
+        vec![
+            Association::Landmark(LandmarkKey(3)),
+            Association::Landmark(LandmarkKey(3)),
+            Association::New
+        ]
+    );
+    // The by-name gate is the chi-square quantile; a gate between 4 and 36 splits the same way.
+    let quantile = chi_square_quantile(KNOWN_ID_OUTLIER_PROBABILITY, 2).unwrap();
+    assert!((quantile - 18.420_680_743_952_367).abs() < 1e-9, "{quantile}");
+    let explicit = GatedKnownIds::with_probability(KNOWN_ID_OUTLIER_PROBABILITY, 2).unwrap();
+    assert!((explicit.threshold() - quantile).abs() < 1e-12);
+    let mut loose = GatedKnownIds::new(40.0).unwrap();
+    assert_eq!(run(&mut loose, &p)[1], Association::Landmark(LandmarkKey(3)));
+    assert!(GatedKnownIds::new(0.0).is_err() && GatedKnownIds::new(f64::NAN).is_err());
+    // A measurement that is not finite is an error naming it, not a silent decision.
+    let bad = [with_id(f64::NAN, 2.0, 7)];
+    let err = GatedKnownIds::new(18.0)
+        .unwrap()
+        .associate(&problem(&bad, std::slice::from_ref(&c), &model, None))
         .unwrap_err();
     assert!(err.to_string().contains("observation 0"), "{err}");
 }

@@ -65,7 +65,7 @@ impl CandidateSearch {
     /// Where the candidates of `strategy` come from: by id for known ids, else
     /// [`CandidateSearch::SPATIAL`].
     pub fn for_strategy(strategy: slam_assoc::Strategy) -> Self {
-        if strategy == slam_assoc::Strategy::Known {
+        if strategy.uses_ids() {
             CandidateSearch::ById
         } else {
             CandidateSearch::SPATIAL

@@ -286,7 +286,7 @@ fn run(
     seed: u64,
 ) -> PyResult<RunResult> {
     let options = options(backend, &log.inner, assoc, particles, seed);
-    let unknown = options.strategy().map_err(error)? != slam::assoc::Strategy::Known;
+    let unknown = !options.strategy().map_err(error)?.uses_ids();
     // The log is copied only when its ids must be withheld.
     let input = if unknown {
         std::borrow::Cow::Owned(slam::sim::withhold_ids(&log.inner).0)

@@ -88,7 +88,7 @@ impl GraphSlamConfig {
     /// Incremental by default because a batch re-solve costs the whole trajectory, so its
     /// step time grows with the run (the README's Victoria Park figures compare the two).
     pub fn for_strategy(strategy: slam_assoc::Strategy) -> Self {
-        if strategy == slam_assoc::Strategy::Known {
+        if strategy.uses_ids() {
             return Self::default();
         }
         Self::incremental_for_strategy(strategy)
@@ -100,7 +100,7 @@ impl GraphSlamConfig {
     /// [`GraphSlamConfig::unknown_association_kernel`] on landmark factors; with known ids, the
     /// defaults.
     pub fn batch_for_strategy(strategy: slam_assoc::Strategy) -> Self {
-        if strategy == slam_assoc::Strategy::Known {
+        if strategy.uses_ids() {
             return Self::default();
         }
         Self {
@@ -117,7 +117,7 @@ impl GraphSlamConfig {
     /// with an unknown association, gates and robust kernel as
     /// [`GraphSlamConfig::batch_for_strategy`].
     pub fn incremental_for_strategy(strategy: slam_assoc::Strategy) -> Self {
-        let known = strategy == slam_assoc::Strategy::Known;
+        let known = strategy.uses_ids();
         Self {
             gating: if known {
                 Gating::SinceLastSolve
