@@ -17,6 +17,19 @@ pub(crate) fn ensure_probability(name: &'static str, p: f64) -> Result<()> {
     }
 }
 
+/// Check that a gate, threshold or likelihood is finite and positive; it is returned.
+pub(crate) fn ensure_positive(name: &'static str, value: f64) -> Result<f64> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(AssocError::InvalidParameter {
+            name,
+            value,
+            reason: "must be finite and > 0",
+        })
+    }
+}
+
 /// The `p` quantile of the chi-square distribution with `dof` degrees of freedom: the
 /// value a squared Mahalanobis distance of a `dof`-dimensional Gaussian stays below with
 /// probability `p` (Bar-Shalom, Li & Kirubarajan, *Estimation with Applications to

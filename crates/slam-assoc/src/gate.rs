@@ -1,6 +1,6 @@
 //! The chi-square gate shared by the Mahalanobis, GNN and JCBB strategies.
 
-use crate::chi2::{chi_square_quantile, ensure_probability};
+use crate::chi2::{chi_square_quantile, ensure_positive, ensure_probability};
 use crate::error::{AssocError, Result};
 use crate::problem::{Association, MEASUREMENT_DIM, PairwiseDistances};
 
@@ -31,13 +31,7 @@ impl Gate {
 
     /// Gates from squared-distance thresholds; `0 < association <= new_landmark`.
     pub fn from_thresholds(association: f64, new_landmark: f64) -> Result<Self> {
-        if !(association.is_finite() && association > 0.0) {
-            return Err(AssocError::InvalidParameter {
-                name: "association gate",
-                value: association,
-                reason: "must be finite and > 0",
-            });
-        }
+        ensure_positive("association gate", association)?;
         if !(new_landmark.is_finite() && new_landmark >= association) {
             return Err(AssocError::InvalidParameter {
                 name: "new-landmark gate",

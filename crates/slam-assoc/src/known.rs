@@ -1,5 +1,6 @@
 //! Association by the ids the observations carry (simulation, or datasets with ids).
 
+use crate::chi2::ensure_positive;
 use crate::error::{AssocError, Result};
 use crate::problem::{Association, AssociationProblem, Associator, cholesky2};
 
@@ -51,15 +52,9 @@ pub struct GatedKnownIds {
 impl GatedKnownIds {
     /// Reject pairings whose squared distance exceeds `threshold` (positive).
     pub fn new(threshold: f64) -> Result<Self> {
-        if threshold.is_finite() && threshold > 0.0 {
-            Ok(Self { threshold })
-        } else {
-            Err(AssocError::InvalidParameter {
-                name: "known-id outlier gate",
-                value: threshold,
-                reason: "must be finite and positive",
-            })
-        }
+        Ok(Self {
+            threshold: ensure_positive("known-id outlier gate", threshold)?,
+        })
     }
 
     /// The gate at chi-square probability `p` for a `dof`-dimensional measurement.

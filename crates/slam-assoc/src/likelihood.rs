@@ -3,6 +3,7 @@
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::chi2::ensure_positive;
 use crate::error::{AssocError, Result};
 use crate::problem::{Association, AssociationProblem, Associator, AssociatorState};
 
@@ -43,14 +44,10 @@ impl MaximumLikelihood {
 
     /// The maximum-likelihood strategy with new-landmark likelihood `p0 > 0`.
     pub fn new(p0: f64) -> Result<Self> {
-        if !(p0.is_finite() && p0 > 0.0) {
-            return Err(AssocError::InvalidParameter {
-                name: "new-landmark likelihood p0",
-                value: p0,
-                reason: "must be finite and > 0",
-            });
-        }
-        Ok(Self::with_valid_p0(p0, None))
+        Ok(Self::with_valid_p0(
+            ensure_positive("new-landmark likelihood p0", p0)?,
+            None,
+        ))
     }
 
     /// The sampled variant with new-landmark weight `p0`, drawing from a generator seeded

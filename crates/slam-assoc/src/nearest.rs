@@ -1,6 +1,7 @@
 //! Nearest neighbour in measurement space, by Euclidean distance.
 
-use crate::error::{AssocError, Result};
+use crate::chi2::ensure_positive;
+use crate::error::Result;
 use crate::problem::{Association, AssociationProblem, Associator};
 
 /// Each observation takes the candidate whose predicted measurement is nearest in
@@ -22,15 +23,9 @@ impl NearestNeighbor {
 
     /// A strategy with Euclidean gate `gate` (> 0, in measurement units).
     pub fn new(gate: f64) -> Result<Self> {
-        if gate.is_finite() && gate > 0.0 {
-            Ok(Self { gate })
-        } else {
-            Err(AssocError::InvalidParameter {
-                name: "nearest-neighbour gate",
-                value: gate,
-                reason: "must be finite and > 0",
-            })
-        }
+        Ok(Self {
+            gate: ensure_positive("nearest-neighbour gate", gate)?,
+        })
     }
 }
 
