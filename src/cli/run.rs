@@ -24,9 +24,10 @@ pub struct Args {
     /// ekf-graph (graph SLAM on the EKF's associations).
     #[arg(long, default_value = "odometry", value_parser = clap::builder::PossibleValuesParser::new(backends::BACKENDS))]
     pub backend: String,
-    /// Data association: known, nn, mahalanobis, gnn, jcbb, ml, ml-sampled. Default: known
-    /// ids when every observation of the log has one; otherwise ml for fastslam1/fastslam2
-    /// and jcbb for the other back ends.
+    /// Data association: known, known-gated (ids, with misreads beyond a 99.99% chi-square
+    /// gate rejected), nn, mahalanobis, gnn, jcbb, ml, ml-sampled. Default: known ids when
+    /// every observation of the log has one; otherwise ml for fastslam1/fastslam2 and jcbb
+    /// for the other back ends.
     #[arg(long, value_name = "STRATEGY", value_parser = clap::builder::PossibleValuesParser::new(slam::assoc::STRATEGIES))]
     pub assoc: Option<String>,
     /// Particles of the FastSLAM back ends.
