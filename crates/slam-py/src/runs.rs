@@ -68,7 +68,9 @@ impl Log {
     /// `times` (n,) seconds, increasing; `controls` (n, 2) `[v, omega]` applied over the
     /// interval before each time (a NaN row: no control at that step); `observations` one
     /// (k, 2) `[range, bearing]` or (k, 3) `[range, bearing, id]` array per step (a negative
-    /// id: unknown); the models' noise standard deviations; the start pose at `start_time`
+    /// id: unknown); the models' noise standard deviations (`motion_noise` `(sigma_v,
+    /// sigma_omega)` or `(sigma_v, sigma_omega, turn_variance)`, the last the heading variance
+    /// per radian turned of `slam::core::VelocityMotion`); the start pose at `start_time`
     /// (default: the first time minus the first interval, or the first time) with its 3x3
     /// covariance (default zero). The log is checked as every loader's is.
     #[staticmethod]
@@ -78,12 +80,23 @@ impl Log {
         times: Vec<f64>,
         controls: PyArrayLike2<'_, f64, AllowTypeChange>,
         observations: Vec<PyArrayLike2<'_, f64, AllowTypeChange>>,
-        motion_noise: [f64; 2],
+        motion_noise: Vec<f64>,
         sensor_noise: [f64; 2],
         start: [f64; 3],
         start_time: Option<f64>,
         start_covariance: Option<PyArrayLike2<'_, f64, AllowTypeChange>>,
     ) -> PyResult<Self> {
+        let motion = match motion_noise[..] {
+            [v, w] => slam::core::VelocityMotion::new(v, w),
+            [v, w, k] => slam::core::VelocityMotion::with_turn_variance(v, w, k),
+            _ => {
+                return Err(error(format!(
+                    "motion_noise: needs (sigma_v, sigma_omega[, turn_variance]), got {} numbers",
+                    motion_noise.len()
+                )));
+            }
+        }
+        .map_err(error)?;
         let n = times.len();
         let controls = controls.as_array();
         if controls.shape() != [n, 2] {
@@ -131,9 +144,7 @@ impl Log {
                 name: "python".into(),
                 ..Default::default()
             },
-            motion: slam::core::MotionModelKind::Velocity(
-                slam::core::VelocityMotion::new(motion_noise[0], motion_noise[1]).map_err(error)?,
-            ),
+            motion: slam::core::MotionModelKind::Velocity(motion),
             measurement: slam::core::MeasurementModelKind::RangeBearing(
                 slam::core::RangeBearing::new(sensor_noise[0], sensor_noise[1]).map_err(error)?,
             ),

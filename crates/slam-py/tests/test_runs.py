@@ -135,6 +135,13 @@ def test_a_log_from_numpy_arrays_runs_as_the_simulated_one():
     assert slam.run(unknown, "ekf").landmarks.shape == (8, 3)
     with pytest.raises(slam.SlamError, match="controls"):
         slam.Log.from_arrays(times, controls[:-1], observations, (0.5, 0.1), (0.3, 0.03))
+    # A third motion number is the heading variance per radian turned; it is kept in the log.
+    turning = slam.Log.from_arrays(times, controls, observations, (0.5, 0.1, 0.02), (0.3, 0.03))
+    assert json.loads(_log_json(turning))["motion"]["turn_variance"] == 0.02
+    with pytest.raises(slam.SlamError, match="motion_noise"):
+        slam.Log.from_arrays(times, controls, observations, (0.5, 0.1, 0.02, 1.0), (0.3, 0.03))
+    with pytest.raises(slam.SlamError, match="turn_variance"):
+        slam.Log.from_arrays(times, controls, observations, (0.5, 0.1, -1.0), (0.3, 0.03))
     with pytest.raises(slam.SlamError):
         slam.Log.from_arrays([0.2, 0.1], [[1.0, 0.0], [1.0, 0.0]], [np.zeros((0, 2))] * 2, (0.5, 0.1), (0.3, 0.03))
 

@@ -93,7 +93,7 @@ class Log:
         times: Sequence[float],
         controls: _Matrix,
         observations: Sequence[_Matrix],
-        motion_noise: Tuple[float, float],
+        motion_noise: Union[Tuple[float, float], Tuple[float, float, float]],
         sensor_noise: Tuple[float, float],
         start: Tuple[float, float, float] = (0.0, 0.0, 0.0),
         start_time: Optional[float] = None,
