@@ -9,29 +9,34 @@ use crate::problem::{Association, AssociationProblem, Associator, cholesky2};
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct KnownIds;
 
+/// The candidate carrying observation `i`'s id, if any (an observation without an id is an
+/// error): the one lookup of [`KnownIds`] and [`GatedKnownIds`].
+fn candidate_of_id(problem: &AssociationProblem<'_>, i: usize) -> Result<Option<usize>> {
+    let id = problem.observations[i]
+        .id
+        .ok_or(AssocError::MissingId { observation: i })?;
+    Ok(problem.candidates.iter().position(|c| c.id == Some(id)))
+}
+
 impl Associator for KnownIds {
     fn name(&self) -> &'static str {
         "known"
     }
 
     fn associate(&mut self, problem: &AssociationProblem<'_>) -> Result<Vec<Association>> {
-        // One allocation of the final size (collecting `Result`s cannot reserve it).
+        // One allocation of the final size (collecting `Result`s cannot reserve it): this
+        // runs per particle and step in FastSLAM.
         let mut out = Vec::with_capacity(problem.observations.len());
-        for (i, o) in problem.observations.iter().enumerate() {
-            let id = o.id.ok_or(AssocError::MissingId { observation: i })?;
-            out.push(
-                problem
-                    .candidates
-                    .iter()
-                    .find(|c| c.id == Some(id))
-                    .map_or(Association::New, |c| Association::Landmark(c.landmark)),
-            );
+        for i in 0..problem.observations.len() {
+            out.push(candidate_of_id(problem, i)?.map_or(Association::New, |j| {
+                Association::Landmark(problem.candidates[j].landmark)
+            }));
         }
         Ok(out)
     }
 }
 
-/// Probability of the chi-square gate of [`GatedKnownIds`] built by name: a consistent
+/// Probability of the chi-square gate of [`GatedKnownIds::default`]: a consistent
 /// filter loses one true observation in 10,000 to it. Chosen on principle, as the loosest
 /// of the usual validation-gate levels: on UTIAS MRCLAM (where barcodes are misread) the
 /// 99% gate rejected true sightings of robot 5 while its EKF was overconfident and lost the
@@ -62,17 +67,19 @@ impl GatedKnownIds {
         Self::new(crate::chi2::chi_square_quantile(p, dof)?)
     }
 
-    /// The gate at probability `p` (in `(0, 1)`) for a 2-dimensional measurement, whose
-    /// chi-square quantile has the closed form `-2 ln(1 - p)`.
-    pub(crate) fn at_probability_2d(p: f64) -> Self {
-        Self {
-            threshold: -2.0 * (1.0 - p).ln(),
-        }
-    }
-
     /// The squared-distance threshold.
     pub fn threshold(&self) -> f64 {
         self.threshold
+    }
+}
+
+impl Default for GatedKnownIds {
+    /// The 2-dof chi-square gate at [`KNOWN_ID_OUTLIER_PROBABILITY`], `-2 ln(1 - 0.9999)`
+    /// (range-bearing measurements; [`GatedKnownIds::with_probability`] gives any other).
+    fn default() -> Self {
+        Self {
+            threshold: 18.420_680_743_952_367,
+        }
     }
 }
 
@@ -82,15 +89,15 @@ impl Associator for GatedKnownIds {
     }
 
     fn associate(&mut self, problem: &AssociationProblem<'_>) -> Result<Vec<Association>> {
-        let mut out = KnownIds.associate(problem)?;
-        for (i, a) in out.iter_mut().enumerate() {
-            let Association::Landmark(key) = *a else { continue };
-            let Some(j) = problem.candidates.iter().position(|c| c.landmark == key) else {
+        let mut out = Vec::with_capacity(problem.observations.len());
+        for i in 0..problem.observations.len() {
+            let Some(j) = candidate_of_id(problem, i)? else {
+                out.push(Association::New);
                 continue;
             };
-            let s = &problem.candidates[j].innovation_covariance;
-            let chol = cholesky2(s).ok_or_else(|| AssocError::NotPositiveDefinite {
-                what: format!("candidate {j} (landmark {key})"),
+            let c = &problem.candidates[j];
+            let chol = cholesky2(&c.innovation_covariance).ok_or_else(|| AssocError::NotPositiveDefinite {
+                what: format!("candidate {j} (landmark {})", c.landmark),
             })?;
             let nu = problem.innovation(i, j);
             let d2 = nu.dot(&chol.solve(&nu));
@@ -99,9 +106,11 @@ impl Associator for GatedKnownIds {
                     what: format!("observation {i}"),
                 });
             }
-            if d2 > self.threshold {
-                *a = Association::Rejected;
-            }
+            out.push(if d2 > self.threshold {
+                Association::Rejected
+            } else {
+                Association::Landmark(c.landmark)
+            });
         }
         Ok(out)
     }

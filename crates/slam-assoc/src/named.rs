@@ -2,7 +2,6 @@
 
 use crate::error::{AssocError, Result};
 use crate::gate::Gate;
-use crate::known::KNOWN_ID_OUTLIER_PROBABILITY;
 use crate::{Associator, GatedKnownIds, Gnn, Jcbb, KnownIds, Mahalanobis, MaximumLikelihood, NearestNeighbor};
 
 /// The names [`by_name`] accepts.
@@ -43,7 +42,7 @@ pub const DEFAULT_P0: f64 = 1e-3;
 pub enum Strategy {
     /// [`KnownIds`].
     Known,
-    /// [`GatedKnownIds`] at [`KNOWN_ID_OUTLIER_PROBABILITY`].
+    /// [`GatedKnownIds::default`].
     KnownGated,
     /// [`NearestNeighbor`] with [`DEFAULT_NN_GATE`].
     Nearest,
@@ -84,7 +83,7 @@ impl Strategy {
     pub fn build(self, seed: u64) -> Box<dyn Associator> {
         match self {
             Self::Known => Box::new(KnownIds),
-            Self::KnownGated => Box::new(GatedKnownIds::at_probability_2d(KNOWN_ID_OUTLIER_PROBABILITY)),
+            Self::KnownGated => Box::new(GatedKnownIds::default()),
             Self::Nearest => Box::new(NearestNeighbor::with_valid_gate(DEFAULT_NN_GATE)),
             Self::Mahalanobis => Box::new(Mahalanobis::new(Gate::default())),
             Self::Gnn => Box::new(Gnn::new(Gate::default())),

@@ -282,6 +282,7 @@ fn gated_known_ids_reject_a_misread_and_keep_the_rest() {
     assert!((quantile - 18.420_680_743_952_367).abs() < 1e-9, "{quantile}");
     let explicit = GatedKnownIds::with_probability(KNOWN_ID_OUTLIER_PROBABILITY, 2).unwrap();
     assert!((explicit.threshold() - quantile).abs() < 1e-12);
+    assert!((GatedKnownIds::default().threshold() - quantile).abs() < 1e-9);
     let mut loose = GatedKnownIds::new(40.0).unwrap();
     assert_eq!(run(&mut loose, &p)[1], Association::Landmark(LandmarkKey(3)));
     assert!(GatedKnownIds::new(0.0).is_err() && GatedKnownIds::new(f64::NAN).is_err());

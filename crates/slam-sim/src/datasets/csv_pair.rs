@@ -132,11 +132,9 @@ impl std::fmt::Display for ModelSpec {
     /// diagonal.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let (name, p): (&str, Vec<f64>) = match self {
-            ModelSpec::Motion(MotionModelKind::Velocity(m)) if m.turn_variance == 0.0 => {
-                ("velocity", vec![m.sigma_v, m.sigma_omega])
-            }
             ModelSpec::Motion(MotionModelKind::Velocity(m)) => {
-                ("velocity", vec![m.sigma_v, m.sigma_omega, m.turn_variance])
+                let turn = (m.turn_variance != 0.0).then_some(m.turn_variance);
+                ("velocity", [m.sigma_v, m.sigma_omega].into_iter().chain(turn).collect())
             }
             ModelSpec::Motion(MotionModelKind::Ackermann(m)) => (
                 "ackermann",
