@@ -34,6 +34,11 @@ impl Associator for KnownIds {
         }
         Ok(out)
     }
+
+    /// Ids alone decide.
+    fn uses_predictions(&self) -> bool {
+        false
+    }
 }
 
 /// Probability of the chi-square gate of [`GatedKnownIds::default`]: a consistent

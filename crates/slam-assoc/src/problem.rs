@@ -92,6 +92,15 @@ pub trait Associator: Send {
         false
     }
 
+    /// Whether the strategy reads the candidates' predicted measurements and innovation
+    /// covariances. One that decides by the observations' ids alone ([`crate::KnownIds`])
+    /// does not: a back end may leave both at zero for it and skip linearizing the
+    /// candidates (FastSLAM 2.0 then linearizes each landmark only in its proposal and its
+    /// update, two times per observation and particle instead of three).
+    fn uses_predictions(&self) -> bool {
+        true
+    }
+
     /// The strategy's mutable state (what rebuilding it by name does not restore), for a
     /// back end's checkpoint. Stateless strategies keep the default.
     fn state(&self) -> AssociatorState {

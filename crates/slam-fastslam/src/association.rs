@@ -1,11 +1,11 @@
 //! A particle's association: its candidate landmarks, linearized at its pose, and the
 //! strategy's decision for each observation (one [`slam_assoc::Associator`] per particle).
 
-use nalgebra::Matrix3;
+use nalgebra::{Matrix2, Matrix2x3, Matrix3, Vector2};
 use slam_assoc::{Association, AssociationProblem, Associator, Candidate, LandmarkKey, OnePose, SharedPoseTerm};
 use slam_core::{Observation, Pose2, symmetrize};
 
-use crate::config::CandidateSearch;
+use crate::config::{CandidateSearch, Variant};
 use crate::error::Result;
 use crate::filter::FastSlam;
 use crate::grid::query_cells;
@@ -15,14 +15,17 @@ impl FastSlam {
     /// Fill `set` with the candidate landmarks of `observations` in `particle`'s map,
     /// linearized at `pose`: `S = H_l Sigma H_l^T + Q`, plus `H_x R H_x^T` when `pose_noise`
     /// is the proposal's `R` (2.0 associates before sampling the pose); and per candidate
-    /// the terms of the joint innovation covariance through the pose.
+    /// the terms of the joint innovation covariance through the pose. Unless `linearize`
+    /// (a strategy that [does not use them](slam_assoc::Associator::uses_predictions), in
+    /// 2.0, which linearizes again in its proposal), the predictions, covariances and
+    /// Jacobians are left at zero.
     pub(crate) fn candidates_for(
         &self,
         particle: &Particle,
         pose: &Pose2,
         observations: &[Observation],
-        pose_noise: Option<&Matrix3<f64>>,
-        joint_pose_noise: Option<Matrix3<f64>>,
+        (pose_noise, joint_pose_noise): (Option<&Matrix3<f64>>, Option<Matrix3<f64>>),
+        linearize: bool,
         set: &mut CandidateSet,
     ) {
         match self.config.candidates {
@@ -45,6 +48,22 @@ impl FastSlam {
             let Some(lm) = particle.landmarks.get(key) else {
                 continue;
             };
+            if !linearize {
+                set.candidates.push(Candidate {
+                    landmark: LandmarkKey(key),
+                    id: lm.id,
+                    predicted: Vector2::zeros(),
+                    innovation_covariance: Matrix2::zeros(),
+                });
+                set.joint.terms.push(SharedPoseTerm {
+                    jac_pose: Matrix2x3::zeros(),
+                    landmark: Matrix2::zeros(),
+                    anchor: (),
+                });
+                set.filters.push(*lm);
+                set.jac_landmarks.push(Matrix2::zeros());
+                continue;
+            }
             let Ok(lin) = self.measurement.linearize(pose, &lm.gaussian.mean) else {
                 continue;
             };
@@ -91,7 +110,17 @@ impl FastSlam {
         plan: &mut ParticlePlan,
     ) -> Result<()> {
         let set = &mut plan.candidates;
-        self.candidates_for(particle, pose, observations, pose_noise, joint_pose_noise, set);
+        // 1.0 weighs and updates with the association's linearization; 2.0 linearizes
+        // again in its proposal and needs this one only for the strategy.
+        let linearize = self.config.variant == Variant::V1 || associator.uses_predictions();
+        self.candidates_for(
+            particle,
+            pose,
+            observations,
+            (pose_noise, joint_pose_noise),
+            linearize,
+            set,
+        );
         let problem = AssociationProblem {
             observations,
             candidates: &set.candidates,

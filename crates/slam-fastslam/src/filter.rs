@@ -91,8 +91,11 @@ impl std::fmt::Debug for FastSlam {
 
 /// Particle-observation pairs (`M * (1 + observations)`) a step must have before its
 /// particles are planned on rayon's pool: below it, handing the step to the pool and back
-/// costs more than the second thread saves (README, "FastSLAM speed").
-pub const PARALLEL_MIN_WORK: usize = 2048;
+/// costs about what the second thread saves. On a 2-core machine (README, "FastSLAM
+/// speed") two threads are as fast as one at 10 particles on `loop` (work 10-70 a step)
+/// and faster from 30 particles on, so every step of a filter with 100 particles or more
+/// goes to the pool.
+pub const PARALLEL_MIN_WORK: usize = 100;
 
 /// Run `f` on every item of `items` with its index: on rayon's pool in chunks of about
 /// `len / threads` (one task per thread, no per-item scheduling) when `parallel`, else on

@@ -63,7 +63,9 @@ impl Particle {
     }
 }
 
-/// A pairing's landmark filter and its innovation, for the update and the weight.
+/// A pairing's landmark filter and its innovation, for the update and the weight (1.0;
+/// in 2.0 only the filter is read, and the rest is zero when the strategy did not need the
+/// candidates linearized, see [`slam_assoc::Associator::uses_predictions`]).
 #[derive(Clone, Copy)]
 pub(crate) struct PairedLandmark {
     /// The landmark filter before this step.

@@ -5,7 +5,7 @@
 use std::sync::Arc;
 
 use nalgebra::{Matrix3, Vector2};
-use slam_assoc::{KnownIds, MaximumLikelihood};
+use slam_assoc::{Associator, KnownIds, MaximumLikelihood};
 use slam_core::*;
 use slam_fastslam::*;
 
@@ -186,6 +186,43 @@ fn identical_results_whatever_the_thread_count() {
         run_log(&mut f, &log).unwrap()
     };
     assert_ne!(a, c, "another seed gives another run");
+}
+
+/// [`KnownIds`] that asks for its candidates linearized, as a gating strategy does.
+struct LinearizedKnownIds;
+
+impl slam_assoc::Associator for LinearizedKnownIds {
+    fn name(&self) -> &'static str {
+        "known-linearized"
+    }
+
+    fn associate(
+        &mut self,
+        problem: &slam_assoc::AssociationProblem<'_>,
+    ) -> slam_assoc::Result<Vec<slam_assoc::Association>> {
+        KnownIds.associate(problem)
+    }
+}
+
+#[test]
+fn skipping_the_association_linearization_of_known_ids_changes_nothing() {
+    // KnownIds does not read the candidates' predictions, so 2.0 skips linearizing them
+    // (`Associator::uses_predictions`); the run must be the one with them computed.
+    let (log, _) = loop_log(120, 9, true);
+    for variant in [Variant::V1, Variant::V2] {
+        let run = |factory: AssociatorFactory| {
+            let mut f = FastSlam::for_log(&log, factory, FastSlamConfig::new(variant, 30, 5)).unwrap();
+            run_log(&mut f, &log).unwrap()
+        };
+        let linearized = run(Arc::new(|_| Box::new(LinearizedKnownIds)));
+        assert_eq!(run(known()), linearized, "{variant:?}");
+        assert!(
+            linearized.landmarks.len() >= 5,
+            "{variant:?}: {} landmarks",
+            linearized.landmarks.len()
+        );
+    }
+    assert!(!KnownIds.uses_predictions() && slam_assoc::GatedKnownIds::default().uses_predictions());
 }
 
 #[test]
