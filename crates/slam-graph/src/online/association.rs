@@ -4,7 +4,7 @@
 use slam_assoc::Candidate;
 use slam_core::{LandmarkKey, MeasurementModelKind, Point2, Pose2};
 
-use super::chain::ChainPose;
+use super::chain::{ChainPose, frame_turn};
 use super::joint::{CandidateTerms, ChainCorrelation, RelativeInnovation};
 use super::{Gating, GraphSlam, invalid};
 use crate::error::Result;
@@ -48,7 +48,7 @@ impl GraphSlam {
         let mut joint = RelativeInnovation {
             correlation: ChainCorrelation {
                 chain: *chain,
-                turn: pose.theta - chain.pose.theta,
+                turn: frame_turn(pose.theta - chain.pose.theta),
             },
             noise: self.measurement.noise(),
             terms: Vec::with_capacity(self.landmarks.len()),
@@ -64,10 +64,10 @@ impl GraphSlam {
             joint.terms.push(CandidateTerms {
                 jac_pose: lin.jac_pose,
                 landmark: lin.jac_landmark * lm.covariance * lin.jac_landmark.transpose(),
-                anchor: match self.config.gating {
-                    Gating::SinceLastSolve => self.solved_at,
-                    Gating::SinceLastSighting => lm.anchor,
-                },
+                anchor: joint.correlation.anchor(match self.config.gating {
+                    Gating::SinceLastSolve => &self.solved_at,
+                    Gating::SinceLastSighting => &lm.anchor,
+                }),
             });
             candidates.push(Candidate {
                 landmark: LandmarkKey::of_index(index),

@@ -78,13 +78,20 @@ impl ChainPose {
     }
 }
 
-/// `T P T^T` with `T = diag(R(angle), 1)`: a world-frame pose covariance of the chain turned
-/// into a frame rotated by `angle` against it (the estimate's heading minus the chain's).
-pub(crate) fn rotated(p: &Matrix3<f64>, angle: f64) -> Matrix3<f64> {
+/// `T = diag(R(angle), 1)`, the turn of a pose covariance's frame by `angle` (see
+/// [`rotated`]); computed once per step, as every candidate's covariance turns by the same.
+pub(crate) fn frame_turn(angle: f64) -> Matrix3<f64> {
     let mut t = Matrix3::identity();
     t.fixed_view_mut::<2, 2>(0, 0)
         .copy_from(&slam_core::pose::rotation(angle));
-    t * p * t.transpose()
+    t
+}
+
+/// `T P T^T` with `T` = [`frame_turn`]`(angle)`: a world-frame pose covariance of the chain
+/// turned into a frame rotated by `angle` against it (the estimate's heading minus the
+/// chain's).
+pub(crate) fn rotated(p: &Matrix3<f64>, turn: &Matrix3<f64>) -> Matrix3<f64> {
+    turn * p * turn.transpose()
 }
 
 #[cfg(test)]
@@ -162,7 +169,7 @@ mod tests {
     #[test]
     fn rotation_turns_the_position_block_and_keeps_the_heading_variance() {
         let p = Matrix3::new(4.0, 0.0, 0.5, 0.0, 1.0, 0.0, 0.5, 0.0, 0.1);
-        let r = rotated(&p, std::f64::consts::FRAC_PI_2);
+        let r = rotated(&p, &frame_turn(std::f64::consts::FRAC_PI_2));
         assert!((r[(0, 0)] - 1.0).abs() < 1e-12 && (r[(1, 1)] - 4.0).abs() < 1e-12);
         assert!((r[(1, 2)] - 0.5).abs() < 1e-12 && r[(2, 2)] == 0.1);
     }

@@ -22,32 +22,52 @@ use super::chain::{ChainPose, rotated};
 pub(crate) struct ChainCorrelation {
     /// The chain at the current pose `k`.
     pub chain: ChainPose,
-    /// The estimate's heading minus the chain's at `k`: `P_{j->k}` is turned by it.
-    pub turn: f64,
+    /// [`frame_turn`](super::chain::frame_turn) by the estimate's heading minus the chain's
+    /// at `k`: `P_{j->k}` is turned by it.
+    pub turn: Matrix3<f64>,
+}
+
+/// A candidate's anchor: the index of the chain pose `j` its error is relative to, and
+/// `P_{j->k}` in the estimate's frame, computed once per step ([`ChainCorrelation::anchor`])
+/// rather than for every pair of every hypothesis the joint test builds.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ChainAnchor {
+    index: u64,
+    since: Matrix3<f64>,
+}
+
+impl ChainCorrelation {
+    /// The anchor of a candidate whose error is relative to chain pose `at`.
+    pub fn anchor(&self, at: &ChainPose) -> ChainAnchor {
+        ChainAnchor {
+            index: at.index,
+            since: rotated(&self.chain.covariance_since(at), &self.turn),
+        }
+    }
 }
 
 impl PoseCorrelation for ChainCorrelation {
-    type Anchor = ChainPose;
-    fn shared(&self, a: &ChainPose, b: &ChainPose) -> Matrix3<f64> {
-        let later = if a.index >= b.index { a } else { b };
-        rotated(&self.chain.covariance_since(later), self.turn)
+    type Anchor = ChainAnchor;
+    fn shared(&self, a: &ChainAnchor, b: &ChainAnchor) -> Matrix3<f64> {
+        if a.index >= b.index { a.since } else { b.since }
     }
 }
 
 /// What one candidate landmark contributes to the innovation covariances.
-pub(crate) type CandidateTerms = SharedPoseTerm<ChainPose>;
+pub(crate) type CandidateTerms = SharedPoseTerm<ChainAnchor>;
 
 /// The innovation covariances of one step's candidates (see the module documentation).
 pub(crate) type RelativeInnovation = SharedPoseInnovation<ChainCorrelation>;
 
 #[cfg(test)]
 mod tests {
+    use super::super::chain::frame_turn;
     use super::*;
     use nalgebra::{Matrix2, Matrix2x3};
     use slam_assoc::{JointInnovation, Pairing};
     use slam_core::Pose2;
 
-    fn terms(anchor: ChainPose, k: f64) -> CandidateTerms {
+    fn terms(anchor: ChainAnchor, k: f64) -> CandidateTerms {
         CandidateTerms {
             jac_pose: Matrix2x3::new(-0.8, -0.6, 0.0, 0.03 * k, -0.04, -1.0),
             landmark: Matrix2::new(0.2, 0.01, 0.01, 0.001) * k,
@@ -67,13 +87,17 @@ mod tests {
                 anchors.push(chain);
             }
         }
+        let correlation = ChainCorrelation {
+            chain,
+            turn: frame_turn(0.3),
+        };
         let joint = RelativeInnovation {
-            correlation: ChainCorrelation { chain, turn: 0.3 },
+            correlation,
             noise: Matrix2::from_diagonal(&nalgebra::Vector2::new(1.0, 4e-4)),
             terms: anchors
                 .iter()
                 .enumerate()
-                .map(|(i, a)| terms(*a, i as f64 + 1.0))
+                .map(|(i, a)| terms(correlation.anchor(a), i as f64 + 1.0))
                 .collect(),
         };
         let pairings: Vec<Pairing> = (0..3)
@@ -88,7 +112,7 @@ mod tests {
             assert!((diag - joint.innovation_covariance(c)).abs().max() < 1e-12);
         }
         // Candidates 0 (anchor at pose 5) and 2 (pose 25) share the drift after pose 25.
-        let shared = rotated(&chain.covariance_since(&anchors[2]), 0.3);
+        let shared = rotated(&chain.covariance_since(&anchors[2]), &frame_turn(0.3));
         let expected = joint.terms[0].jac_pose * shared * joint.terms[2].jac_pose.transpose();
         assert!((s.fixed_view::<2, 2>(0, 4).into_owned() - expected).abs().max() < 1e-12);
         assert!((&s - s.transpose()).abs().max() < 1e-12);
