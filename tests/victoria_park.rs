@@ -21,9 +21,9 @@ use slam::smoothing::EkfAssociatedGraph;
 
 /// The graph back end as `slam run --backend graph --dataset victoria-park` runs it: its
 /// own front end with the default association for a log without ids (JCBB), incremental
-/// smoothing, keyframes at the scans, Huber on the landmark factors. About 90 s in release.
+/// smoothing, keyframes at the scans, Huber on the landmark factors. About 75 s in release.
 #[test]
-#[ignore = "about 90 s in release; run with --include-ignored"]
+#[ignore = "about 75 s in release; run with --include-ignored"]
 fn the_graph_front_end_on_victoria_park_is_below_five_metres() {
     let Some(log) = common::dataset(DatasetKind::VictoriaPark) else {
         return;

@@ -1,8 +1,10 @@
 //! Joint compatibility branch and bound (Neira & Tardos, *Data association in stochastic
 //! mapping using the joint compatibility test*, IEEE T-RA 17(6):890-897, 2001).
 
+use nalgebra::Matrix2;
+
 use crate::chi2::{chi_square_quantile, ensure_probability};
-use crate::error::Result;
+use crate::error::{AssocError, Result};
 use crate::gate::Gate;
 use crate::problem::{Association, AssociationProblem, Associator, MEASUREMENT_DIM, Pairing, PairwiseDistances};
 
@@ -86,6 +88,85 @@ impl Jcbb {
     }
 }
 
+/// The Cholesky factor `L` of a hypothesis's joint innovation covariance `S_H` and its
+/// whitened innovation `y = L^-1 nu_H`, grown by one pairing per level of the search, so
+/// that `D^2_H = |y|^2` costs `O(k^2)` for a `k`-th pairing instead of forming `S_H` and
+/// factoring it whole (`O(k^3)`, [`AssociationProblem::joint_distance`]). With the new
+/// pairing's blocks `B` (against the hypothesis) and `C` (its own), the factor of the
+/// extended matrix is `[[L, 0], [W, L_c]]` with `L W^T = B^T` and `L_c L_c^T = C - W W^T`
+/// (the bordering method, Golub & Van Loan, *Matrix Computations*, 4th ed., 4.2.5), and the
+/// new part of `y` is `L_c^-1 (nu - W y)`.
+struct JointFactor {
+    /// Rows of `L`, `2k` of them for a hypothesis of `k` pairings; row `r` has `r + 1` entries.
+    rows: Vec<Vec<f64>>,
+    /// `y`, and `|y|^2` of each prefix: `squared[k]` is the distance of the first `k` pairings.
+    whitened: Vec<f64>,
+    squared: Vec<f64>,
+    /// Scratch: the new pairing's blocks against the held ones.
+    blocks: Vec<Matrix2<f64>>,
+}
+
+impl JointFactor {
+    fn new(observations: usize) -> Self {
+        Self {
+            rows: (0..MEASUREMENT_DIM * observations).map(|r| vec![0.0; r + 1]).collect(),
+            whitened: vec![0.0; MEASUREMENT_DIM * observations],
+            squared: vec![0.0; observations + 1],
+            blocks: Vec::with_capacity(observations),
+        }
+    }
+
+    /// `D^2` of `hypothesis`, whose pairings but the last are those this factor holds: the
+    /// last one's rows are (re)written. An error names the hypothesis when `S_H` is not
+    /// positive definite.
+    fn extend(&mut self, problem: &AssociationProblem<'_>, hypothesis: &[Pairing]) -> Result<f64> {
+        let Some((p, held)) = hypothesis.split_last() else {
+            return Ok(0.0);
+        };
+        let k = held.len();
+        let base = MEASUREMENT_DIM * k;
+        // `W`: row `r` solves `L w = b_r`, `b_r` the row `r` of `B = S(p, held)`.
+        self.blocks.clear();
+        self.blocks.extend(held.iter().map(|q| problem.pair_covariance(p, q)));
+        let (factor, new) = self.rows.split_at_mut(base);
+        for (r, w) in new.iter_mut().take(MEASUREMENT_DIM).enumerate() {
+            for (i, row) in factor.iter().enumerate() {
+                let b = self.blocks[i / MEASUREMENT_DIM][(r, i % MEASUREMENT_DIM)];
+                let dot: f64 = row[..i].iter().zip(&w[..i]).map(|(a, b)| a * b).sum();
+                w[i] = (b - dot) / row[i];
+            }
+        }
+        let own = problem.pair_covariance(p, p);
+        let (w0, w1) = (&self.rows[base][..base], &self.rows[base + 1][..base]);
+        let dot = |a: &[f64], b: &[f64]| -> f64 { a.iter().zip(b).map(|(x, y)| x * y).sum() };
+        let schur = [
+            own[(0, 0)] - dot(w0, w0),
+            own[(1, 0)] - dot(w1, w0),
+            own[(1, 1)] - dot(w1, w1),
+        ];
+        let nu = problem.innovation(p.observation, p.candidate);
+        let y = &self.whitened[..base];
+        let residual = [nu[0] - dot(w0, y), nu[1] - dot(w1, y)];
+        let l00 = schur[0].sqrt();
+        let l10 = schur[1] / l00;
+        let l11 = (schur[2] - l10 * l10).sqrt();
+        if !(l00 > 0.0 && l11 > 0.0 && l00.is_finite() && l11.is_finite()) {
+            return Err(AssocError::NotPositiveDefinite {
+                what: format!("the joint hypothesis {hypothesis:?}"),
+            });
+        }
+        let y0 = residual[0] / l00;
+        let y1 = (residual[1] - l10 * y0) / l11;
+        self.rows[base][base] = l00;
+        self.rows[base + 1][base] = l10;
+        self.rows[base + 1][base + 1] = l11;
+        self.whitened[base] = y0;
+        self.whitened[base + 1] = y1;
+        self.squared[k + 1] = self.squared[k] + y0 * y0 + y1 * y1;
+        Ok(self.squared[k + 1])
+    }
+}
+
 /// The state of one branch-and-bound search.
 struct Search<'p, 'a> {
     problem: &'p AssociationProblem<'a>,
@@ -101,6 +182,8 @@ struct Search<'p, 'a> {
     max_nodes: usize,
     /// Whether a complete hypothesis (every observation decided) has been reached.
     found: bool,
+    /// The factor of `hypothesis`'s joint innovation covariance.
+    factor: JointFactor,
 }
 
 impl Search<'_, '_> {
@@ -127,7 +210,7 @@ impl Search<'_, '_> {
                 continue;
             }
             self.hypothesis.push(Pairing { observation, candidate });
-            let joint = self.problem.joint_distance(&self.hypothesis)?;
+            let joint = self.factor.extend(self.problem, &self.hypothesis)?;
             if joint < jcbb.joint_threshold(self.hypothesis.len())? {
                 self.used[candidate] = true;
                 self.explore(jcbb, observation + 1, joint)?;
@@ -173,6 +256,7 @@ impl Associator for Jcbb {
             nodes: 0,
             max_nodes: self.max_nodes,
             found: false,
+            factor: JointFactor::new(n),
         };
         search.explore(self, 0, 0.0)?;
         let mut taken = vec![false; problem.candidates.len()];
@@ -184,5 +268,74 @@ impl Associator for Jcbb {
             out[p.observation] = Association::Landmark(problem.candidates[p.candidate].landmark);
         }
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{Matrix2x3, Matrix3, Vector2, Vector3};
+    use slam_core::{LandmarkKey, Observation, WorldOffset};
+
+    use super::*;
+    use crate::problem::Candidate;
+    use crate::shared_pose::{OnePose, SharedPoseInnovation, SharedPoseTerm};
+
+    #[test]
+    fn the_bordered_factor_gives_the_distance_of_the_whole_joint_matrix() {
+        // Four observations, five candidates whose innovations share one pose error: every
+        // prefix of several pairing orders, grown one pairing at a time (and re-grown after
+        // a backtrack, as the search does), against the matrix factored whole.
+        let model = WorldOffset::new(0.1, 0.2).unwrap();
+        let p = Matrix3::from_diagonal(&Vector3::new(0.04, 0.09, 0.0025)) + Matrix3::from_element(0.001);
+        let terms: Vec<SharedPoseTerm<()>> = (0..5)
+            .map(|c| {
+                let t = c as f64;
+                SharedPoseTerm {
+                    jac_pose: Matrix2x3::new(-1.0, 0.0, 0.3 * t, 0.0, -1.0, -0.2 * t + 0.1),
+                    landmark: Matrix2::new(0.02 + 0.01 * t, 0.003, 0.003, 0.015),
+                    anchor: (),
+                }
+            })
+            .collect();
+        let joint = SharedPoseInnovation {
+            correlation: OnePose(p),
+            noise: Matrix2::new(0.01, 0.0, 0.0, 0.04),
+            terms,
+        };
+        let candidates: Vec<Candidate> = (0..5)
+            .map(|c| Candidate {
+                landmark: LandmarkKey(c as u64),
+                id: None,
+                predicted: Vector2::new(c as f64, 0.5 * c as f64),
+                innovation_covariance: joint.innovation_covariance(c),
+            })
+            .collect();
+        let observations: Vec<Observation> = (0..4)
+            .map(|i| Observation {
+                z: Vector2::new(i as f64 + 0.1 * (i as f64).sin(), 0.5 * i as f64 - 0.07),
+                id: None,
+            })
+            .collect();
+        for with_joint in [true, false] {
+            let problem = AssociationProblem {
+                observations: &observations,
+                candidates: &candidates,
+                model: &model,
+                joint: with_joint.then_some(&joint as &dyn crate::JointInnovation),
+            };
+            let mut factor = JointFactor::new(observations.len());
+            for order in [[0, 1, 2, 3], [4, 2, 0, 1], [3, 0, 4, 2], [1, 3, 2, 0]] {
+                let mut hypothesis = Vec::new();
+                for (observation, candidate) in order.into_iter().enumerate() {
+                    hypothesis.push(Pairing { observation, candidate });
+                    let grown = factor.extend(&problem, &hypothesis).unwrap();
+                    let whole = problem.joint_distance(&hypothesis).unwrap();
+                    assert!(
+                        (grown - whole).abs() <= 1e-10 * whole.max(1.0),
+                        "joint {with_joint}, {hypothesis:?}: {grown} against {whole}"
+                    );
+                }
+            }
+        }
     }
 }

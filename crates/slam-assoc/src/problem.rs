@@ -46,8 +46,26 @@ pub struct Pairing {
 /// `a` and `b` (Neira & Tardos, *Data association in stochastic mapping using the joint
 /// compatibility test*, IEEE T-RA 17(6), 2001, eq. 9).
 pub trait JointInnovation {
-    /// The joint innovation covariance of `pairings`, in their order.
-    fn joint_innovation_covariance(&self, pairings: &[Pairing]) -> DMatrix<f64>;
+    /// The covariance of the innovations of pairings `a` and `b`, the 2x2 block `(a, b)`
+    /// of the joint matrix: `covariance(b, a)` is its transpose, and `covariance(a, a)` the
+    /// pairing's own innovation covariance, symmetric.
+    fn covariance(&self, a: &Pairing, b: &Pairing) -> Matrix2<f64>;
+
+    /// The joint innovation covariance of `pairings`, in their order: the blocks
+    /// [`JointInnovation::covariance`] of each pair on and above the diagonal, mirrored
+    /// below it, so the matrix is exactly symmetric.
+    fn joint_innovation_covariance(&self, pairings: &[Pairing]) -> DMatrix<f64> {
+        let k = pairings.len();
+        let mut s = DMatrix::zeros(2 * k, 2 * k);
+        for (i, pa) in pairings.iter().enumerate() {
+            for (j, pb) in pairings.iter().enumerate().skip(i) {
+                let block = self.covariance(pa, pb);
+                s.fixed_view_mut::<2, 2>(2 * i, 2 * j).copy_from(&block);
+                s.fixed_view_mut::<2, 2>(2 * j, 2 * i).copy_from(&block.transpose());
+            }
+        }
+        s
+    }
 }
 
 /// The decision for one observation.
@@ -265,6 +283,17 @@ impl AssociationProblem<'_> {
             innovations,
             squared,
         })
+    }
+
+    /// The covariance of the innovations of pairings `a` and `b`: the back end's
+    /// [`JointInnovation::covariance`] when it has a joint covariance, else the candidate's
+    /// innovation covariance for `a == b` and zero otherwise (independent pairings).
+    pub fn pair_covariance(&self, a: &Pairing, b: &Pairing) -> Matrix2<f64> {
+        match self.joint {
+            Some(joint) => joint.covariance(a, b),
+            None if a == b => self.candidates[a.candidate].innovation_covariance,
+            None => Matrix2::zeros(),
+        }
     }
 
     /// Joint squared Mahalanobis distance `nu_H^T S_H^-1 nu_H` of a hypothesis (Neira &

@@ -1,6 +1,6 @@
 //! Joint innovation covariance through one uncertain pose shared by the candidates.
 
-use nalgebra::{DMatrix, Matrix2, Matrix2x3, Matrix3};
+use nalgebra::{Matrix2, Matrix2x3, Matrix3};
 
 use crate::problem::{JointInnovation, Pairing};
 
@@ -83,28 +83,21 @@ impl<C: PoseCorrelation> SharedPoseInnovation<C> {
 }
 
 impl<C: PoseCorrelation> JointInnovation for SharedPoseInnovation<C> {
-    fn joint_innovation_covariance(&self, pairings: &[Pairing]) -> DMatrix<f64> {
-        let n = pairings.len();
-        let mut s = DMatrix::zeros(2 * n, 2 * n);
-        for (a, pa) in pairings.iter().enumerate() {
-            for (b, pb) in pairings.iter().enumerate().skip(a) {
-                let block = if a == b {
-                    self.innovation_covariance(pa.candidate)
-                } else {
-                    self.block(pa.candidate, pb.candidate, false)
-                };
-                s.fixed_view_mut::<2, 2>(2 * a, 2 * b).copy_from(&block);
-                s.fixed_view_mut::<2, 2>(2 * b, 2 * a).copy_from(&block.transpose());
-            }
+    /// `S_ab` of the pairings' candidates (with `Q` when they share the observation), the
+    /// candidate's own symmetrized one for `a == b`.
+    fn covariance(&self, a: &Pairing, b: &Pairing) -> Matrix2<f64> {
+        if a == b {
+            self.innovation_covariance(a.candidate)
+        } else {
+            self.block(a.candidate, b.candidate, a.observation == b.observation)
         }
-        s
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::{DVector, Vector3};
+    use nalgebra::{DMatrix, DVector, Vector3};
 
     #[test]
     fn the_joint_matrix_is_the_covariance_of_stacked_innovations_through_one_pose() {

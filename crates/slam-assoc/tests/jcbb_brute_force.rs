@@ -7,7 +7,7 @@
 //! section III): the brute force enumerates all hypotheses, keeps those, and takes the
 //! one with the most pairings and then the smallest joint distance.
 
-use nalgebra::{DMatrix, Matrix2, Vector2};
+use nalgebra::{Matrix2, Vector2};
 use proptest::prelude::*;
 use slam_assoc::{
     Association, AssociationProblem, Associator, Candidate, Gate, Gnn, Jcbb, JointInnovation, Pairing,
@@ -23,22 +23,15 @@ struct SharedPose {
 }
 
 impl JointInnovation for SharedPose {
-    fn joint_innovation_covariance(&self, pairings: &[Pairing]) -> DMatrix<f64> {
-        let k = pairings.len();
-        let mut s = DMatrix::zeros(2 * k, 2 * k);
-        for (a, pa) in pairings.iter().enumerate() {
-            for (b, pb) in pairings.iter().enumerate() {
-                let mut block = self.pose;
-                if pa.candidate == pb.candidate {
-                    block += Matrix2::identity() * self.landmark;
-                }
-                if pa.observation == pb.observation {
-                    block += Matrix2::identity() * self.noise;
-                }
-                s.fixed_view_mut::<2, 2>(2 * a, 2 * b).copy_from(&block);
-            }
+    fn covariance(&self, a: &Pairing, b: &Pairing) -> Matrix2<f64> {
+        let mut block = self.pose;
+        if a.candidate == b.candidate {
+            block += Matrix2::identity() * self.landmark;
         }
-        s
+        if a.observation == b.observation {
+            block += Matrix2::identity() * self.noise;
+        }
+        block
     }
 }
 

@@ -4,7 +4,7 @@
 
 use std::f64::consts::PI;
 
-use nalgebra::{DMatrix, Matrix2, Vector2};
+use nalgebra::{Matrix2, Vector2};
 use slam_assoc::{
     Association, AssociationProblem, Associator, Candidate, Gate, GatedKnownIds, Gnn, Jcbb, JointInnovation,
     KNOWN_ID_OUTLIER_PROBABILITY, KnownIds, Mahalanobis, MaximumLikelihood, NearestNeighbor, Pairing, Strategy,
@@ -84,15 +84,9 @@ struct SharedPoseError {
 }
 
 impl JointInnovation for SharedPoseError {
-    fn joint_innovation_covariance(&self, pairings: &[Pairing]) -> DMatrix<f64> {
-        let k = pairings.len();
-        DMatrix::from_fn(2 * k, 2 * k, |r, c| {
-            if r % 2 != c % 2 {
-                return 0.0;
-            }
-            let same = pairings[r / 2] == pairings[c / 2];
-            self.pose_variance + if same { self.private_variance } else { 0.0 }
-        })
+    fn covariance(&self, a: &Pairing, b: &Pairing) -> Matrix2<f64> {
+        let private = if a == b { self.private_variance } else { 0.0 };
+        Matrix2::identity() * (self.pose_variance + private)
     }
 }
 

@@ -3,7 +3,7 @@
 //! in `state`, the writing of a planned step in `commit`.
 
 use nalgebra::{DMatrix, DVector, Matrix2, Matrix3};
-use slam_assoc::{Association, AssociationProblem, Associator, Candidate, CandidateTracker, Pairing};
+use slam_assoc::{Association, AssociationProblem, Associator, Candidate, CandidateTracker, JointInnovation, Pairing};
 use slam_core::{
     Control, Decision, Estimate, EstimatedLandmark, EstimatedPose, InverseMeasurement, LandmarkId, LandmarkKey,
     LandmarkPosition, Log, MeasurementLinearization, MeasurementModel, MeasurementModelKind, MotionModel,
@@ -408,7 +408,7 @@ impl EkfSlam {
                 },
             });
         }
-        let s = blocks.joint(&pairings);
+        let s = blocks.joint_innovation_covariance(&pairings);
         let chol_l = nalgebra::Cholesky::new(s.clone())
             .ok_or_else(|| EkfError::NotPositiveDefinite {
                 what: format!("joint innovation covariance at step {k}"),

@@ -8,7 +8,7 @@
 //! *Probabilistic Robotics* table 10.1 line 16 with the sparse `H` of eq. 10.19. This is
 //! the joint innovation covariance JCBB tests hypotheses with (Neira & Tardos 2001, eq. 9).
 
-use nalgebra::{DMatrix, Matrix2, Matrix3, Matrix3x2};
+use nalgebra::{Matrix2, Matrix3, Matrix3x2};
 use slam_assoc::{JointInnovation, Pairing};
 use slam_core::MeasurementLinearization;
 
@@ -67,27 +67,15 @@ impl PredictedBlocks<'_> {
     pub fn individual(&self, c: usize) -> Matrix2<f64> {
         slam_core::symmetrize(&self.block(c, c, true))
     }
-
-    /// The joint innovation covariance of `pairings`, exactly symmetric.
-    pub fn joint(&self, pairings: &[Pairing]) -> DMatrix<f64> {
-        let k = pairings.len();
-        let mut s = DMatrix::zeros(2 * k, 2 * k);
-        for (i, pa) in pairings.iter().enumerate() {
-            for (j, pb) in pairings.iter().enumerate().skip(i) {
-                let mut block = self.block(pa.candidate, pb.candidate, pa.observation == pb.observation);
-                if i == j {
-                    block = slam_core::symmetrize(&block);
-                }
-                s.fixed_view_mut::<2, 2>(2 * i, 2 * j).copy_from(&block);
-                s.fixed_view_mut::<2, 2>(2 * j, 2 * i).copy_from(&block.transpose());
-            }
-        }
-        s
-    }
 }
 
 impl JointInnovation for PredictedBlocks<'_> {
-    fn joint_innovation_covariance(&self, pairings: &[Pairing]) -> DMatrix<f64> {
-        self.joint(pairings)
+    /// `S_ab` ([`PredictedBlocks::block`]), the pairing's own symmetrized for `a == b`.
+    fn covariance(&self, a: &Pairing, b: &Pairing) -> Matrix2<f64> {
+        if a == b {
+            self.individual(a.candidate)
+        } else {
+            self.block(a.candidate, b.candidate, a.observation == b.observation)
+        }
     }
 }
