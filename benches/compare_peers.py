@@ -14,10 +14,11 @@ construction plus the solve, without loading), the iterations and that chi2.
 torus3D is solved from the chordal initialization: from the file's vertices every solver
 stops in a local minimum (data README 3.4). The chordal values are written once by `slam
 optimize --init chordal --max-iterations 0 --out`, and every solver, `slam` included,
-starts from that file; the rows `slam+chordal` and `slam-1e-5+chordal` run `slam optimize
---init chordal` on the original file instead, with the initialization's time added, and
-`gtsam+chordal` is GTSAM's own pipeline on the original file (`benches/gtsam_chordal.py`:
-`InitializePose3` then LM, both timed).
+starts from that file. For every 3-D file the rows `slam+chordal` and `slam-1e-5+chordal`
+run `slam optimize --init chordal` on the original file, with the initialization's time
+added (the whole way from the file's values to the optimum), and `gtsam+chordal` is GTSAM's
+own pipeline on the original file (`benches/gtsam_chordal.py`: `InitializePose3` then LM,
+both timed).
 `slam-1e-5` is `slam optimize` with GTSAM's stopping rule (relative decrease below 1e-5)
 instead of its own (1e-10).
 
@@ -71,6 +72,15 @@ def solver_command(name, path, out):
     return [PEER_BENCH, "--peer", name, path, "--out", out]
 
 
+def is_3d(path):
+    """True for a g2o file of SE(3) poses (its first vertex is `VERTEX_SE3:QUAT`)."""
+    with open(path) as f:
+        for line in f:
+            if line.startswith("VERTEX"):
+                return line.startswith("VERTEX_SE3")
+    return False
+
+
 def chi2_of(path):
     r = subprocess.run([SLAM, "optimize", path, "--max-iterations", "0", "--json"], capture_output=True, text=True)
     return last_json(r.stdout)["initial_chi2"] if r.returncode == 0 else None
@@ -94,9 +104,11 @@ def main():
                            capture_output=True, check=True)
             starts[f] = start
     def solvers_of(f):
+        with_gtsam = ["gtsam+chordal"] if "gtsam" in peers else []
         if os.path.basename(f) in CHORDAL:
-            with_gtsam = ["gtsam+chordal"] if "gtsam" in peers else []
             return ["slam", "slam-1e-5", "slam+chordal", "slam-1e-5+chordal"] + peers + with_gtsam
+        if is_3d(f):
+            return ["slam", "slam-gn", "slam-1e-5", "slam+chordal", "slam-1e-5+chordal"] + peers + with_gtsam
         return ["slam", "slam-gn", "slam-1e-5"] + peers
 
     best = {}
