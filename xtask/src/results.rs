@@ -69,9 +69,12 @@ fn run(key: String, args: &[&str], data: Option<&str>, tier: Tier) -> Run {
 /// Every back end of `slam run`, in table order.
 pub(crate) const BACKENDS: [&str; 6] = ["odometry", "ekf", "fastslam1", "fastslam2", "graph", "ekf-graph"];
 
-/// The unknown-association configurations of the UTIAS table: (back end, strategy).
-pub(crate) const UTIAS_UNKNOWN: [(&str, &str); 5] = [
+/// The configurations of the UTIAS association table: (back end, strategy), the known-id
+/// references (`known`, and `known-gated`, which rejects misread barcodes) and the
+/// strategies that withhold the ids.
+pub(crate) const UTIAS_UNKNOWN: [(&str, &str); 6] = [
     ("ekf", "known"),
+    ("ekf", "known-gated"),
     ("ekf", "mahalanobis"),
     ("ekf", "jcbb"),
     ("fastslam2", "known"),

@@ -142,7 +142,7 @@ pub fn render(r: &Results) -> BTreeMap<&'static str, String> {
         .collect();
     if have(&keys) {
         let mut t = String::from(
-            "| robot | ekf known | ekf `mahalanobis` | ekf `jcbb` | fastslam2 known | fastslam2 `ml` |\n|---|---|---|---|---|---|\n",
+            "| robot | ekf known | ekf `known-gated` | ekf `mahalanobis` | ekf `jcbb` | fastslam2 known | fastslam2 `ml` |\n|---|---|---|---|---|---|---|\n",
         );
         for n in 1..=5 {
             t += &format!("| {n} |");
