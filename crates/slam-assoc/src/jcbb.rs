@@ -97,8 +97,9 @@ impl Jcbb {
 /// (the bordering method, Golub & Van Loan, *Matrix Computations*, 4th ed., 4.2.5), and the
 /// new part of `y` is `L_c^-1 (nu - W y)`.
 struct JointFactor {
-    /// Rows of `L`, `2k` of them for a hypothesis of `k` pairings; row `r` has `r + 1` entries.
-    rows: Vec<Vec<f64>>,
+    /// The rows of `L`, packed: row `r` has `r + 1` entries and starts at [`row_start`]`(r)`;
+    /// `2k` rows for a hypothesis of `k` pairings.
+    rows: Vec<f64>,
     /// `y`, and `|y|^2` of each prefix: `squared[k]` is the distance of the first `k` pairings.
     whitened: Vec<f64>,
     squared: Vec<f64>,
@@ -106,11 +107,17 @@ struct JointFactor {
     blocks: Vec<Matrix2<f64>>,
 }
 
+/// Where row `r` of a packed lower-triangular matrix starts.
+fn row_start(r: usize) -> usize {
+    r * (r + 1) / 2
+}
+
 impl JointFactor {
     fn new(observations: usize) -> Self {
+        let dim = MEASUREMENT_DIM * observations;
         Self {
-            rows: (0..MEASUREMENT_DIM * observations).map(|r| vec![0.0; r + 1]).collect(),
-            whitened: vec![0.0; MEASUREMENT_DIM * observations],
+            rows: vec![0.0; row_start(dim)],
+            whitened: vec![0.0; dim],
             squared: vec![0.0; observations + 1],
             blocks: Vec::with_capacity(observations),
         }
@@ -128,16 +135,20 @@ impl JointFactor {
         // `W`: row `r` solves `L w = b_r`, `b_r` the row `r` of `B = S(p, held)`.
         self.blocks.clear();
         self.blocks.extend(held.iter().map(|q| problem.pair_covariance(p, q)));
-        let (factor, new) = self.rows.split_at_mut(base);
-        for (r, w) in new.iter_mut().take(MEASUREMENT_DIM).enumerate() {
-            for (i, row) in factor.iter().enumerate() {
+        let (factor, new) = self.rows.split_at_mut(row_start(base));
+        for r in 0..MEASUREMENT_DIM {
+            let at = row_start(base + r) - row_start(base);
+            let w = &mut new[at..at + base];
+            for i in 0..base {
+                let row = &factor[row_start(i)..=row_start(i) + i];
                 let b = self.blocks[i / MEASUREMENT_DIM][(r, i % MEASUREMENT_DIM)];
                 let dot: f64 = row[..i].iter().zip(&w[..i]).map(|(a, b)| a * b).sum();
                 w[i] = (b - dot) / row[i];
             }
         }
         let own = problem.pair_covariance(p, p);
-        let (w0, w1) = (&self.rows[base][..base], &self.rows[base + 1][..base]);
+        let (r0, r1) = (row_start(base), row_start(base + 1));
+        let (w0, w1) = (&self.rows[r0..r0 + base], &self.rows[r1..r1 + base]);
         let dot = |a: &[f64], b: &[f64]| -> f64 { a.iter().zip(b).map(|(x, y)| x * y).sum() };
         let schur = [
             own[(0, 0)] - dot(w0, w0),
@@ -157,9 +168,9 @@ impl JointFactor {
         }
         let y0 = residual[0] / l00;
         let y1 = (residual[1] - l10 * y0) / l11;
-        self.rows[base][base] = l00;
-        self.rows[base + 1][base] = l10;
-        self.rows[base + 1][base + 1] = l11;
+        self.rows[r0 + base] = l00;
+        self.rows[r1 + base] = l10;
+        self.rows[r1 + base + 1] = l11;
         self.whitened[base] = y0;
         self.whitened[base + 1] = y1;
         self.squared[k + 1] = self.squared[k] + y0 * y0 + y1 * y1;
