@@ -1,0 +1,224 @@
+//! The MRCLAM cameras' range and bearing errors and the robots' command lag, measured against
+//! the ground truth, and what the EKF does with robot 2's fits (issue 23's diagnosis).
+//!
+//! - **Residuals.** Every measurement with a barcode is compared with the range and bearing
+//!   of its subject's surveyed position seen from the robot's ground-truth pose at its step
+//!   (reference row `k` and step `k` share the time `0.02 k`). Misread barcodes make the
+//!   residuals heavy-tailed, so the spread is the robust scale `1.4826 MAD` (the median
+//!   absolute deviation, scaled to a Gaussian's standard deviation; Rousseeuw & Croux,
+//!   *Alternatives to the median absolute deviation*, JASA 88(424), 1993), printed with the
+//!   share of residuals beyond four of it.
+//! - **Measurement lag.** A measurement stamped `tau` late is compared with a heading turned
+//!   `omega tau` too far, so its bearing residual is `omega tau` plus noise: `tau` is the
+//!   least-squares slope of the bearing residual on the true turn rate (residuals within 0.3
+//!   rad), and the spread is printed per band of turn rate.
+//! - **Command lag.** The odometry is the commanded velocity; the lag is the shift, in steps,
+//!   that maximizes the correlation of the commanded turn rate with the true one (the ground
+//!   truth's heading change over 0.4 s, centred).
+//! - **EKF.** `slam run --backend ekf` with the ids known and withheld (`mahalanobis`,
+//!   `jcbb`), on the log as loaded, with the camera noise set to robot 2's robust fit, and
+//!   with the commands delayed by robot 2's command lag. Robot 2 is the robot the motion
+//!   noise is fitted on.
+//!
+//! `cargo run --release --example utias_sensor_noise` (reads the dataset folder of
+//! [`slam::datasets::data_dir`]; about a minute).
+
+use slam::assoc::Strategy;
+use slam::core::{BoxError, Control, Log, MeasurementModelKind, RangeBearing, angle::wrap_angle};
+use slam::sim::datasets::{UTIAS_ROBOTS, load_utias, utias_robot_folder};
+use slam::sim::{LandmarkMatching, evaluate_with, withhold_ids};
+
+/// The robot the fits are taken from (the motion noise's robot).
+const FIT_ROBOT: usize = 2;
+/// Half the window of the true turn rate, steps (0.2 s).
+const RATE_HALF_WINDOW: usize = 10;
+/// The command lags tried, steps.
+const MAX_COMMAND_LAG: usize = 20;
+/// Bands of true turn rate for the bearing spread, rad/s (the last is open).
+const RATE_BANDS: [f64; 5] = [0.0, 0.1, 0.2, 0.3, 0.4];
+
+/// Median, robust scale and the share of `r` beyond four of it.
+fn spread(r: &[f64]) -> (f64, f64, f64) {
+    let median_of = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let median = median_of(r.to_vec());
+    let sigma = 1.4826 * median_of(r.iter().map(|x| (x - median).abs()).collect());
+    let tail = r.iter().filter(|x| (*x - median).abs() > 4.0 * sigma).count() as f64 / r.len() as f64;
+    (median, sigma, tail)
+}
+
+/// The true turn rate at row `k` (centred over [`RATE_HALF_WINDOW`] rows each side).
+fn true_rate(log: &Log, k: usize) -> Option<f64> {
+    let p = &log.truth.as_ref()?.poses;
+    let (a, b) = (p.get(k.checked_sub(RATE_HALF_WINDOW)?)?, p.get(k + RATE_HALF_WINDOW)?);
+    Some(wrap_angle(b.heading? - a.heading?) / (b.time - a.time))
+}
+
+/// One identified measurement: range and bearing residuals and the true turn rate.
+struct Residual {
+    range: f64,
+    bearing: f64,
+    rate: Option<f64>,
+}
+
+fn residuals(log: &Log) -> Result<Vec<Residual>, BoxError> {
+    let truth = log.truth.as_ref().ok_or("the log has no ground truth")?;
+    let mut out = Vec::new();
+    for (k, (step, reference)) in log.steps.iter().zip(&truth.poses).enumerate() {
+        let Some(heading) = reference.heading else { continue };
+        for o in &step.observations {
+            let Some(landmark) = o.id.and_then(|id| truth.landmarks.iter().find(|l| l.id == id)) else {
+                continue;
+            };
+            let d = landmark.position - reference.position;
+            out.push(Residual {
+                range: o.z.x - d.norm(),
+                bearing: wrap_angle(o.z.y - (d.y.atan2(d.x) - heading)),
+                rate: true_rate(log, k),
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// Least-squares slope of the bearing residual on the turn rate, seconds.
+fn measurement_lag(r: &[Residual]) -> f64 {
+    let (xy, xx) = r
+        .iter()
+        .filter(|e| e.bearing.abs() < 0.3)
+        .filter_map(|e| e.rate.map(|w| (w * e.bearing, w * w)))
+        .fold((0.0, 0.0), |(a, b), (x, y)| (a + x, b + y));
+    xy / xx
+}
+
+/// The shift (steps) of the commands that best correlates them with the true turn rate.
+fn command_lag(log: &Log) -> usize {
+    let correlation = |lag: usize| {
+        let (mut xy, mut xx, mut yy) = (0.0, 0.0, 0.0);
+        for (k, step) in log.steps.iter().enumerate() {
+            let (Some(Control::Velocity { omega, .. }), Some(rate)) = (step.control, true_rate(log, k + lag)) else {
+                continue;
+            };
+            xy += omega * rate;
+            xx += omega * omega;
+            yy += rate * rate;
+        }
+        xy / (xx * yy).sqrt()
+    };
+    (0..=MAX_COMMAND_LAG)
+        .max_by(|&a, &b| correlation(a).total_cmp(&correlation(b)))
+        .unwrap_or(0)
+}
+
+/// `log` with the camera noise `(sigma_range, sigma_bearing)`.
+fn with_noise(log: &Log, (sigma_range, sigma_bearing): (f64, f64)) -> Result<Log, BoxError> {
+    let mut out = log.clone();
+    out.measurement = MeasurementModelKind::RangeBearing(RangeBearing::new(sigma_range, sigma_bearing)?);
+    Ok(out)
+}
+
+/// `log` with every command applied `lag` steps later (the first `lag` steps stand still).
+fn delayed(log: &Log, lag: usize) -> Log {
+    let mut out = log.clone();
+    for (k, step) in out.steps.iter_mut().enumerate() {
+        step.control = match k.checked_sub(lag) {
+            Some(source) => log.steps[source].control,
+            None => step.control.map(|c| match c {
+                Control::Velocity { dt, .. } => Control::Velocity { v: 0.0, omega: 0.0, dt },
+                other => other,
+            }),
+        };
+    }
+    out
+}
+
+/// One EKF run as `slam run` scores it.
+fn ekf_run(log: &Log, strategy: Strategy) -> Result<String, BoxError> {
+    let unknown = !strategy.uses_ids();
+    let input = if unknown { withhold_ids(log).0 } else { log.clone() };
+    let mut ekf = slam::ekf::EkfSlam::for_log(&input, strategy.build(0), Default::default())?;
+    let estimate = slam::core::run_log(&mut ekf, &input)?;
+    let e = evaluate_with(log, &estimate, LandmarkMatching::for_run(unknown));
+    let nan = f64::NAN;
+    Ok(format!(
+        "{:.3} m, {} lm, map {:.3} m",
+        e.ate_rmse.unwrap_or(nan),
+        e.landmarks,
+        e.landmark_rmse.unwrap_or(nan)
+    ))
+}
+
+fn main() -> Result<(), BoxError> {
+    let logs = (1..=UTIAS_ROBOTS)
+        .map(|robot| Ok(load_utias(&slam::datasets::dataset_path(&utias_robot_folder(robot))?)?))
+        .collect::<Result<Vec<Log>, BoxError>>()?;
+    let bands: Vec<String> = RATE_BANDS.iter().map(|w| format!("{w:.1}")).collect();
+    println!(
+        "| robot | measurements | range: median, robust sigma, beyond 4 sigma | bearing: the same | measurement lag | bearing robust sigma at |omega| from {} rad/s | command lag |",
+        bands.join(" / ")
+    );
+    println!("|---|---:|---|---|---:|---|---:|");
+    let mut fit = None;
+    for (i, log) in logs.iter().enumerate() {
+        let r = residuals(log)?;
+        let (range, bearing): (Vec<f64>, Vec<f64>) = r.iter().map(|e| (e.range, e.bearing)).unzip();
+        let ((rm, rs, rt), (bm, bs, bt)) = (spread(&range), spread(&bearing));
+        let by_band: Vec<String> = RATE_BANDS
+            .iter()
+            .enumerate()
+            .map(|(b, &low)| {
+                let high = RATE_BANDS.get(b + 1).copied().unwrap_or(f64::INFINITY);
+                let band: Vec<f64> = r
+                    .iter()
+                    .filter(|e| e.rate.is_some_and(|w| (low..high).contains(&w.abs())))
+                    .map(|e| e.bearing)
+                    .collect();
+                if band.is_empty() {
+                    "-".into()
+                } else {
+                    format!("{:.4}", spread(&band).1)
+                }
+            })
+            .collect();
+        let lag = command_lag(log);
+        println!(
+            "| {} | {} | {rm:+.3} m, {rs:.3} m, {:.1}% | {bm:+.4} rad, {bs:.4} rad, {:.1}% | {:.0} ms | {} | {lag} ({} ms) |",
+            i + 1,
+            r.len(),
+            100.0 * rt,
+            100.0 * bt,
+            1000.0 * measurement_lag(&r),
+            by_band.join(" / "),
+            lag * 20
+        );
+        if i + 1 == FIT_ROBOT {
+            fit = Some(((rs, bs), lag));
+        }
+    }
+    let ((noise, lag), MeasurementModelKind::RangeBearing(assumed)) =
+        (fit.ok_or("no fitting robot")?, &logs[0].measurement)
+    else {
+        return Err("the UTIAS loader's sensor is not range-bearing".into());
+    };
+    println!();
+    println!(
+        "| robot | association | as loaded ({:.3} m, {:.3} rad) | robot {FIT_ROBOT}'s camera noise ({:.3} m, {:.4} rad) | commands {lag} steps later |",
+        assumed.sigma_range, assumed.sigma_bearing, noise.0, noise.1
+    );
+    println!("|---|---|---|---|---|");
+    for (i, log) in logs.iter().enumerate() {
+        let (fitted, later) = (with_noise(log, noise)?, delayed(log, lag));
+        for strategy in [Strategy::Known, Strategy::Mahalanobis, Strategy::Jcbb] {
+            println!(
+                "| {} | {strategy} | {} | {} | {} |",
+                i + 1,
+                ekf_run(log, strategy)?,
+                ekf_run(&fitted, strategy)?,
+                ekf_run(&later, strategy)?
+            );
+        }
+    }
+    Ok(())
+}
