@@ -59,7 +59,11 @@ pub const UTIAS_MOTION_SIGMA: (f64, f64) = (0.05, 0.085);
 /// Heading variance per radian turned of the MRCLAM robots, rad ([`VelocityMotion`]'s
 /// `turn_variance`; fitted with [`UTIAS_MOTION_SIGMA`]).
 pub const UTIAS_TURN_VARIANCE: f64 = 0.019;
-/// Range (m) and bearing (rad) noise assumed for the MRCLAM cameras.
+/// Range (m) and bearing (rad) noise assumed for the MRCLAM cameras. Wider than their
+/// robust spread against the ground truth (0.085-0.144 m and 0.006-0.018 rad on the five
+/// robots, `examples/utias_sensor_noise.rs`), so that the heavy tails (misread barcodes,
+/// measurements stamped 22-51 ms late in turns) stay inside the association gates; on robot
+/// 2 alone it is the best of the camera noises tried with the ids withheld (README, UTIAS).
 pub const UTIAS_SENSOR_SIGMA: (f64, f64) = (0.15, 0.05);
 /// The largest share of a measurement file's measurements that may have barcodes missing
 /// from `Barcodes.dat` (they are skipped); above it the file is an error.
