@@ -15,16 +15,24 @@
 //! - **Command lag.** The odometry is the commanded velocity; the lag is the shift, in steps,
 //!   that maximizes the correlation of the commanded turn rate with the true one (the ground
 //!   truth's heading change over 0.4 s, centred).
+//! - **Heading drift.** Over consecutive 2 s windows, the true heading change minus the
+//!   integrated commanded turn rate, its RMS per band of angle turned (`sum |omega| dt`), with
+//!   the commands as recorded and delayed by the command lag; and the loader's motion-noise
+//!   fit from it, `var = sigma_omega^2 dt T + turn_variance * turned` (the variance of
+//!   `VelocityMotion` summed over a window of length `T`): the intercept from the windows
+//!   that do not turn, the slope by weighted least squares over the others.
 //! - **EKF.** `slam run --backend ekf` with the ids known and withheld (`mahalanobis`,
 //!   `jcbb`), on the log as loaded, with the camera noise set to robot 2's robust fit, and
-//!   with the commands delayed by robot 2's command lag. Robot 2 is the robot the motion
-//!   noise is fitted on.
+//!   with the commands delayed by robot 2's command lag and the motion noise fitted again on
+//!   robot 2 after the delay. Robot 2 is the robot the motion noise is fitted on.
 //!
 //! `cargo run --release --example utias_sensor_noise` (reads the dataset folder of
 //! [`slam::datasets::data_dir`]; about a minute).
 
 use slam::assoc::Strategy;
-use slam::core::{BoxError, Control, Log, MeasurementModelKind, RangeBearing, angle::wrap_angle};
+use slam::core::{
+    BoxError, Control, Log, MeasurementModelKind, MotionModelKind, RangeBearing, VelocityMotion, angle::wrap_angle,
+};
 use slam::sim::datasets::{UTIAS_ROBOTS, load_utias, utias_robot_folder};
 use slam::sim::{LandmarkMatching, evaluate_with, withhold_ids};
 
@@ -36,6 +44,12 @@ const RATE_HALF_WINDOW: usize = 10;
 const MAX_COMMAND_LAG: usize = 20;
 /// Bands of true turn rate for the bearing spread, rad/s (the last is open).
 const RATE_BANDS: [f64; 5] = [0.0, 0.1, 0.2, 0.3, 0.4];
+/// Window of the heading drift, steps (2 s).
+const DRIFT_WINDOW: usize = 100;
+/// Bands of the angle turned in a window, rad (the first is "not turning", the last is open).
+const TURN_BANDS: [f64; 4] = [0.0, 0.05, 0.3, 0.6];
+/// Windows whose heading drift exceeds this are left out (a gap in the ground truth).
+const MAX_DRIFT: f64 = 0.5;
 
 /// Median, robust scale and the share of `r` beyond four of it.
 fn spread(r: &[f64]) -> (f64, f64, f64) {
@@ -110,6 +124,54 @@ fn command_lag(log: &Log) -> usize {
     (0..=MAX_COMMAND_LAG)
         .max_by(|&a, &b| correlation(a).total_cmp(&correlation(b)))
         .unwrap_or(0)
+}
+
+/// Heading drift per band of [`TURN_BANDS`]: `(RMS, mean angle turned, windows)`, with the
+/// commands taken `lag` steps earlier.
+fn heading_drift(log: &Log, lag: usize) -> Vec<(f64, f64, usize)> {
+    let Some(truth) = log.truth.as_ref() else {
+        return Vec::new();
+    };
+    let p = &truth.poses;
+    let mut bands = vec![(0.0, 0.0, 0usize); TURN_BANDS.len()];
+    let n = log.steps.len().min(p.len());
+    for k in (lag + 1..n.saturating_sub(DRIFT_WINDOW)).step_by(DRIFT_WINDOW) {
+        let (Some(h0), Some(h1)) = (p[k].heading, p[k + DRIFT_WINDOW].heading) else {
+            continue;
+        };
+        let (mut turn, mut turned) = (0.0, 0.0);
+        for step in &log.steps[k + 1 - lag..=k + DRIFT_WINDOW - lag] {
+            if let Some(Control::Velocity { omega, dt, .. }) = step.control {
+                turn += omega * dt;
+                turned += omega.abs() * dt;
+            }
+        }
+        let drift = wrap_angle(wrap_angle(h1 - h0) - turn);
+        if drift.abs() > MAX_DRIFT {
+            continue;
+        }
+        let band = TURN_BANDS.iter().rposition(|&low| turned >= low).unwrap_or(0);
+        bands[band].0 += drift * drift;
+        bands[band].1 += turned;
+        bands[band].2 += 1;
+    }
+    bands
+        .into_iter()
+        .map(|(sq, turned, n)| ((sq / n as f64).sqrt(), turned / n as f64, n))
+        .collect()
+}
+
+/// `(sigma_omega, turn_variance)` from [`heading_drift`]'s bands (module documentation).
+fn motion_fit(bands: &[(f64, f64, usize)]) -> (f64, f64) {
+    let still = bands[0].0 * bands[0].0;
+    let (num, den) = bands[1..].iter().fold((0.0, 0.0), |(num, den), &(rms, turned, n)| {
+        (
+            num + n as f64 * turned * (rms * rms - still),
+            den + n as f64 * turned * turned,
+        )
+    });
+    let window = DRIFT_WINDOW as f64 * slam::sim::datasets::UTIAS_DT;
+    ((still / (slam::sim::datasets::UTIAS_DT * window)).sqrt(), num / den)
 }
 
 /// `log` with the camera noise `(sigma_range, sigma_bearing)`.
@@ -197,6 +259,35 @@ fn main() -> Result<(), BoxError> {
             fit = Some(((rs, bs), lag));
         }
     }
+    let (_, command) = fit.ok_or("no fitting robot")?;
+    let bands: Vec<String> = TURN_BANDS.iter().map(|w| format!("{w:.2}")).collect();
+    println!();
+    println!(
+        "| robot | heading drift over 2 s, RMS at turned from {} rad: as recorded | commands {command} steps later | fit as recorded | fit {command} steps later |",
+        bands.join(" / ")
+    );
+    println!("|---|---|---|---|---|");
+    let mut refit = None;
+    for (i, log) in logs.iter().enumerate() {
+        let (now, later) = (heading_drift(log, 0), heading_drift(log, command));
+        let cell = |b: &[(f64, f64, usize)]| {
+            b.iter()
+                .map(|(rms, ..)| format!("{rms:.3}"))
+                .collect::<Vec<_>>()
+                .join(" / ")
+        };
+        let ((s0, t0), (s1, t1)) = (motion_fit(&now), motion_fit(&later));
+        println!(
+            "| {} | {} | {} | {s0:.3} rad/s, {t0:.4} rad | {s1:.3} rad/s, {t1:.4} rad |",
+            i + 1,
+            cell(&now),
+            cell(&later)
+        );
+        if i + 1 == FIT_ROBOT {
+            refit = Some((s1, t1));
+        }
+    }
+    let (sigma_omega, turn_variance) = refit.ok_or("no fitting robot")?;
     let ((noise, lag), MeasurementModelKind::RangeBearing(assumed)) =
         (fit.ok_or("no fitting robot")?, &logs[0].measurement)
     else {
@@ -204,12 +295,21 @@ fn main() -> Result<(), BoxError> {
     };
     println!();
     println!(
-        "| robot | association | as loaded ({:.3} m, {:.3} rad) | robot {FIT_ROBOT}'s camera noise ({:.3} m, {:.4} rad) | commands {lag} steps later |",
+        "| robot | association | as loaded ({:.3} m, {:.3} rad) | robot {FIT_ROBOT}'s camera noise ({:.3} m, {:.4} rad) | commands {lag} steps later, motion noise ({sigma_omega:.3} rad/s, {turn_variance:.4} rad) |",
         assumed.sigma_range, assumed.sigma_bearing, noise.0, noise.1
     );
     println!("|---|---|---|---|---|");
     for (i, log) in logs.iter().enumerate() {
-        let (fitted, later) = (with_noise(log, noise)?, delayed(log, lag));
+        let fitted = with_noise(log, noise)?;
+        let mut later = delayed(log, lag);
+        let MotionModelKind::Velocity(motion) = &log.motion else {
+            return Err("the UTIAS loader's motion model is not velocity".into());
+        };
+        later.motion = MotionModelKind::Velocity(VelocityMotion::with_turn_variance(
+            motion.sigma_v,
+            sigma_omega,
+            turn_variance,
+        )?);
         for strategy in [Strategy::Known, Strategy::Mahalanobis, Strategy::Jcbb] {
             println!(
                 "| {} | {strategy} | {} | {} | {} |",

@@ -29,7 +29,7 @@ pub use freiburg::{freiburg_from_readers, load_freiburg};
 pub use isam::{IsamGraph, isam_from_reader, load_isam, parse_isam};
 pub use log_json::{LOG_FORMAT_VERSION, log_from_json_reader, log_to_json, read_log_json, write_log_json};
 pub use parse::MAX_LINE_BYTES;
-pub use utias::{UTIAS_ROBOTS, UtiasReaders, load_utias, utias_from_readers, utias_robot_folder};
+pub use utias::{UTIAS_DT, UTIAS_ROBOTS, UtiasReaders, load_utias, utias_from_readers, utias_robot_folder};
 pub use victoria_park::{gps_jumps, load_victoria_park, victoria_park_from_readers};
 
 /// The kinds of dataset the loaders read.
