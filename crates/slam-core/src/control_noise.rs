@@ -163,12 +163,12 @@ mod tests {
         for (model, control) in cases {
             let noise = ControlNoise::new(model.as_ref(), &control).unwrap();
             let m = noise.covariance();
-            let u = DVector::from_vec(control.values());
+            let u = DVector::from_column_slice(&control.values());
             let k = u.len();
             let mut rng = ChaCha8Rng::seed_from_u64(3);
             let n = 20_000;
             let draws: Vec<DVector<f64>> = (0..n)
-                .map(|_| DVector::from_vec(noise.sample(&mut rng).values()))
+                .map(|_| DVector::from_column_slice(&noise.sample(&mut rng).values()))
                 .collect();
             let mean = draws.iter().fold(DVector::zeros(k), |a, d| a + d) / n as f64;
             let cov = draws
@@ -221,7 +221,7 @@ mod tests {
         };
         let noise = ControlNoise::new(&model, &control).unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(1);
-        let draws: Vec<Vec<f64>> = (0..100).map(|_| noise.sample(&mut rng).values()).collect();
+        let draws: Vec<Vec<f64>> = (0..100).map(|_| noise.sample(&mut rng).values().to_vec()).collect();
         assert!(draws.iter().all(|d| d[1] == 0.1), "the turn rate has no noise");
         assert!(draws.iter().any(|d| d[0] != 1.0), "the speed has");
     }

@@ -86,13 +86,14 @@ impl Control {
 
     /// The noisy components, in the order the control Jacobians use:
     /// `(dx, dy, dtheta)`, `(rot1, trans, rot2)`, `(v, omega)`, `(speed, steering)`, `(dx, dy)`.
-    pub fn values(&self) -> Vec<f64> {
+    /// On the stack: a particle filter reads them for every particle at every step.
+    pub fn values(&self) -> ControlValues {
         match *self {
-            Control::Odometry { dx, dy, dtheta } => vec![dx, dy, dtheta],
-            Control::RotTransRot { rot1, trans, rot2 } => vec![rot1, trans, rot2],
-            Control::Velocity { v, omega, .. } => vec![v, omega],
-            Control::Ackermann { speed, steering, .. } => vec![speed, steering],
-            Control::Translation { dx, dy } => vec![dx, dy],
+            Control::Odometry { dx, dy, dtheta } => ControlValues::three([dx, dy, dtheta]),
+            Control::RotTransRot { rot1, trans, rot2 } => ControlValues::three([rot1, trans, rot2]),
+            Control::Velocity { v, omega, .. } => ControlValues::two(v, omega),
+            Control::Ackermann { speed, steering, .. } => ControlValues::two(speed, steering),
+            Control::Translation { dx, dy } => ControlValues::two(dx, dy),
         }
     }
 
@@ -131,6 +132,32 @@ impl std::fmt::Display for LandmarkId {
     }
 }
 
+/// The noisy components of a [`Control`] ([`Control::values`]): two or three numbers, read
+/// as a slice.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlValues {
+    values: [f64; 3],
+    len: usize,
+}
+
+impl ControlValues {
+    fn two(a: f64, b: f64) -> Self {
+        Self {
+            values: [a, b, 0.0],
+            len: 2,
+        }
+    }
+    fn three(values: [f64; 3]) -> Self {
+        Self { values, len: 3 }
+    }
+}
+
+impl std::ops::Deref for ControlValues {
+    type Target = [f64];
+    fn deref(&self) -> &[f64] {
+        &self.values[..self.len]
+    }
+}
 /// One measurement of one landmark (or of clutter).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Observation {

@@ -45,8 +45,8 @@ pub mod pose3;
 pub use angle::wrap_angle;
 pub use control_noise::ControlNoise;
 pub use data::{
-    Control, Estimate, EstimatedLandmark, EstimatedPose, GroundTruth, LandmarkId, LandmarkPosition, Log, Metadata,
-    Observation, ReferencePose, Start, Step,
+    Control, ControlValues, Estimate, EstimatedLandmark, EstimatedPose, GroundTruth, LandmarkId, LandmarkPosition, Log,
+    Metadata, Observation, ReferencePose, Start, Step,
 };
 pub use error::{CoreError, Result};
 pub use gaussian::{Gaussian, symmetrize};

@@ -265,6 +265,18 @@ impl VelocityMotion {
     }
 }
 
+impl VelocityMotion {
+    /// The twist `(v dt, 0, omega dt)` the robot drives along and `dt`, after checking the
+    /// control.
+    fn increment(&self, control: &Control) -> Result<(Vector3<f64>, f64)> {
+        let Control::Velocity { v, omega, dt } = *control else {
+            return Err(mismatch(self.name(), control));
+        };
+        ensure_control_finite(control)?;
+        Ok((Vector3::new(v * dt, 0.0, omega * dt), dt))
+    }
+}
+
 impl MotionModel for VelocityMotion {
     fn first_estimates_pose_jacobian(&self, lin: &MotionLinearization, prior: &Pose2) -> Matrix3<f64> {
         composed_first_estimates(lin, prior)
@@ -281,11 +293,8 @@ impl MotionModel for VelocityMotion {
         ensure_non_negative("turn_variance", self.turn_variance)
     }
     fn linearize(&self, pose: &Pose2, control: &Control) -> Result<MotionLinearization> {
-        let Control::Velocity { v, omega, dt } = *control else {
-            return Err(mismatch(self.name(), control));
-        };
-        ensure_control_finite(control)?;
-        let (out, jac_pose, j_xi) = arc(pose, &Vector3::new(v * dt, 0.0, omega * dt));
+        let (xi, dt) = self.increment(control)?;
+        let (out, jac_pose, j_xi) = arc(pose, &xi);
         let dxi_du = Matrix3x2::new(dt, 0.0, 0.0, 0.0, 0.0, dt);
         let j_u = j_xi * dxi_du;
         Ok(MotionLinearization {
@@ -293,6 +302,11 @@ impl MotionModel for VelocityMotion {
             jac_pose,
             jac_control: Matrix3xX::from_column_slice(j_u.as_slice()),
         })
+    }
+    /// The arc alone, without the Jacobians: what a particle filter does with every
+    /// particle's sampled control (the same arithmetic as the pose of [`Self::linearize`]).
+    fn predict(&self, pose: &Pose2, control: &Control) -> Result<Pose2> {
+        Ok(pose.compose(&Pose2::exp(&self.increment(control)?.0)))
     }
     fn control_covariance(&self, control: &Control) -> Result<DMatrix<f64>> {
         match control {
@@ -492,6 +506,9 @@ impl MotionModel for MotionModelKind {
     }
     fn linearize(&self, pose: &Pose2, control: &Control) -> Result<MotionLinearization> {
         self.as_model().linearize(pose, control)
+    }
+    fn predict(&self, pose: &Pose2, control: &Control) -> Result<Pose2> {
+        self.as_model().predict(pose, control)
     }
     fn control_covariance(&self, control: &Control) -> Result<DMatrix<f64>> {
         self.as_model().control_covariance(control)

@@ -243,6 +243,41 @@ fn motion_model_jacobians() {
     }
 }
 
+/// A model's `predict` (which may skip the Jacobians) is its `linearize`'s pose, bit for bit,
+/// and refuses what `linearize` refuses.
+#[test]
+fn prediction_is_the_linearization_pose_exactly() {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let poses = random_poses(10, 6);
+    for model in all_motion_models() {
+        for control in controls_for(&model, &mut rng) {
+            for pose in &poses {
+                let lin = model.linearize(pose, &control).unwrap();
+                let predicted = model.predict(pose, &control).unwrap();
+                assert_eq!(
+                    (predicted.x.to_bits(), predicted.y.to_bits(), predicted.theta.to_bits()),
+                    (lin.pose.x.to_bits(), lin.pose.y.to_bits(), lin.pose.theta.to_bits()),
+                    "{}: {control:?} from {pose:?}",
+                    model.name()
+                );
+            }
+        }
+    }
+    let velocity = MotionModelKind::Velocity(VelocityMotion::new(0.1, 0.1).unwrap());
+    let not_finite = Control::Velocity {
+        v: f64::NAN,
+        omega: 0.0,
+        dt: 0.1,
+    };
+    assert!(velocity.predict(&Pose2::identity(), &not_finite).is_err());
+    let other_kind = Control::Odometry {
+        dx: 1.0,
+        dy: 0.0,
+        dtheta: 0.0,
+    };
+    assert!(velocity.predict(&Pose2::identity(), &other_kind).is_err());
+}
+
 fn all_measurement_models() -> Vec<MeasurementModelKind> {
     vec![
         MeasurementModelKind::RangeBearing(RangeBearing::new(0.3, 2f64.to_radians()).unwrap()),
