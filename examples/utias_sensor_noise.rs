@@ -33,7 +33,7 @@ use slam::assoc::Strategy;
 use slam::core::{
     BoxError, Control, Log, MeasurementModelKind, MotionModelKind, RangeBearing, VelocityMotion, angle::wrap_angle,
 };
-use slam::sim::datasets::{UTIAS_ROBOTS, load_utias, utias_robot_folder};
+use slam::sim::datasets::{UTIAS_DT, UTIAS_ROBOTS, load_utias, utias_robot_folder};
 use slam::sim::{LandmarkMatching, evaluate_with, withhold_ids};
 
 /// The robot the fits are taken from (the motion noise's robot).
@@ -170,8 +170,8 @@ fn motion_fit(bands: &[(f64, f64, usize)]) -> (f64, f64) {
             den + n as f64 * turned * turned,
         )
     });
-    let window = DRIFT_WINDOW as f64 * slam::sim::datasets::UTIAS_DT;
-    ((still / (slam::sim::datasets::UTIAS_DT * window)).sqrt(), num / den)
+    let window = DRIFT_WINDOW as f64 * UTIAS_DT;
+    ((still / (UTIAS_DT * window)).sqrt(), num / den)
 }
 
 /// `log` with the camera noise `(sigma_range, sigma_bearing)`.
@@ -246,14 +246,14 @@ fn main() -> Result<(), BoxError> {
             .collect();
         let lag = command_lag(log);
         println!(
-            "| {} | {} | {rm:+.3} m, {rs:.3} m, {:.1}% | {bm:+.4} rad, {bs:.4} rad, {:.1}% | {:.0} ms | {} | {lag} ({} ms) |",
+            "| {} | {} | {rm:+.3} m, {rs:.3} m, {:.1}% | {bm:+.4} rad, {bs:.4} rad, {:.1}% | {:.0} ms | {} | {lag} ({:.0} ms) |",
             i + 1,
             r.len(),
             100.0 * rt,
             100.0 * bt,
             1000.0 * measurement_lag(&r),
             by_band.join(" / "),
-            lag * 20
+            1000.0 * UTIAS_DT * lag as f64
         );
         if i + 1 == FIT_ROBOT {
             fit = Some(((rs, bs), lag));
