@@ -259,7 +259,11 @@ fn main() -> Result<(), BoxError> {
             fit = Some(((rs, bs), lag));
         }
     }
-    let (_, command) = fit.ok_or("no fitting robot")?;
+    let ((noise, command), MeasurementModelKind::RangeBearing(assumed)) =
+        (fit.ok_or("no fitting robot")?, &logs[0].measurement)
+    else {
+        return Err("the UTIAS loader's sensor is not range-bearing".into());
+    };
     let bands: Vec<String> = TURN_BANDS.iter().map(|w| format!("{w:.2}")).collect();
     println!();
     println!(
@@ -288,20 +292,15 @@ fn main() -> Result<(), BoxError> {
         }
     }
     let (sigma_omega, turn_variance) = refit.ok_or("no fitting robot")?;
-    let ((noise, lag), MeasurementModelKind::RangeBearing(assumed)) =
-        (fit.ok_or("no fitting robot")?, &logs[0].measurement)
-    else {
-        return Err("the UTIAS loader's sensor is not range-bearing".into());
-    };
     println!();
     println!(
-        "| robot | association | as loaded ({:.3} m, {:.3} rad) | robot {FIT_ROBOT}'s camera noise ({:.3} m, {:.4} rad) | commands {lag} steps later, motion noise ({sigma_omega:.3} rad/s, {turn_variance:.4} rad) |",
+        "| robot | association | as loaded ({:.3} m, {:.3} rad) | robot {FIT_ROBOT}'s camera noise ({:.3} m, {:.4} rad) | commands {command} steps later, motion noise ({sigma_omega:.3} rad/s, {turn_variance:.4} rad) |",
         assumed.sigma_range, assumed.sigma_bearing, noise.0, noise.1
     );
     println!("|---|---|---|---|---|");
     for (i, log) in logs.iter().enumerate() {
         let fitted = with_noise(log, noise)?;
-        let mut later = delayed(log, lag);
+        let mut later = delayed(log, command);
         let MotionModelKind::Velocity(motion) = &log.motion else {
             return Err("the UTIAS loader's motion model is not velocity".into());
         };

@@ -158,6 +158,7 @@ impl std::ops::Deref for ControlValues {
         &self.values[..self.len]
     }
 }
+
 /// One measurement of one landmark (or of clutter).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Observation {

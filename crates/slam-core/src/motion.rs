@@ -263,9 +263,7 @@ impl VelocityMotion {
         m.validate()?;
         Ok(m)
     }
-}
 
-impl VelocityMotion {
     /// The twist `(v dt, 0, omega dt)` the robot drives along and `dt`, after checking the
     /// control.
     fn increment(&self, control: &Control) -> Result<(Vector3<f64>, f64)> {
