@@ -73,8 +73,8 @@ pub struct Args {
     /// default is 1e-5).
     #[arg(long, default_value_t = OptimizerParams::default().relative_tolerance)]
     pub relative_tolerance: f64,
-    /// Threads for linearization and for the sparse factorization of 3-D and landmark
-    /// graphs (0 or 1: one; the 2-D pose-graph factorization is sequential).
+    /// Threads for linearization and for the sparse factorization of landmark graphs (0 or
+    /// 1: one; the pose-graph factorizations, 2-D and 3-D, are sequential).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
     /// Once the steps are in the quadratic regime, first try the last factor (a chord step,

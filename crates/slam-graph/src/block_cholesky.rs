@@ -1,5 +1,6 @@
-//! Sparse Cholesky factorization `H = L L^T` in fixed 3x3 blocks, for the normal equations
-//! of 2-D pose graphs (every variable an SE(2) pose).
+//! Sparse Cholesky factorization `H = L L^T` in fixed `B x B` blocks, for the normal
+//! equations of pose graphs whose variables share one tangent dimension: `B = 3` for SE(2),
+//! `B = 6` for SE(3).
 //!
 //! Left-looking by block columns (the column algorithm of George & Liu, *Computer Solution
 //! of Large Sparse Positive Definite Systems*, 1981, chapter 5, with the row structure of
@@ -11,30 +12,34 @@
 //! elimination trees in sparse factorization*, SIAM J. Matrix Anal. Appl. 11(1), 1990) is
 //! computed once; every factorization only moves numbers.
 //!
-//! Every block product is a fixed-size 3x3 kernel. A scalar sparse Cholesky spends most of
-//! its time on index work at this block size: on M3500 this factors in 1.0 ms where faer's
-//! supernodal factorization takes 3.4 ms, on intel 0.19 ms against 0.92 ms, on ais2klinik
-//! 1.3 ms against 4.5 ms. In 3-D (6x6 blocks, denser factors) faer's supernodal kernels are
-//! faster and are used there.
+//! Every block product is a fixed-size `B x B` kernel with fused multiply-adds, compiled
+//! for the widest vector unit the processor has (AVX2 and FMA on x86-64, chosen at run time
+//! by `pulp`; `f64::mul_add` is exact everywhere, so the factor is the same bit for bit on
+//! every machine, only slower where there is no FMA unit). A scalar sparse Cholesky spends
+//! most of its time on index work at these block sizes: in 2-D this factors M3500 in
+//! 1.0 ms where faer's supernodal factorization takes 3.4 ms, intel in 0.19 ms against
+//! 0.92 ms, ais2klinik in 1.3 ms against 4.5 ms. In 3-D, where faer's supernodes are wider,
+//! the two are closer: sphere2500 factors in about 36 ms against faer's 40 ms, torus3D in
+//! about the same time, and the solves and the set-up (no scalar symbolic analysis) are
+//! faster (the numbers of `slam_graph::sparse`'s module docs).
 
-/// Block size: the tangent dimension of an SE(2) pose.
-pub(crate) const BLOCK: usize = 3;
+use pulp::{Simd, WithSimd};
 
-/// A `BLOCK x BLOCK` block, column-major.
-type Block = [f64; BLOCK * BLOCK];
-
-const ZERO: Block = [0.0; BLOCK * BLOCK];
+/// A `B x B` block, column-major: `block[c][r]`.
+type Block<const B: usize> = [[f64; B]; B];
 
 /// `w -= a b^T`.
-#[inline]
-fn subtract_product(w: &mut Block, a: &Block, b: &Block) {
-    for c in 0..BLOCK {
-        for k in 0..BLOCK {
-            let bck = b[c + BLOCK * k];
-            for r in 0..BLOCK {
-                w[r + BLOCK * c] -= a[r + BLOCK * k] * bck;
+#[inline(always)]
+fn subtract_product<const B: usize>(w: &mut Block<B>, a: &Block<B>, b: &Block<B>) {
+    for c in 0..B {
+        let mut acc = w[c];
+        for k in 0..B {
+            let bck = b[k][c];
+            for r in 0..B {
+                acc[r] = (-a[k][r]).mul_add(bck, acc[r]);
             }
         }
+        w[c] = acc;
     }
 }
 
@@ -48,7 +53,7 @@ pub(crate) trait BlockSource {
 
 /// The structure and the numeric factor of `L`; see the module documentation.
 #[derive(Debug)]
-pub(crate) struct BlockCholesky {
+pub(crate) struct BlockCholesky<const B: usize> {
     /// Rows of `L`'s blocks below the diagonal of block column `j`:
     /// `rows[col_start[j]..col_start[j + 1]]`, increasing.
     rows: Vec<usize>,
@@ -64,13 +69,31 @@ pub(crate) struct BlockCholesky {
     /// Source block index of each diagonal block.
     h_diagonal: Vec<usize>,
     /// `L`'s diagonal blocks (lower triangular) and the blocks below, aligned with `rows`.
-    diagonal: Vec<Block>,
-    below: Vec<Block>,
+    diagonal: Vec<Block<B>>,
+    below: Vec<Block<B>>,
     /// One block per block row: column `j` of `H - L L^T` while it is formed.
-    work: Vec<Block>,
+    work: Vec<Block<B>>,
 }
 
-impl BlockCholesky {
+/// [`BlockCholesky::factorize_columns`] as a `pulp` operation, so that it is compiled with
+/// the processor's vector instructions.
+struct Factorize<'a, S, const B: usize> {
+    cholesky: &'a mut BlockCholesky<B>,
+    h: &'a S,
+    lambda: f64,
+    damping: &'a [f64],
+}
+
+impl<S: BlockSource, const B: usize> WithSimd for Factorize<'_, S, B> {
+    type Output = Result<(), usize>;
+
+    #[inline(always)]
+    fn with_simd<V: Simd>(self, _: V) -> Self::Output {
+        self.cholesky.factorize_columns(self.h, self.lambda, self.damping)
+    }
+}
+
+impl<const B: usize> BlockCholesky<B> {
     /// The structure of `L` for `n` block columns: `diagonal[j]` is the source index of
     /// `H`'s diagonal block `j` and `upper` lists every block `(row, column, source index)`
     /// of `H` above the diagonal (`row < column`).
@@ -140,7 +163,7 @@ impl BlockCholesky {
                 fill[i] += 1;
             }
         }
-        let below = vec![ZERO; rows.len()];
+        let below = vec![[[0.0; B]; B]; rows.len()];
         Self {
             rows,
             col_start,
@@ -149,43 +172,54 @@ impl BlockCholesky {
             h_lower,
             h_start,
             h_diagonal: diagonal,
-            diagonal: vec![ZERO; n],
+            diagonal: vec![[[0.0; B]; B]; n],
             below,
-            work: vec![ZERO; n],
+            work: vec![[[0.0; B]; B]; n],
         }
     }
 
     /// Scalar nonzeros of `L`.
     pub(crate) fn nnz(&self) -> usize {
-        self.rows.len() * BLOCK * BLOCK + self.diagonal.len() * BLOCK * (BLOCK + 1) / 2
+        self.rows.len() * B * B + self.diagonal.len() * B * (B + 1) / 2
     }
 
-    /// Factor `H + lambda diag(damping)` (`damping` has one entry per scalar column, block column `j`
-    /// at `BLOCK j`), `H` read from `h`; on failure, the block column whose pivot is not
-    /// positive, and the factor is not usable.
+    /// Factor `H + lambda diag(damping)` (`damping` has one entry per scalar column, block
+    /// column `j` at `B j`), `H` read from `h`; on failure, the block column whose pivot is
+    /// not positive, and the factor is not usable.
     pub(crate) fn factorize(&mut self, h: &impl BlockSource, lambda: f64, damping: &[f64]) -> Result<(), usize> {
+        pulp::Arch::new().dispatch(Factorize {
+            cholesky: self,
+            h,
+            lambda,
+            damping,
+        })
+    }
+
+    /// [`BlockCholesky::factorize`]'s work, inlined into the vector-unit dispatch.
+    #[inline(always)]
+    fn factorize_columns(&mut self, h: &impl BlockSource, lambda: f64, damping: &[f64]) -> Result<(), usize> {
         let n = self.diagonal.len();
         for j in 0..n {
             // Column j of H: the diagonal block (its lower triangle, from H's upper one),
             // shifted, and the blocks below it.
-            let mut d = ZERO;
+            let mut d: Block<B> = [[0.0; B]; B];
             let source = self.h_diagonal[j];
-            for c in 0..BLOCK {
-                for r in c..BLOCK {
-                    d[r + BLOCK * c] = h.entry(source, c, r);
+            for (c, d_c) in d.iter_mut().enumerate() {
+                for (r, v) in d_c.iter_mut().enumerate().skip(c) {
+                    *v = h.entry(source, c, r);
                 }
                 if lambda != 0.0 {
-                    d[c + BLOCK * c] += lambda * damping[BLOCK * j + c];
+                    d_c[c] += lambda * damping[B * j + c];
                 }
             }
             for &i in &self.rows[self.col_start[j]..self.col_start[j + 1]] {
-                self.work[i] = ZERO;
+                self.work[i] = [[0.0; B]; B];
             }
             for &(i, source) in &self.h_lower[self.h_start[j]..self.h_start[j + 1]] {
                 let block = &mut self.work[i];
-                for c in 0..BLOCK {
-                    for r in 0..BLOCK {
-                        block[r + BLOCK * c] = h.entry(source, c, r);
+                for (c, column) in block.iter_mut().enumerate() {
+                    for (r, v) in column.iter_mut().enumerate() {
+                        *v = h.entry(source, c, r);
                     }
                 }
             }
@@ -200,38 +234,38 @@ impl BlockCholesky {
             }
             // L_jj = chol(d), then L_ij = W_i L_jj^-T (dividing by a pivot as a product
             // with its reciprocal).
-            let mut l = ZERO;
-            let mut reciprocal = [0.0; BLOCK];
-            for c in 0..BLOCK {
-                let mut pivot = d[c + BLOCK * c];
-                for k in 0..c {
-                    pivot -= l[c + BLOCK * k] * l[c + BLOCK * k];
+            let mut l: Block<B> = [[0.0; B]; B];
+            let mut reciprocal = [0.0; B];
+            for c in 0..B {
+                let mut pivot = d[c][c];
+                for l_k in &l[..c] {
+                    pivot = (-l_k[c]).mul_add(l_k[c], pivot);
                 }
                 if !(pivot > 0.0 && pivot.is_finite()) {
                     return Err(j);
                 }
                 let root = pivot.sqrt();
-                l[c + BLOCK * c] = root;
+                l[c][c] = root;
                 reciprocal[c] = 1.0 / root;
-                for r in c + 1..BLOCK {
-                    let mut v = d[r + BLOCK * c];
-                    for k in 0..c {
-                        v -= l[r + BLOCK * k] * l[c + BLOCK * k];
+                for r in c + 1..B {
+                    let mut v = d[c][r];
+                    for l_k in &l[..c] {
+                        v = (-l_k[r]).mul_add(l_k[c], v);
                     }
-                    l[r + BLOCK * c] = v * reciprocal[c];
+                    l[c][r] = v * reciprocal[c];
                 }
             }
             self.diagonal[j] = l;
             for s in self.col_start[j]..self.col_start[j + 1] {
                 let w = self.work[self.rows[s]];
                 let x = &mut self.below[s];
-                for c in 0..BLOCK {
-                    for r in 0..BLOCK {
-                        let mut v = w[r + BLOCK * c];
+                for c in 0..B {
+                    for r in 0..B {
+                        let mut v = w[c][r];
                         for k in 0..c {
-                            v -= x[r + BLOCK * k] * l[c + BLOCK * k];
+                            v = (-x[k][r]).mul_add(l[k][c], v);
                         }
-                        x[r + BLOCK * c] = v * reciprocal[c];
+                        x[c][r] = v * reciprocal[c];
                     }
                 }
             }
@@ -239,51 +273,121 @@ impl BlockCholesky {
         Ok(())
     }
 
-    /// Solve `L L^T x = b` in place for every column of `rhs` (column-major, `BLOCK n`
-    /// rows each).
+    /// Solve `L L^T x = b` in place for every column of `rhs` (column-major, `B n` rows
+    /// each). Several columns (marginals) are solved together, interleaved row by row, so
+    /// that every block of `L` is read once for the whole batch and applied to the batch's
+    /// columns as one vector operation.
     pub(crate) fn solve_in_place(&self, rhs: &mut [f64]) {
-        let n = self.diagonal.len();
-        let rows = BLOCK * n;
+        let rows = B * self.diagonal.len();
         if rows == 0 {
             return;
         }
-        for y in rhs.chunks_exact_mut(rows) {
-            // L y = b.
-            for j in 0..n {
-                let l = &self.diagonal[j];
-                for c in 0..BLOCK {
-                    let mut v = y[BLOCK * j + c];
-                    for k in 0..c {
-                        v -= l[c + BLOCK * k] * y[BLOCK * j + k];
-                    }
-                    y[BLOCK * j + c] = v / l[c + BLOCK * c];
+        let m = rhs.len() / rows;
+        if m <= 1 {
+            // One column is its own interleaved layout.
+            return self.solve_interleaved(rhs, m);
+        }
+        let mut t = vec![0.0; rows * m];
+        for (col, y) in rhs.chunks_exact(rows).enumerate() {
+            for (r, v) in y.iter().enumerate() {
+                t[r * m + col] = *v;
+            }
+        }
+        self.solve_interleaved(&mut t, m);
+        for (col, y) in rhs.chunks_exact_mut(rows).enumerate() {
+            for (r, v) in y.iter_mut().enumerate() {
+                *v = t[r * m + col];
+            }
+        }
+    }
+
+    /// [`BlockCholesky::solve_in_place`] on `m` columns interleaved (`t[r m + col]`),
+    /// compiled with the processor's vector instructions.
+    fn solve_interleaved(&self, t: &mut [f64], m: usize) {
+        pulp::Arch::new().dispatch(Solve { cholesky: self, t, m });
+    }
+
+    /// The two triangular solves of [`BlockCholesky::solve_interleaved`].
+    #[inline(always)]
+    fn solve_rows(&self, t: &mut [f64], m: usize) {
+        let n = self.diagonal.len();
+        let w = B * m;
+        // L y = b.
+        for j in 0..n {
+            let (y_j, below) = t[w * j..].split_at_mut(w);
+            let l = &self.diagonal[j];
+            for (c, l_c) in l.iter().enumerate() {
+                let (done, rest) = y_j.split_at_mut(m * c);
+                let y_c = &mut rest[..m];
+                for (l_k, y_k) in l.iter().zip(done.chunks_exact(m)) {
+                    axpy(y_c, -l_k[c], y_k);
                 }
-                for s in self.col_start[j]..self.col_start[j + 1] {
-                    let (i, l_ij) = (self.rows[s], &self.below[s]);
-                    for r in 0..BLOCK {
-                        let v: f64 = (0..BLOCK).map(|k| l_ij[r + BLOCK * k] * y[BLOCK * j + k]).sum();
-                        y[BLOCK * i + r] -= v;
+                for v in y_c.iter_mut() {
+                    *v /= l_c[c];
+                }
+            }
+            for s in self.col_start[j]..self.col_start[j + 1] {
+                let (i, l_ij) = (self.rows[s], &self.below[s]);
+                let y_i = &mut below[w * (i - j - 1)..w * (i - j)];
+                for (r, y_ir) in y_i.chunks_exact_mut(m).enumerate() {
+                    for (k, y_jk) in y_j.chunks_exact(m).enumerate() {
+                        axpy(y_ir, -l_ij[k][r], y_jk);
                     }
                 }
             }
-            // L^T x = y.
-            for j in (0..n).rev() {
-                for s in self.col_start[j]..self.col_start[j + 1] {
-                    let (i, l_ij) = (self.rows[s], &self.below[s]);
-                    for k in 0..BLOCK {
-                        let v: f64 = (0..BLOCK).map(|r| l_ij[r + BLOCK * k] * y[BLOCK * i + r]).sum();
-                        y[BLOCK * j + k] -= v;
+        }
+        // L^T x = y.
+        for j in (0..n).rev() {
+            let (y_j, below) = t[w * j..].split_at_mut(w);
+            for s in self.col_start[j]..self.col_start[j + 1] {
+                let (i, l_ij) = (self.rows[s], &self.below[s]);
+                let y_i = &below[w * (i - j - 1)..w * (i - j)];
+                for (k, y_jk) in y_j.chunks_exact_mut(m).enumerate() {
+                    for (r, y_ir) in y_i.chunks_exact(m).enumerate() {
+                        axpy(y_jk, -l_ij[k][r], y_ir);
                     }
-                }
-                let l = &self.diagonal[j];
-                for c in (0..BLOCK).rev() {
-                    let mut v = y[BLOCK * j + c];
-                    for r in c + 1..BLOCK {
-                        v -= l[r + BLOCK * c] * y[BLOCK * j + r];
-                    }
-                    y[BLOCK * j + c] = v / l[c + BLOCK * c];
                 }
             }
+            let l = &self.diagonal[j];
+            for c in (0..B).rev() {
+                let (head, done) = y_j.split_at_mut(m * (c + 1));
+                let y_c = &mut head[m * c..];
+                for (r, y_r) in done.chunks_exact(m).enumerate() {
+                    axpy(y_c, -l[c][c + 1 + r], y_r);
+                }
+                for v in y_c.iter_mut() {
+                    *v /= l[c][c];
+                }
+            }
+        }
+    }
+}
+
+/// `y += a x`, fused.
+#[inline(always)]
+fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
+    for (y, x) in y.iter_mut().zip(x) {
+        *y = a.mul_add(*x, *y);
+    }
+}
+
+/// [`BlockCholesky::solve_rows`] as a `pulp` operation.
+struct Solve<'a, const B: usize> {
+    cholesky: &'a BlockCholesky<B>,
+    t: &'a mut [f64],
+    m: usize,
+}
+
+impl<const B: usize> WithSimd for Solve<'_, B> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<V: Simd>(self, _: V) {
+        // The optimizer's single column with its width as a constant, so that its loops
+        // lose their per-column overhead.
+        match self.m {
+            1 => self.cholesky.solve_rows(self.t, 1),
+            m => self.cholesky.solve_rows(self.t, m),
         }
     }
 }
@@ -293,40 +397,48 @@ mod tests {
     use super::*;
     use nalgebra::{DMatrix, DVector};
 
-    /// A dense symmetric matrix as a block source (upper blocks numbered as listed).
+    /// A dense symmetric matrix as a block source (upper blocks numbered as listed), in
+    /// blocks of `b`.
     struct Dense {
         h: DMatrix<f64>,
         blocks: Vec<(usize, usize)>,
+        b: usize,
     }
 
     impl BlockSource for Dense {
         fn entry(&self, index: usize, r: usize, c: usize) -> f64 {
             let (br, bc) = self.blocks[index];
-            self.h[(BLOCK * br + r, BLOCK * bc + c)]
+            self.h[(self.b * br + r, self.b * bc + c)]
         }
     }
 
-    /// A random SPD block matrix on the block pattern of `pairs` (plus the diagonal).
-    fn random(n: usize, pairs: &[(usize, usize)], seed: u64) -> (Dense, Vec<usize>, Vec<(usize, usize, usize)>) {
+    /// A random SPD matrix in blocks of `b` on the block pattern of `pairs` (plus the
+    /// diagonal).
+    fn random(
+        b: usize,
+        n: usize,
+        pairs: &[(usize, usize)],
+        seed: u64,
+    ) -> (Dense, Vec<usize>, Vec<(usize, usize, usize)>) {
         let mut x = seed as f64 + 0.25;
         let mut next = || {
             x = (x * 9.71 + 0.13).fract();
             x - 0.5
         };
-        let mut h = DMatrix::<f64>::zeros(BLOCK * n, BLOCK * n);
-        for &(a, b) in pairs {
-            // J^T J of a factor on (a, b): a random 3 x 6 Jacobian.
-            let j = DMatrix::from_fn(BLOCK, 2 * BLOCK, |_, _| next());
+        let mut h = DMatrix::<f64>::zeros(b * n, b * n);
+        for &(va, vb) in pairs {
+            // J^T J of a factor on (va, vb): a random b x 2b Jacobian.
+            let j = DMatrix::from_fn(b, 2 * b, |_, _| next());
             let jtj = j.tr_mul(&j);
-            for (ia, va) in [a, b].into_iter().enumerate() {
-                for (ib, vb) in [a, b].into_iter().enumerate() {
-                    let block = jtj.view((BLOCK * ia, BLOCK * ib), (BLOCK, BLOCK));
-                    let mut target = h.view_mut((BLOCK * va, BLOCK * vb), (BLOCK, BLOCK));
+            for (ia, a) in [va, vb].into_iter().enumerate() {
+                for (ib, c) in [va, vb].into_iter().enumerate() {
+                    let block = jtj.view((b * ia, b * ib), (b, b));
+                    let mut target = h.view_mut((b * a, b * c), (b, b));
                     target += block;
                 }
             }
         }
-        for i in 0..BLOCK * n {
+        for i in 0..b * n {
             h[(i, i)] += 0.5;
         }
         let mut blocks = Vec::new();
@@ -337,49 +449,55 @@ mod tests {
         }
         let mut upper = Vec::new();
         let mut seen = std::collections::BTreeSet::new();
-        for &(a, b) in pairs {
-            let (r, c) = (a.min(b), a.max(b));
+        for &(a, c) in pairs {
+            let (r, c) = (a.min(c), a.max(c));
             if r != c && seen.insert((r, c)) {
                 upper.push((r, c, blocks.len()));
                 blocks.push((r, c));
             }
         }
-        (Dense { h, blocks }, diagonal, upper)
+        (Dense { h, blocks, b }, diagonal, upper)
     }
 
-    #[test]
-    fn solves_like_a_dense_cholesky_with_and_without_a_shift() {
+    /// The factor's solution against nalgebra's dense Cholesky, with and without a shift.
+    fn solves_like_a_dense_cholesky<const B: usize>() {
         // A chain with loop closures: fill-in in several columns.
         let n = 12;
         let mut pairs: Vec<(usize, usize)> = (0..n - 1).map(|i| (i, i + 1)).collect();
         pairs.extend([(0, 7), (2, 11), (4, 9), (3, 10), (1, 6)]);
         for seed in 0..3 {
-            let (dense, diagonal, upper) = random(n, &pairs, seed);
-            let mut chol = BlockCholesky::new(n, diagonal, &upper);
-            let b = DVector::from_fn(BLOCK * n, |i, _| (i as f64 * 0.37 + seed as f64).sin());
-            let ones = vec![1.0; BLOCK * n];
+            let (dense, diagonal, upper) = random(B, n, &pairs, seed);
+            let mut chol = BlockCholesky::<B>::new(n, diagonal, &upper);
+            let b = DVector::from_fn(B * n, |i, _| (i as f64 * 0.37 + seed as f64).sin());
+            let ones = vec![1.0; B * n];
             for lambda in [0.0, 0.3] {
                 chol.factorize(&dense, lambda, &ones).unwrap();
                 let mut x = b.as_slice().to_vec();
                 chol.solve_in_place(&mut x);
-                let h = &dense.h + DMatrix::identity(BLOCK * n, BLOCK * n) * lambda;
+                let h = &dense.h + DMatrix::identity(B * n, B * n) * lambda;
                 let expected = h.cholesky().unwrap().solve(&b);
                 let error = (DVector::from_vec(x) - &expected).amax() / expected.amax();
-                assert!(error < 1e-12, "seed {seed}: relative error {error:e}");
+                assert!(error < 1e-12, "B = {B}, seed {seed}: relative error {error:e}");
             }
         }
+    }
+
+    #[test]
+    fn solves_like_a_dense_cholesky_in_3x3_and_6x6_blocks() {
+        solves_like_a_dense_cholesky::<3>();
+        solves_like_a_dense_cholesky::<6>();
     }
 
     #[test]
     fn a_pivot_that_is_not_positive_names_its_block_column() {
         let n = 4;
         let pairs = [(0, 1), (1, 2), (2, 3)];
-        let (mut dense, diagonal, upper) = random(n, &pairs, 1);
+        let (mut dense, diagonal, upper) = random(6, n, &pairs, 1);
         // Block 2's diagonal made negative.
-        for i in 0..BLOCK {
-            dense.h[(BLOCK * 2 + i, BLOCK * 2 + i)] = -1.0;
+        for i in 0..6 {
+            dense.h[(6 * 2 + i, 6 * 2 + i)] = -1.0;
         }
-        let mut chol = BlockCholesky::new(n, diagonal, &upper);
+        let mut chol = BlockCholesky::<6>::new(n, diagonal, &upper);
         assert_eq!(chol.factorize(&dense, 0.0, &[]), Err(2));
     }
 }

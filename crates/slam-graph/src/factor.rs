@@ -97,6 +97,7 @@ impl<'a> Linearization<'a> {
     }
 
     /// Write the error `e` (a column of the residual dimension).
+    #[inline]
     pub fn set_error<R: Dim, C: Dim, S: RawStorage<f64, R, C>>(&mut self, e: &Matrix<f64, R, C, S>) -> Result<()> {
         if e.len() != self.error.len() {
             return Err(shape_error(format!(
@@ -105,14 +106,13 @@ impl<'a> Linearization<'a> {
                 self.error.len()
             )));
         }
-        for (o, v) in self.error.iter_mut().zip(e.iter()) {
-            *o = *v;
-        }
+        copy_column_major(e, self.error);
         Ok(())
     }
 
     /// Write `d e / d delta_k`, the Jacobian with respect to variable `k`'s tangent step
     /// (`dim x d_k`). Ignored when Jacobians are not wanted.
+    #[inline]
     pub fn set_jacobian<R: Dim, C: Dim, S: RawStorage<f64, R, C>>(
         &mut self,
         k: usize,
@@ -136,10 +136,23 @@ impl<'a> Linearization<'a> {
             )));
         }
         let start = m * self.dims.iter().take(k).sum::<usize>();
-        for (o, v) in out.iter_mut().skip(start).zip(j.iter()) {
-            *o = *v;
-        }
+        let Some(block) = out.get_mut(start..start + m * d) else {
+            return Err(shape_error(format!("Jacobian {k} does not fit the output")));
+        };
+        copy_column_major(j, block);
         Ok(())
+    }
+}
+
+/// `out = vec(a)`, column by column (`out.len() == a.len()`): indexed, because nalgebra's
+/// generic element iterator costs several times the copy for small fixed-size matrices.
+#[inline(always)]
+fn copy_column_major<R: Dim, C: Dim, S: RawStorage<f64, R, C>>(a: &Matrix<f64, R, C, S>, out: &mut [f64]) {
+    let rows = a.nrows();
+    for (c, column) in out.chunks_exact_mut(rows).enumerate().take(a.ncols()) {
+        for (r, o) in column.iter_mut().enumerate() {
+            *o = a[(r, c)];
+        }
     }
 }
 

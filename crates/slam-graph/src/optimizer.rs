@@ -69,7 +69,8 @@ pub struct OptimizerParams {
     /// `[1e-6, 1e32]`, as in Ceres) instead of the identity.
     pub diagonal_damping: bool,
     /// Threads for faer's sparse factorization and for linearization, on rayon's pool (0
-    /// or 1: one); the 3x3 block factorization of 2-D pose graphs is sequential. The
+    /// or 1: one); the block factorizations of pose graphs (3x3 for SE(2), 6x6 for SE(3))
+    /// are sequential. The
     /// default is sequential: on few cores faer's parallel supernodal Cholesky loses more to
     /// synchronisation than it gains, and so does the linearization loop (the README's
     /// pose-graph section gives the measurements).

@@ -434,26 +434,36 @@ impl<'g> Problem<'g> {
     pub(crate) fn assemble(&mut self) {
         self.eq.clear();
         for i in 0..self.residual_dims.len() {
-            // The residual dimension as a constant for the built-in factors' sizes, so that
-            // the inner products below are unrolled (one body, specialized by inlining).
+            // The residual dimension, and the variables' dimension where all of the factor's
+            // variables share it, as constants for the built-in factors' sizes, so that the
+            // inner products below are unrolled (one body, specialized by inlining).
+            let dims = &self.dims[self.slot_start[i]..self.slot_start[i + 1]];
+            let all = |d: usize| dims.iter().all(|&x| x == d);
             match self.residual_dims[i] {
-                3 => self.assemble_factor(i, 3),
-                6 => self.assemble_factor(i, 6),
-                2 => self.assemble_factor(i, 2),
-                m => self.assemble_factor(i, m),
+                3 if all(3) => self.assemble_factor::<3>(i, 3),
+                6 if all(6) => self.assemble_factor::<6>(i, 6),
+                3 => self.assemble_factor::<0>(i, 3),
+                6 => self.assemble_factor::<0>(i, 6),
+                2 => self.assemble_factor::<0>(i, 2),
+                m => self.assemble_factor::<0>(i, m),
             }
         }
     }
 
-    /// Add factor `i`'s `J^T r` and `J^T J` blocks (residual dimension `m`) to `g` and `H`.
+    /// Add factor `i`'s `J^T r` and `J^T J` blocks (residual dimension `m`) to `g` and `H`;
+    /// `D` is the dimension of every one of its variables, or 0 when they differ.
     #[inline(always)]
-    fn assemble_factor(&mut self, i: usize, m: usize) {
+    fn assemble_factor<const D: usize>(&mut self, i: usize, m: usize) {
         let base = self.arena_start[i];
         let (residual, rest) = self.arena[base..self.arena_start[i + 1]].split_at(m);
         let dims = &self.dims[self.slot_start[i]..self.slot_start[i + 1]];
         let block = |k: usize| -> &[f64] {
-            let start = m * dims[..k].iter().sum::<usize>();
-            &rest[start..start + m * dims[k]]
+            let (start, len) = if D > 0 {
+                (m * D * k, m * D)
+            } else {
+                (m * dims[..k].iter().sum::<usize>(), m * dims[k])
+            };
+            &rest[start..start + len]
         };
         for &(k, v) in &self.gradients[self.gradient_start[i]..self.gradient_start[i + 1]] {
             self.eq.add_gradient(v, block(k), residual, m);

@@ -7,14 +7,20 @@
 //! (Amestoy, Davis & Duff, SIAM J. Matrix Anal. Appl. 17(4), 1996) is computed on the
 //! variable graph and expanded to scalars, and the symbolic Cholesky analysis is done once;
 //! every iteration (and every Levenberg-Marquardt damping retry) runs only the numeric
-//! factorization. When every variable has dimension 3 (SE(2) poses, the chordal
-//! initialization's rotation rows) and the factor is sparse (AMD predicts fewer than
-//! [`SECOND_AMD_FLOPS_PER_NONZERO`] flops per nonzero of `H`), the factorization is
-//! [`crate::block_cholesky`]'s, in fixed 3x3 blocks; otherwise (3-D poses, landmarks, user
-//! variables, dense factors such as torus3D's chordal systems, 20% faster in faer's
-//! supernodal kernels) faer's (`factorize_symbolic_cholesky`). A supernodal factorization
-//! gets `H`'s lower triangle, which its kernels read, so that it does not transpose the
-//! upper one at every factorization (8% of a sphere2500 solve).
+//! factorization. Pose graphs factor in fixed blocks ([`crate::block_cholesky`]): in 6x6
+//! blocks when every variable is an SE(3) pose, and in 3x3 blocks when every variable has
+//! dimension 3 (SE(2) poses, the chordal initialization's rotation rows) and the factor is
+//! sparse (AMD predicts fewer than [`SECOND_AMD_FLOPS_PER_NONZERO`] flops per nonzero of
+//! `H`). Everything else (landmarks, user variables, mixed dimensions, dense 3x3 factors such
+//! as torus3D's chordal systems, 20% faster in faer's supernodal kernels) goes to faer's
+//! sparse Cholesky (`factorize_symbolic_cholesky`). A supernodal factorization gets `H`'s
+//! lower triangle, which its kernels read, so that it does not transpose the upper one at
+//! every factorization (8% of a sphere2500 solve when faer factored it).
+//!
+//! The 6x6 blocks against faer's supernodal factorization on sphere2500 (2500 poses, LM at
+//! GTSAM's 1e-5 rule, 6 factorizations; one process, same host, 2026-12-24): factorization
+//! 194 ms against 205-240 ms, solves 16 ms against 21 ms, set-up 8 ms against 17 ms (no
+//! scalar pattern or symbolic analysis), the whole solve 0.250 s against 0.293 s.
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
@@ -27,7 +33,7 @@ use faer::sparse::linalg::cholesky::{
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
 
-use crate::block_cholesky::{self, BlockCholesky, BlockSource};
+use crate::block_cholesky::{BlockCholesky, BlockSource};
 use crate::error::{GraphError, Result};
 
 /// Position in the value array of one `dim_r x dim_c` block of the upper triangle: entry
@@ -50,8 +56,6 @@ pub(crate) struct NormalEquations {
     order: Vec<usize>,
     /// Scalar offset of each position (increasing).
     position_offsets: Vec<usize>,
-    /// Dimension of each free variable.
-    dims: Vec<usize>,
     n: usize,
     /// Start of each scalar column in `values`.
     col_ptr: Vec<usize>,
@@ -91,7 +95,10 @@ enum Factorization {
     },
     /// 3x3 blocks ([`BlockCholesky`]): every variable an SE(2) pose, where this is 3-5x
     /// faster than faer's.
-    Blocks(BlockCholesky),
+    Blocks3(BlockCholesky<3>),
+    /// 6x6 blocks: every variable an SE(3) pose (faster than faer's supernodal kernels at
+    /// these sizes once its solves and symbolic analysis are counted, module docs).
+    Blocks6(BlockCholesky<6>),
 }
 
 /// `H`'s upper blocks in the [`NormalEquations`] layout, numbered as in `block_at`.
@@ -155,7 +162,16 @@ impl NormalEquations {
 
         // The scalar row indices are faer's input only; the block factorization reads
         // blocks through `block_at`.
-        let blocks_only = !dense && dims.iter().all(|&d| d == block_cholesky::BLOCK);
+        let all = |b: usize| dims.iter().all(|&d| d == b);
+        // The block size of a block factorization, if one is used (module docs).
+        let block = if all(6) {
+            Some(6)
+        } else if all(3) && !dense {
+            Some(3)
+        } else {
+            None
+        };
+        let blocks_only = block.is_some();
         let mut col_ptr = Vec::with_capacity(n + 1);
         let mut row_idx = Vec::new();
         let mut nnz = 0;
@@ -206,7 +222,11 @@ impl NormalEquations {
                     }
                 }
             }
-            Factorization::Blocks(BlockCholesky::new(nv, diagonal_blocks, &upper))
+            if block == Some(6) {
+                Factorization::Blocks6(BlockCholesky::new(nv, diagonal_blocks, &upper))
+            } else {
+                Factorization::Blocks3(BlockCholesky::new(nv, diagonal_blocks, &upper))
+            }
         } else {
             let structure = SymbolicSparseColMat::new_checked(n, n, col_ptr.clone(), None, row_idx);
             let symbolic = factorize_symbolic_cholesky(
@@ -245,7 +265,6 @@ impl NormalEquations {
             position,
             order,
             position_offsets,
-            dims,
             n,
             col_ptr,
             values: vec![0.0; nnz],
@@ -273,7 +292,8 @@ impl NormalEquations {
     pub(crate) fn factor_nnz(&self) -> usize {
         match &self.factorization {
             Factorization::Faer { symbolic, .. } => symbolic.len_val(),
-            Factorization::Blocks(cholesky) => cholesky.nnz(),
+            Factorization::Blocks3(cholesky) => cholesky.nnz(),
+            Factorization::Blocks6(cholesky) => cholesky.nnz(),
         }
     }
 
@@ -296,11 +316,12 @@ impl NormalEquations {
     }
 
     /// `g_v += J^T r` for free variable `v`: `j` is `m x dim_v` column-major, `r` has `m`
-    /// entries.
+    /// entries. The block sizes are read from the slices' lengths, so that where those are
+    /// constants (the built-in factors, see `Problem::assemble`) the loops are unrolled.
     #[inline(always)]
     pub(crate) fn add_gradient(&mut self, v: usize, j: &[f64], r: &[f64], m: usize) {
         let o = self.offsets[v];
-        for (g, col) in self.gradient[o..o + self.dims[v]].iter_mut().zip(j.chunks_exact(m)) {
+        for (g, col) in self.gradient[o..o + j.len() / m].iter_mut().zip(j.chunks_exact(m)) {
             *g += dot_n(col, r, m);
         }
     }
@@ -310,7 +331,7 @@ impl NormalEquations {
     /// `m x dim` column-major, `m` rows.
     #[inline(always)]
     pub(crate) fn add_jtj(&mut self, pos: BlockPosition, r: usize, c: usize, jr: &[f64], jc: &[f64], m: usize) {
-        let dr = self.dims[r];
+        let dr = jr.len() / m;
         for (j, cj) in jc.chunks_exact(m).enumerate() {
             let rows = if r == c { j + 1 } else { dr };
             let s = self.col_ptr[pos.col0 + j] + pos.row_offset;
@@ -341,17 +362,14 @@ impl NormalEquations {
     /// Factor `H + lambda diag(d)` numerically (symbolic analysis reused).
     pub(crate) fn factorize(&mut self, lambda: f64, d: &[f64]) -> std::result::Result<(), NotPositiveDefinite> {
         // On failure, the scalar column whose pivot was not positive.
+        let h = UpperBlocks {
+            values: &self.values,
+            col_ptr: &self.col_ptr,
+            block_at: &self.block_at,
+        };
         let failed = match &mut self.factorization {
-            Factorization::Blocks(cholesky) => {
-                let h = UpperBlocks {
-                    values: &self.values,
-                    col_ptr: &self.col_ptr,
-                    block_at: &self.block_at,
-                };
-                cholesky
-                    .factorize(&h, lambda, d)
-                    .map_err(|position| position * block_cholesky::BLOCK)
-            }
+            Factorization::Blocks3(cholesky) => cholesky.factorize(&h, lambda, d).map_err(|column| 3 * column),
+            Factorization::Blocks6(cholesky) => cholesky.factorize(&h, lambda, d).map_err(|column| 6 * column),
             Factorization::Faer {
                 structure,
                 side,
@@ -411,7 +429,8 @@ impl NormalEquations {
     pub(crate) fn solve_in_place(&mut self, rhs: &mut [f64]) {
         let k = rhs.len() / self.n.max(1);
         match &mut self.factorization {
-            Factorization::Blocks(cholesky) => cholesky.solve_in_place(rhs),
+            Factorization::Blocks3(cholesky) => cholesky.solve_in_place(rhs),
+            Factorization::Blocks6(cholesky) => cholesky.solve_in_place(rhs),
             Factorization::Faer {
                 symbolic,
                 factor_values,
