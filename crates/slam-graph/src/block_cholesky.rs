@@ -19,9 +19,10 @@
 //! most of its time on index work at these block sizes: in 2-D this factors M3500 in
 //! 1.0 ms where faer's supernodal factorization takes 3.4 ms, intel in 0.19 ms against
 //! 0.92 ms, ais2klinik in 1.3 ms against 4.5 ms. In 3-D, where faer's supernodes are wider,
-//! the two are closer: sphere2500 factors in about 36 ms against faer's 40 ms, torus3D in
-//! about the same time, and the solves and the set-up (no scalar symbolic analysis) are
-//! faster (the numbers of `slam_graph::sparse`'s module docs).
+//! the two are closer: sphere2500 factors in about 32 ms against faer's 34-40 ms, torus3D
+//! (denser, wider supernodes) in about the same time, and the solves and the set-up (no
+//! scalar symbolic analysis) are faster (`slam_graph::sparse`'s module docs, the README's
+//! pose-graph section).
 
 use pulp::{Simd, WithSimd};
 
