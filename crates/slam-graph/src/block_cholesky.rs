@@ -331,9 +331,7 @@ impl<const B: usize> BlockCholesky<B> {
                 let (i, l_ij) = (self.rows[s], &self.below[s]);
                 let y_i = &mut below[w * (i - j - 1)..w * (i - j)];
                 for (r, y_ir) in y_i.chunks_exact_mut(m).enumerate() {
-                    for (k, y_jk) in y_j.chunks_exact(m).enumerate() {
-                        axpy(y_ir, -l_ij[k][r], y_jk);
-                    }
+                    subtract_combination(y_ir, &std::array::from_fn::<f64, B, _>(|k| l_ij[k][r]), y_j, m);
                 }
             }
         }
@@ -343,10 +341,8 @@ impl<const B: usize> BlockCholesky<B> {
             for s in self.col_start[j]..self.col_start[j + 1] {
                 let (i, l_ij) = (self.rows[s], &self.below[s]);
                 let y_i = &below[w * (i - j - 1)..w * (i - j)];
-                for (k, y_jk) in y_j.chunks_exact_mut(m).enumerate() {
-                    for (r, y_ir) in y_i.chunks_exact(m).enumerate() {
-                        axpy(y_jk, -l_ij[k][r], y_ir);
-                    }
+                for (y_jk, l_ijk) in y_j.chunks_exact_mut(m).zip(l_ij) {
+                    subtract_combination(y_jk, l_ijk, y_i, m);
                 }
             }
             let l = &self.diagonal[j];
@@ -369,6 +365,36 @@ impl<const B: usize> BlockCholesky<B> {
 fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
     for (y, x) in y.iter_mut().zip(x) {
         *y = a.mul_add(*x, *y);
+    }
+}
+
+/// Columns the interleaved solve keeps in registers at a time.
+const CHUNK: usize = 8;
+
+/// `y -= sum_k a_k x_k` over the `m` columns of `y`, with `x_k = xs[k m..(k + 1) m]`: a
+/// chunk of columns is accumulated over every `k` before it is stored, so that `y` is read
+/// and written once per block instead of once per `k` (the same fused operations in the
+/// same order as `B` calls of [`axpy`]).
+#[inline(always)]
+fn subtract_combination<const B: usize>(y: &mut [f64], a: &[f64; B], xs: &[f64], m: usize) {
+    let mut chunks = y.chunks_exact_mut(CHUNK);
+    let mut c0 = 0;
+    for y_chunk in &mut chunks {
+        let mut acc = [0.0; CHUNK];
+        acc.copy_from_slice(y_chunk);
+        for (k, a_k) in a.iter().enumerate() {
+            let x = &xs[k * m + c0..k * m + c0 + CHUNK];
+            for (v, x) in acc.iter_mut().zip(x) {
+                *v = (-a_k).mul_add(*x, *v);
+            }
+        }
+        y_chunk.copy_from_slice(&acc);
+        c0 += CHUNK;
+    }
+    for (c, v) in chunks.into_remainder().iter_mut().enumerate() {
+        for (k, a_k) in a.iter().enumerate() {
+            *v = (-a_k).mul_add(xs[k * m + c0 + c], *v);
+        }
     }
 }
 
@@ -475,10 +501,23 @@ mod tests {
                 chol.factorize(&dense, lambda, &ones).unwrap();
                 let mut x = b.as_slice().to_vec();
                 chol.solve_in_place(&mut x);
-                let h = &dense.h + DMatrix::identity(B * n, B * n) * lambda;
-                let expected = h.cholesky().unwrap().solve(&b);
+                let h = (&dense.h + DMatrix::identity(B * n, B * n) * lambda)
+                    .cholesky()
+                    .unwrap();
+                let expected = h.solve(&b);
                 let error = (DVector::from_vec(x) - &expected).amax() / expected.amax();
                 assert!(error < 1e-12, "B = {B}, seed {seed}: relative error {error:e}");
+                // Several right-hand sides at once (interleaved; 11 columns: one chunk of 8
+                // and a remainder), each as a solve of its own.
+                let rhs = DMatrix::from_fn(B * n, 11, |i, j| ((i * 7 + j * 3) as f64 * 0.21 + seed as f64).cos());
+                let mut x = rhs.as_slice().to_vec();
+                chol.solve_in_place(&mut x);
+                let expected = h.solve(&rhs);
+                let error = (DMatrix::from_column_slice(B * n, 11, &x) - &expected).amax() / expected.amax();
+                assert!(
+                    error < 1e-12,
+                    "B = {B}, seed {seed}, 11 columns: relative error {error:e}"
+                );
             }
         }
     }
