@@ -211,58 +211,62 @@ fn all_motion_models() -> Vec<MotionModelKind> {
     ]
 }
 
-#[test]
-fn motion_model_jacobians() {
-    let mut rng = ChaCha8Rng::seed_from_u64(3);
-    let poses = random_poses(10, 4);
+/// `f(model, control, pose, linearization)` for every motion model, its random controls
+/// (`seed`) and 10 random poses (`pose_seed`).
+fn for_each_motion_case(
+    seed: u64,
+    pose_seed: u64,
+    mut f: impl FnMut(&MotionModelKind, &Control, &Pose2, &MotionLinearization),
+) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let poses = random_poses(10, pose_seed);
     for model in all_motion_models() {
         for control in controls_for(&model, &mut rng) {
             for pose in &poses {
-                let lin = model.linearize(pose, &control).unwrap();
-                let u = control.values();
-                let x = concat(&[&pv(pose), &u]);
-                let analytic = hstack(&d(&lin.jac_pose), &d(&lin.jac_control));
-                check_jacobian(
-                    model.name(),
-                    |v| {
-                        let c = control.with_values(&v.as_slice()[3..]).unwrap();
-                        dv(&model.predict(&pose_of(v, 0), &c).unwrap())
-                    },
-                    &x,
-                    &[2],
-                    &analytic,
-                    TOL,
-                )
-                .unwrap_or_else(|e| panic!("{e}\ncontrol {control:?} pose {pose:?}"));
-                // State noise is V M V^T, symmetric positive semi-definite.
-                let r = model.state_noise(pose, &control).unwrap();
-                assert!((r - r.transpose()).abs().max() < 1e-15);
-                assert!(r.symmetric_eigenvalues().min() > -1e-12);
+                f(&model, &control, pose, &model.linearize(pose, &control).unwrap());
             }
         }
     }
+}
+
+#[test]
+fn motion_model_jacobians() {
+    for_each_motion_case(3, 4, |model, control, pose, lin| {
+        let u = control.values();
+        let x = concat(&[&pv(pose), &u]);
+        let analytic = hstack(&d(&lin.jac_pose), &d(&lin.jac_control));
+        check_jacobian(
+            model.name(),
+            |v| {
+                let c = control.with_values(&v.as_slice()[3..]).unwrap();
+                dv(&model.predict(&pose_of(v, 0), &c).unwrap())
+            },
+            &x,
+            &[2],
+            &analytic,
+            TOL,
+        )
+        .unwrap_or_else(|e| panic!("{e}\ncontrol {control:?} pose {pose:?}"));
+        // State noise is V M V^T, symmetric positive semi-definite.
+        let r = model.state_noise(pose, control).unwrap();
+        assert!((r - r.transpose()).abs().max() < 1e-15);
+        assert!(r.symmetric_eigenvalues().min() > -1e-12);
+    });
 }
 
 /// A model's `predict` (which may skip the Jacobians) is its `linearize`'s pose, bit for bit,
 /// and refuses what `linearize` refuses.
 #[test]
 fn prediction_is_the_linearization_pose_exactly() {
-    let mut rng = ChaCha8Rng::seed_from_u64(5);
-    let poses = random_poses(10, 6);
-    for model in all_motion_models() {
-        for control in controls_for(&model, &mut rng) {
-            for pose in &poses {
-                let lin = model.linearize(pose, &control).unwrap();
-                let predicted = model.predict(pose, &control).unwrap();
-                assert_eq!(
-                    (predicted.x.to_bits(), predicted.y.to_bits(), predicted.theta.to_bits()),
-                    (lin.pose.x.to_bits(), lin.pose.y.to_bits(), lin.pose.theta.to_bits()),
-                    "{}: {control:?} from {pose:?}",
-                    model.name()
-                );
-            }
-        }
-    }
+    for_each_motion_case(5, 6, |model, control, pose, lin| {
+        let predicted = model.predict(pose, control).unwrap();
+        assert_eq!(
+            (predicted.x.to_bits(), predicted.y.to_bits(), predicted.theta.to_bits()),
+            (lin.pose.x.to_bits(), lin.pose.y.to_bits(), lin.pose.theta.to_bits()),
+            "{}: {control:?} from {pose:?}",
+            model.name()
+        );
+    });
     let velocity = MotionModelKind::Velocity(VelocityMotion::new(0.1, 0.1).unwrap());
     let not_finite = Control::Velocity {
         v: f64::NAN,
