@@ -471,23 +471,41 @@ fn step_times_list_every_update_and_sum_to_the_total() {
     let text = std::fs::read_to_string(&csv).unwrap();
     std::fs::remove_file(&csv).unwrap();
     let mut lines = text.lines();
-    assert_eq!(lines.next(), Some("step,seconds"));
-    let rows: Vec<(usize, f64)> = lines
+    assert_eq!(
+        lines.next(),
+        Some("step,seconds,factors,relinearized,reeliminated,back_substituted")
+    );
+    let rows: Vec<(usize, f64, [usize; 4])> = lines
         .map(|l| {
-            let (k, s) = l.split_once(',').unwrap();
-            (k.parse().unwrap(), s.parse().unwrap())
+            let mut cells = l.split(',');
+            let k = cells.next().unwrap().parse().unwrap();
+            let s = cells.next().unwrap().parse().unwrap();
+            let counts: Vec<usize> = cells.map(|c| c.parse().unwrap()).collect();
+            (k, s, counts.try_into().unwrap())
         })
         .collect();
     assert_eq!(rows.len(), 1728);
     assert!(
         rows.iter()
             .enumerate()
-            .all(|(i, &(k, s))| k == i && s.is_finite() && s > 0.0)
+            .all(|(i, &(k, s, _))| k == i && s.is_finite() && s > 0.0)
     );
-    let (sum, max) = rows.iter().fold((0.0, 0.0_f64), |(t, m), &(_, s)| (t + s, m.max(s)));
+    let (sum, max) = rows.iter().fold((0.0, 0.0_f64), |(t, m), &(_, s, _)| (t + s, m.max(s)));
     let total = json["total_s"].as_f64().unwrap();
     assert!((sum - total).abs() <= 1e-9 * total, "sum {sum} vs total {total}");
     assert_eq!(max, json["max_step_s"].as_f64().unwrap());
+    // The counts: every edge of the file once, plus the prior the replay adds on the first
+    // pose; the per-update counts sum to the report's totals.
+    let column = |c: usize| rows.iter().map(|r| r.2[c]).sum::<usize>();
+    let edges = std::fs::read_to_string(&path)
+        .unwrap()
+        .lines()
+        .filter(|l| l.starts_with("EDGE"))
+        .count();
+    assert_eq!(column(0), edges + 1);
+    assert_eq!(column(1) as u64, json["relinearized"].as_u64().unwrap());
+    assert_eq!(column(2) as u64, json["reeliminated"].as_u64().unwrap());
+    assert!(json["odometry_growth_last_first_tenth"].as_f64().unwrap().is_finite());
 }
 
 #[test]

@@ -26,8 +26,10 @@ pub struct Args {
     /// Print one JSON object (the peer's keys) instead of the report.
     #[arg(long)]
     pub json: bool,
-    /// Also write every update's time to this CSV file (`step,seconds`, one row per update
-    /// in order), to see where a replay's time goes.
+    /// Also write every update's time to this CSV file, one row per update in order:
+    /// `step,seconds,factors,relinearized,reeliminated,back_substituted` (the factors it
+    /// added, the variables it relinearized and re-eliminated, the cliques it
+    /// back-substituted), to see where a replay's time goes.
     #[arg(long, value_name = "CSV")]
     pub step_times: Option<PathBuf>,
 }
@@ -50,9 +52,12 @@ pub fn execute(args: &Args) -> Result<(), String> {
         report.step_quantile(0.99),
     );
     if let Some(path) = &args.step_times {
-        let mut csv = String::from("step,seconds\n");
-        for (k, s) in report.step_seconds.iter().enumerate() {
-            csv += &format!("{k},{s:e}\n");
+        let mut csv = String::from("step,seconds,factors,relinearized,reeliminated,back_substituted\n");
+        for (k, (s, u)) in report.step_seconds.iter().zip(&report.step_updates).enumerate() {
+            csv += &format!(
+                "{k},{s:e},{},{},{},{}\n",
+                u.factors_added, u.relinearized, u.reeliminated, u.back_substituted
+            );
         }
         slam::core::persist::write_file(path, csv.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
     }
@@ -66,6 +71,7 @@ pub fn execute(args: &Args) -> Result<(), String> {
             "p99_step_s": p99,
             "chi2": report.chi2,
             "growth_last_first_tenth": report.growth(),
+            "odometry_growth_last_first_tenth": report.odometry_growth(),
             "reeliminated": report.reeliminated,
             "relinearized": report.relinearized,
             "params": params,
@@ -73,14 +79,15 @@ pub fn execute(args: &Args) -> Result<(), String> {
         println!("{json}");
     } else {
         println!(
-            "{}: {} updates in {total:.3} s (max {:.2} ms, p99 {:.2} ms); chi2 {:.9e}; per-step time last/first tenth {:.2}; \
-             {} variables re-eliminated, {} relinearized",
+            "{}: {} updates in {total:.3} s (max {:.2} ms, p99 {:.2} ms); chi2 {:.9e}; per-step time last/first tenth {:.2} \
+             ({:.2} over the odometry-only updates); {} variables re-eliminated, {} relinearized",
             args.file.display(),
             report.steps,
             max * 1e3,
             p99 * 1e3,
             report.chi2,
             report.growth(),
+            report.odometry_growth(),
             report.reeliminated,
             report.relinearized
         );

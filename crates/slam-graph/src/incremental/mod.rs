@@ -129,6 +129,11 @@ pub struct IncrementalSmoother {
     /// Offset of each variable's step in `delta`.
     offsets: Vec<usize>,
     delta: Vec<f64>,
+    /// The variables whose step back-substitution has rewritten since the last
+    /// relinearization check, each once (`unchecked_mark`): the only ones that check can
+    /// find above the threshold, since every other step is what that check saw.
+    unchecked: Vec<usize>,
+    unchecked_mark: Vec<bool>,
     factors: Vec<Factor>,
     factor_slots: Vec<Vec<usize>>,
     linearized: Vec<HessianFactor>,
@@ -275,6 +280,7 @@ impl IncrementalSmoother {
         self.var_factors.truncate(n_vars);
         self.clique_of.truncate(n_vars);
         self.position.truncate(n_vars);
+        self.unchecked_mark.truncate(n_vars);
     }
 
     fn add_variables(&mut self, new_values: &Values) -> Result<()> {
@@ -301,6 +307,7 @@ impl IncrementalSmoother {
             self.var_factors.push(Vec::new());
             self.clique_of.push(usize::MAX);
             self.position.push(0);
+            self.unchecked_mark.push(false);
         }
         Ok(())
     }
@@ -350,9 +357,14 @@ impl IncrementalSmoother {
         self.add_variables(new_values)?;
         self.add_factors(new_factors, n_vars)?;
 
-        // Fluid relinearization of the variables whose step is large.
-        if self.updates % self.params.relinearize_skip == 0 {
-            for v in 0..n_vars {
+        // Fluid relinearization of the variables whose step is large. Only the steps
+        // rewritten since the last check can have grown past the threshold (a variable
+        // relinearized then is in that update's top, so its step was rewritten too): the
+        // same variables, in the same order, as a scan of all of them, without its O(n).
+        let check = self.updates % self.params.relinearize_skip == 0;
+        if check {
+            self.unchecked.sort_unstable();
+            for &v in &self.unchecked {
                 let o = self.offsets[v];
                 let step = &self.delta[o..o + self.dims[v]];
                 if step.iter().any(|d| d.abs() > self.params.relinearize_threshold) {
@@ -478,6 +490,11 @@ impl IncrementalSmoother {
         }
         let made = self.commit(&order, made, &removed, &orphans);
         self.updates += 1;
+        if check {
+            for v in self.unchecked.drain(..) {
+                self.unchecked_mark[v] = false;
+            }
+        }
         let back_substituted = self.back_substitute(&made, moved.iter().map(|m| m.0));
         Ok(UpdateResult {
             back_substituted,

@@ -30,6 +30,8 @@ pub struct ReplayReport {
     pub steps: usize,
     /// Seconds of every update, in order.
     pub step_seconds: Vec<f64>,
+    /// What every update did, in the same order.
+    pub step_updates: Vec<UpdateResult>,
     /// The g2o chi2 `sum e^T Omega e` of the file's factors at the final estimate.
     pub chi2: f64,
     /// Variables re-eliminated, summed over the updates.
@@ -70,10 +72,30 @@ impl ReplayReport {
     /// Mean update time over the last 10% of the steps divided by that over the first 10%
     /// (1 when per-step cost does not grow with the graph).
     pub fn growth(&self) -> f64 {
-        let n = (self.step_seconds.len() / 10).max(1);
-        let mean = |s: &[f64]| s.iter().sum::<f64>() / s.len().max(1) as f64;
-        let tail = &self.step_seconds[self.step_seconds.len().saturating_sub(n)..];
-        mean(tail) / mean(&self.step_seconds[..n.min(self.step_seconds.len())])
+        self.growth_of(|_| true)
+    }
+
+    /// [`ReplayReport::growth`] over the updates of one kind only: those that add one
+    /// factor (the odometry to the new pose, no loop closure) and relinearize nothing.
+    /// Their work does not depend on the data's loop closures, so this is the growth the
+    /// graph's size alone causes; the mean over all updates also grows with how many loop
+    /// closures the last tenth holds and how far back they reach.
+    pub fn odometry_growth(&self) -> f64 {
+        self.growth_of(|u| u.factors_added == 1 && u.relinearized == 0)
+    }
+
+    /// Mean time of the updates that `kind` selects among the last 10% of the steps,
+    /// divided by the same among the first 10% (NaN when a tenth has none).
+    fn growth_of(&self, kind: impl Fn(&UpdateResult) -> bool) -> f64 {
+        let len = self.step_seconds.len();
+        let n = (len / 10).max(1).min(len);
+        let mean = |range: std::ops::Range<usize>| {
+            let (sum, count) = range
+                .filter(|&k| self.step_updates.get(k).is_none_or(&kind))
+                .fold((0.0, 0usize), |(s, c), k| (s + self.step_seconds[k], c + 1));
+            sum / count as f64
+        };
+        mean(len - n..len) / mean(0..n)
     }
 }
 
@@ -159,7 +181,7 @@ pub fn replay(file: &GraphFile, params: IncrementalParams) -> Result<ReplayRepor
     let has_prior = file.graph.factors().iter().any(|f| f.keys().len() == 1);
     let mut smoother = IncrementalSmoother::new(params)?;
     let mut step_seconds = Vec::with_capacity(poses.len());
-    let (mut reeliminated, mut relinearized) = (0, 0);
+    let mut step_updates = Vec::with_capacity(poses.len());
     // A pose with no factor to earlier ones waits for the first step that constrains it.
     let mut values = Values::new();
     for (i, &(key, file_value)) in poses.iter().enumerate() {
@@ -174,14 +196,9 @@ pub fn replay(file: &GraphFile, params: IncrementalParams) -> Result<ReplayRepor
             continue;
         }
         let started = Instant::now();
-        let UpdateResult {
-            reeliminated: r,
-            relinearized: l,
-            ..
-        } = smoother.update(factors, &std::mem::take(&mut values))?;
+        let update = smoother.update(factors, &std::mem::take(&mut values))?;
         step_seconds.push(started.elapsed().as_secs_f64());
-        reeliminated += r;
-        relinearized += l;
+        step_updates.push(update);
     }
     if let Some((key, _)) = values.iter().next() {
         return Err(GraphError::Indeterminate {
@@ -194,8 +211,9 @@ pub fn replay(file: &GraphFile, params: IncrementalParams) -> Result<ReplayRepor
         steps: step_seconds.len(),
         step_seconds,
         chi2: file.graph.chi2(&estimate)?,
-        reeliminated,
-        relinearized,
+        reeliminated: step_updates.iter().map(|u| u.reeliminated).sum(),
+        relinearized: step_updates.iter().map(|u| u.relinearized).sum(),
+        step_updates,
         added_prior: !has_prior,
         estimate,
     })

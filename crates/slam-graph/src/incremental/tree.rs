@@ -218,6 +218,10 @@ impl IncrementalSmoother {
                     .map(|(a, b)| (a - b).abs())
                     .fold(0.0, f64::max);
                 self.delta[o..o + d].copy_from_slice(new);
+                if !self.unchecked_mark[v] {
+                    self.unchecked_mark[v] = true;
+                    self.unchecked.push(v);
+                }
                 if moved_by > self.params.wildfire_threshold {
                     self.mark[v] = changed;
                 }
