@@ -9,7 +9,7 @@ use crate::config::{CandidateSearch, Variant};
 use crate::error::Result;
 use crate::filter::FastSlam;
 use crate::grid::query_cells;
-use crate::particle::{CandidateSet, PairedLandmark, Pairing, Particle, ParticlePlan};
+use crate::particle::{CandidateSet, Pairing, Particle, ParticlePlan};
 
 impl FastSlam {
     /// Fill `set` with the candidate landmarks of `observations` in `particle`'s map,
@@ -128,24 +128,13 @@ impl FastSlam {
             joint: Some(&set.joint),
         };
         let associations = associator.associate(&problem)?;
-        plan.pairings
-            .extend(associations.into_iter().zip(observations).map(|(association, o)| {
-                let paired = match association {
-                    Association::Landmark(key) => {
-                        set.candidates
-                            .iter()
-                            .position(|c| c.landmark == key)
-                            .map(|i| PairedLandmark {
-                                filter: set.filters[i],
-                                innovation: self.measurement.innovation(&o.z, &set.candidates[i].predicted),
-                                covariance: symmetrize(&(set.joint.terms[i].landmark + set.joint.noise)),
-                                jac_landmark: set.jac_landmarks[i],
-                            })
-                    }
-                    _ => None,
-                };
-                Pairing { association, paired }
-            }));
+        plan.pairings.extend(associations.into_iter().map(|association| {
+            let candidate = match association {
+                Association::Landmark(key) => set.candidates.iter().position(|c| c.landmark == key),
+                _ => None,
+            };
+            Pairing { association, candidate }
+        }));
         Ok(())
     }
 }

@@ -44,15 +44,15 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use slam_assoc::Association;
 use slam_core::{
-    ControlNoise, Estimate, EstimatedLandmark, EstimatedPose, LandmarkId, LandmarkInnovation, LandmarkKey, Log,
-    MeasurementModel, MeasurementModelKind, MotionModel, MotionModelKind, OnlineSlam, Pose2, Start, Step, symmetrize,
+    ControlNoise, Estimate, EstimatedLandmark, EstimatedPose, LandmarkId, LandmarkKey, Log, MeasurementModel,
+    MeasurementModelKind, MotionModel, MotionModelKind, OnlineSlam, Pose2, Start, Step, symmetrize,
 };
 
 use crate::config::{CandidateSearch, FastSlamConfig, Variant};
 use crate::error::{FastSlamError, Result};
 use crate::grid::{add_to_cell, cell_of, remove_from_cell};
 use crate::landmark::{LandmarkFilter, initial_landmark, log_normal2, updated_landmark};
-use crate::particle::{AssociatorFactory, Particle, ParticlePlan};
+use crate::particle::{AssociatorFactory, Pairing, Particle, ParticlePlan};
 use crate::path::Path;
 use crate::resample::{effective_sample_size, normalize_log_weights};
 use crate::sampling::{sample_pose, splitmix64, stream_seed};
@@ -279,8 +279,14 @@ impl FastSlam {
                 } else {
                     let noise = (Some(&sigma), Some(sigma));
                     self.decide(old, &predicted, observations, noise, associator.as_mut(), plan)?;
-                    let (pose, log_w) =
-                        self.sample_proposal(&predicted, &sigma, observations, &plan.pairings, &mut stream())?;
+                    let (pose, log_w) = self.sample_proposal(
+                        &predicted,
+                        &sigma,
+                        observations,
+                        &plan.pairings,
+                        &plan.candidates,
+                        &mut stream(),
+                    )?;
                     plan.pose = pose;
                     Some(log_w)
                 }
@@ -309,11 +315,17 @@ impl FastSlam {
         let mut log_w = proposal_log_w.unwrap_or(0.0);
         let pose = plan.pose;
         for (i, o) in observations.iter().enumerate() {
-            let Some(d) = plan.pairings.get(i) else { break };
-            let (association, paired) = (d.association, d.paired);
+            let Some(&Pairing { association, candidate }) = plan.pairings.get(i) else {
+                break;
+            };
             match association {
                 Association::Landmark(key) => {
-                    if let (None, Some(p)) = (proposal_log_w, paired) {
+                    let set = &plan.candidates;
+                    // 1.0 weighs (and first updates) with the association's linearization.
+                    let paired = candidate
+                        .filter(|_| proposal_log_w.is_none())
+                        .map(|c| (c, set.innovation(c, self.measurement.as_ref(), &o.z)));
+                    if let Some((_, p)) = &paired {
                         log_w += self.floored(log_normal2(&p.innovation, &p.covariance)?);
                     }
                     let key = key.0;
@@ -321,17 +333,8 @@ impl FastSlam {
                     let updated = match paired {
                         // 1.0 updates at the pose it associated at: a landmark not yet
                         // updated this step reuses that linearization.
-                        Some(p) if proposal_log_w.is_none() && !written => Some(updated_landmark(
-                            &p.filter,
-                            key,
-                            &LandmarkInnovation {
-                                jac_landmark: p.jac_landmark,
-                                innovation: p.innovation,
-                                covariance: p.covariance,
-                                noise: self.measurement.noise(),
-                            },
-                        )?),
-                        _ => match plan.landmark(old, key, paired.map(|p| p.filter)) {
+                        Some((c, p)) if !written => Some(updated_landmark(&set.filters[c], key, &p)?),
+                        _ => match plan.landmark(old, key, candidate.map(|c| set.filters[c])) {
                             Some(lm) => {
                                 let innovation = lm.gaussian.innovation(self.measurement.as_ref(), &pose, &o.z)?;
                                 Some(updated_landmark(&lm, key, &innovation)?)

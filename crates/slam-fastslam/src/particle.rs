@@ -63,26 +63,13 @@ impl Particle {
     }
 }
 
-/// A pairing's landmark filter and its innovation, for the update and the weight (1.0;
-/// in 2.0 only the filter is read, and the rest is zero when the strategy did not need the
-/// candidates linearized, see [`slam_assoc::Associator::uses_predictions`]).
-#[derive(Clone, Copy)]
-pub(crate) struct PairedLandmark {
-    /// The landmark filter before this step.
-    pub(crate) filter: LandmarkFilter,
-    /// Innovation `z - h(x, l)` at association time.
-    pub(crate) innovation: Vector2<f64>,
-    /// `H_l Sigma H_l^T + Q` at association time (the 1.0 weight's covariance).
-    pub(crate) covariance: Matrix2<f64>,
-    /// `H_l = dh/dl` at association time.
-    pub(crate) jac_landmark: Matrix2<f64>,
-}
-
 /// What a particle decided for one observation at one step, before its map is updated.
+#[derive(Clone, Copy)]
 pub(crate) struct Pairing {
     pub(crate) association: Association,
-    /// The landmark it was paired with, as the map held it at association time.
-    pub(crate) paired: Option<PairedLandmark>,
+    /// The landmark it was paired with: its index in the step's [`CandidateSet`], where
+    /// its filter as the map held it at association time and that linearization are.
+    pub(crate) candidate: Option<usize>,
 }
 
 /// One particle's step, planned from the particle without changing it, and then written
@@ -135,6 +122,24 @@ impl Default for CandidateSet {
 }
 
 impl CandidateSet {
+    /// Candidate `i`'s linearization at association time for observation `z`: `H_l`, the
+    /// innovation `z - h(x, l)` and `H_l Sigma H_l^T + Q` (the 1.0 weight's covariance).
+    /// Zero but for `Q` when the strategy did not need the candidates linearized
+    /// ([`slam_assoc::Associator::uses_predictions`]; 2.0 then reads only the filter).
+    pub(crate) fn innovation(
+        &self,
+        i: usize,
+        model: &dyn slam_core::MeasurementModel,
+        z: &Vector2<f64>,
+    ) -> slam_core::LandmarkInnovation {
+        slam_core::LandmarkInnovation {
+            jac_landmark: self.jac_landmarks[i],
+            innovation: model.innovation(z, &self.candidates[i].predicted),
+            covariance: slam_core::symmetrize(&(self.joint.terms[i].landmark + self.joint.noise)),
+            noise: self.joint.noise,
+        }
+    }
+
     /// Empty every list, keeping their capacity.
     pub(crate) fn clear(&mut self) {
         self.keys.clear();

@@ -11,7 +11,7 @@ use slam_core::{Observation, Pose2, symmetrize};
 use crate::error::Result;
 use crate::filter::FastSlam;
 use crate::landmark::log_normal2;
-use crate::particle::Pairing;
+use crate::particle::{CandidateSet, Pairing};
 use crate::sampling::sample_pose;
 
 impl FastSlam {
@@ -25,6 +25,7 @@ impl FastSlam {
         process_noise: &Matrix3<f64>,
         observations: &[Observation],
         decisions: &[Pairing],
+        candidates: &CandidateSet,
         rng: &mut ChaCha8Rng,
     ) -> Result<(Pose2, f64)> {
         let mut log_w = 0.0;
@@ -32,10 +33,10 @@ impl FastSlam {
         let mut mu = *predicted;
         let mut sigma = *process_noise;
         for (o, d) in observations.iter().zip(decisions) {
-            let (Association::Landmark(_), Some(paired)) = (d.association, d.paired) else {
+            let (Association::Landmark(_), Some(i)) = (d.association, d.candidate) else {
                 continue;
             };
-            let lm = paired.filter;
+            let lm = candidates.filters[i];
             let lin = self.measurement.linearize(&mu, &lm.gaussian.mean)?;
             let q_j = lin.jac_landmark * lm.gaussian.covariance * lin.jac_landmark.transpose() + q;
             let h: Matrix2x3<f64> = lin.jac_pose;
