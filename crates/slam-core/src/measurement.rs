@@ -48,6 +48,14 @@ pub trait MeasurementModel: std::fmt::Debug + Send + Sync {
     /// degenerate geometry (e.g. a landmark at the sensor origin for range-bearing).
     fn linearize(&self, pose: &Pose2, landmark: &Point2) -> Result<MeasurementLinearization>;
 
+    /// [`MeasurementModel::linearize`] of each of `landmarks` from one `pose`, appended to
+    /// `out` in order: the results of one call each, bit for bit, for a model that shares
+    /// work between them (a range-bearing sensor takes one `sin_cos` of the heading for
+    /// all). A particle filter linearizes all its candidates at one pose sample.
+    fn linearize_each(&self, pose: &Pose2, landmarks: &[Point2], out: &mut Vec<Result<MeasurementLinearization>>) {
+        out.extend(landmarks.iter().map(|l| self.linearize(pose, l)));
+    }
+
     /// Landmark position from a pose and a measurement, with Jacobians.
     fn inverse(&self, pose: &Pose2, z: &Vector2<f64>) -> Result<InverseMeasurement>;
 
@@ -157,6 +165,57 @@ impl RangeBearing {
     }
 }
 
+/// What [`RangeBearing::linearize`] needs of the pose alone: the heading's `sin_cos`
+/// `(s, c)`, the lever arm `o = R(theta) (a, b)` in the world frame, and the sensor
+/// heading's `sin_cos` `(sp, cp)`.
+struct SensorFrame {
+    lever: (f64, f64),
+    heading: (f64, f64),
+}
+
+impl RangeBearing {
+    /// The sensor frame of `pose`.
+    fn sensor_frame(&self, pose: &Pose2) -> SensorFrame {
+        let offset = &self.sensor_offset;
+        let (s, c) = pose.theta.sin_cos();
+        SensorFrame {
+            lever: (c * offset.x - s * offset.y, s * offset.x + c * offset.y),
+            heading: if offset.theta == 0.0 {
+                (s, c)
+            } else {
+                (pose.theta + offset.theta).sin_cos()
+            },
+        }
+    }
+
+    /// [`RangeBearing::linearize`] in the sensor frame of `pose`, in closed form (see there).
+    fn linearize_in(&self, frame: &SensorFrame, pose: &Pose2, landmark: &Point2) -> Result<MeasurementLinearization> {
+        ensure_inputs_finite(pose, &landmark.coords, "landmark")?;
+        let ((ox, oy), (sp, cp)) = (frame.lever, frame.heading);
+        let (dx, dy) = (landmark.x - pose.x - ox, landmark.y - pose.y - oy);
+        let q = Vector2::new(cp * dx + sp * dy, -sp * dx + cp * dy);
+        let r2 = q.norm_squared();
+        let r = r2.sqrt();
+        if r < 1e-9 {
+            return Err(CoreError::Degenerate {
+                what: format!(
+                    "landmark ({}, {}) coincides with the range-bearing sensor; bearing undefined",
+                    landmark.x, landmark.y
+                ),
+            });
+        }
+        let dz_dq = Matrix2::new(q.x / r, q.y / r, -q.y / r2, q.x / r2);
+        let rt = Matrix2::new(cp, sp, -sp, cp);
+        let dq_dtheta = Vector2::new(q.y, -q.x) - rt * Vector2::new(-oy, ox);
+        let dq_dpose = Matrix2x3::new(-cp, -sp, dq_dtheta[0], sp, -cp, dq_dtheta[1]);
+        Ok(MeasurementLinearization {
+            z: Vector2::new(r, q.y.atan2(q.x)),
+            jac_pose: dz_dq * dq_dpose,
+            jac_landmark: dz_dq * rt,
+        })
+    }
+}
+
 impl MeasurementModel for RangeBearing {
     fn name(&self) -> &'static str {
         "range_bearing"
@@ -190,36 +249,12 @@ impl MeasurementModel for RangeBearing {
     /// `dq/dtheta = (q_y, -q_x) - R(psi)^T (-o_y, o_x)`; then `z = (|q|, atan2(q_y, q_x))`
     /// through `dz/dq = [q^T / r; (-q_y, q_x) / r^2]`.
     fn linearize(&self, pose: &Pose2, landmark: &Point2) -> Result<MeasurementLinearization> {
-        ensure_inputs_finite(pose, &landmark.coords, "landmark")?;
-        let offset = &self.sensor_offset;
-        let (s, c) = pose.theta.sin_cos();
-        let (ox, oy) = (c * offset.x - s * offset.y, s * offset.x + c * offset.y);
-        let (sp, cp) = if offset.theta == 0.0 {
-            (s, c)
-        } else {
-            (pose.theta + offset.theta).sin_cos()
-        };
-        let (dx, dy) = (landmark.x - pose.x - ox, landmark.y - pose.y - oy);
-        let q = Vector2::new(cp * dx + sp * dy, -sp * dx + cp * dy);
-        let r2 = q.norm_squared();
-        let r = r2.sqrt();
-        if r < 1e-9 {
-            return Err(CoreError::Degenerate {
-                what: format!(
-                    "landmark ({}, {}) coincides with the range-bearing sensor; bearing undefined",
-                    landmark.x, landmark.y
-                ),
-            });
-        }
-        let dz_dq = Matrix2::new(q.x / r, q.y / r, -q.y / r2, q.x / r2);
-        let rt = Matrix2::new(cp, sp, -sp, cp);
-        let dq_dtheta = Vector2::new(q.y, -q.x) - rt * Vector2::new(-oy, ox);
-        let dq_dpose = Matrix2x3::new(-cp, -sp, dq_dtheta[0], sp, -cp, dq_dtheta[1]);
-        Ok(MeasurementLinearization {
-            z: Vector2::new(r, q.y.atan2(q.x)),
-            jac_pose: dz_dq * dq_dpose,
-            jac_landmark: dz_dq * rt,
-        })
+        self.linearize_in(&self.sensor_frame(pose), pose, landmark)
+    }
+    /// One [`SensorFrame`] for every landmark.
+    fn linearize_each(&self, pose: &Pose2, landmarks: &[Point2], out: &mut Vec<Result<MeasurementLinearization>>) {
+        let frame = self.sensor_frame(pose);
+        out.extend(landmarks.iter().map(|l| self.linearize_in(&frame, pose, l)));
     }
     fn inverse(&self, pose: &Pose2, z: &Vector2<f64>) -> Result<InverseMeasurement> {
         ensure_inputs_finite(pose, z, "range-bearing measurement")?;
@@ -392,6 +427,9 @@ impl MeasurementModel for MeasurementModelKind {
     fn linearize(&self, pose: &Pose2, landmark: &Point2) -> Result<MeasurementLinearization> {
         self.as_model().linearize(pose, landmark)
     }
+    fn linearize_each(&self, pose: &Pose2, landmarks: &[Point2], out: &mut Vec<Result<MeasurementLinearization>>) {
+        self.as_model().linearize_each(pose, landmarks, out)
+    }
     fn inverse(&self, pose: &Pose2, z: &Vector2<f64>) -> Result<InverseMeasurement> {
         self.as_model().inverse(pose, z)
     }
@@ -440,6 +478,52 @@ mod tests {
                 let z = model.linearize(pose, &landmark).unwrap().z;
                 assert!((z[0] - q.coords.norm()).abs() < 1e-12, "{offset:?} {pose:?}");
                 assert!(wrap_angle(z[1] - q.y.atan2(q.x)).abs() < 1e-12, "{offset:?} {pose:?}");
+            }
+        }
+    }
+
+    /// `linearize_each` gives what one `linearize` call per landmark gives, bit for bit and
+    /// error for error (a landmark at the sensor, a non-finite one), for every model,
+    /// through the enum too.
+    #[test]
+    fn linearizing_many_landmarks_at_once_is_linearizing_each() {
+        let models = [
+            MeasurementModelKind::RangeBearing(RangeBearing::new(0.1, 0.01).unwrap()),
+            MeasurementModelKind::RangeBearing(
+                RangeBearing::with_offset(0.1, 0.01, Pose2::new(3.78, 0.5, 0.3)).unwrap(),
+            ),
+            MeasurementModelKind::WorldOffset(WorldOffset::new(0.1, 0.2).unwrap()),
+            MeasurementModelKind::RobotFrameOffset(RobotFrameOffset::new(0.1, 0.2).unwrap()),
+        ];
+        let pose = Pose2::new(1.5, -2.0, 2.9);
+        for model in &models {
+            let sensor = match model {
+                MeasurementModelKind::RangeBearing(m) => pose.compose(&m.sensor_offset).position(),
+                _ => pose.position(),
+            };
+            let landmarks = [
+                Point2::new(4.0, 1.0),
+                sensor,
+                Point2::new(f64::NAN, 0.0),
+                Point2::new(-3.0, 7.5),
+            ];
+            let mut many = Vec::new();
+            model.linearize_each(&pose, &landmarks, &mut many);
+            assert_eq!(many.len(), landmarks.len());
+            for (l, got) in landmarks.iter().zip(&many) {
+                fn bits(r: &Result<MeasurementLinearization>) -> std::result::Result<Vec<u64>, String> {
+                    r.as_ref().map_err(ToString::to_string).map(|m| {
+                        let mut v: Vec<u64> = m.z.iter().map(|x| x.to_bits()).collect();
+                        v.extend(m.jac_pose.iter().chain(m.jac_landmark.iter()).map(|x| x.to_bits()));
+                        v
+                    })
+                }
+                let one = model.linearize(&pose, l);
+                match (bits(&one), bits(got)) {
+                    (Ok(a), Ok(b)) => assert_eq!(a, b, "{model:?} at {l:?}"),
+                    (Err(a), Err(b)) => assert_eq!(a, b),
+                    (a, b) => panic!("{model:?} at {l:?}: {:?} against {:?}", a.is_ok(), b.is_ok()),
+                }
             }
         }
     }

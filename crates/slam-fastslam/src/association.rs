@@ -44,10 +44,21 @@ impl FastSlam {
         set.keys.sort_unstable();
         set.keys.dedup();
         let q = self.measurement.noise();
-        for &key in &set.keys {
-            let Some(lm) = particle.landmarks.get(key) else {
-                continue;
-            };
+        set.found.clear();
+        set.found.extend(
+            set.keys
+                .iter()
+                .filter_map(|&key| Some((key, *particle.landmarks.get(key)?))),
+        );
+        set.linearizations.clear();
+        if linearize {
+            // All at the one pose: the model shares what depends on the pose alone.
+            set.means.clear();
+            set.means.extend(set.found.iter().map(|(_, lm)| lm.gaussian.mean));
+            self.measurement
+                .linearize_each(pose, &set.means, &mut set.linearizations);
+        }
+        for (i, &(key, ref lm)) in set.found.iter().enumerate() {
             if !linearize {
                 set.candidates.push(Candidate {
                     landmark: LandmarkKey(key),
@@ -64,7 +75,7 @@ impl FastSlam {
                 set.jac_landmarks.push(Matrix2::zeros());
                 continue;
             }
-            let Ok(lin) = self.measurement.linearize(pose, &lm.gaussian.mean) else {
+            let Some(Ok(lin)) = set.linearizations.get(i) else {
                 continue;
             };
             let landmark = lin.jac_landmark * lm.gaussian.covariance * lin.jac_landmark.transpose();

@@ -103,6 +103,11 @@ pub(crate) struct CandidateSet {
     pub(crate) filters: Vec<LandmarkFilter>,
     /// `H_l` of each candidate.
     pub(crate) jac_landmarks: Vec<Matrix2<f64>>,
+    /// Scratch of the candidate search: the keys' landmarks in the
+    /// particle's map, their means, and their linearizations at the particle's pose.
+    pub(crate) found: Vec<(u64, LandmarkFilter)>,
+    pub(crate) means: Vec<slam_core::Point2>,
+    pub(crate) linearizations: Vec<slam_core::Result<slam_core::MeasurementLinearization>>,
 }
 
 impl Default for CandidateSet {
@@ -117,6 +122,9 @@ impl Default for CandidateSet {
             },
             filters: Vec::new(),
             jac_landmarks: Vec::new(),
+            found: Vec::new(),
+            means: Vec::new(),
+            linearizations: Vec::new(),
         }
     }
 }
