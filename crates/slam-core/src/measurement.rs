@@ -175,6 +175,7 @@ struct SensorFrame {
 
 impl RangeBearing {
     /// The sensor frame of `pose`.
+    #[inline(always)]
     fn sensor_frame(&self, pose: &Pose2) -> SensorFrame {
         let offset = &self.sensor_offset;
         let (s, c) = pose.theta.sin_cos();
@@ -189,6 +190,7 @@ impl RangeBearing {
     }
 
     /// [`RangeBearing::linearize`] in the sensor frame of `pose`, in closed form (see there).
+    #[inline]
     fn linearize_in(&self, frame: &SensorFrame, pose: &Pose2, landmark: &Point2) -> Result<MeasurementLinearization> {
         ensure_inputs_finite(pose, &landmark.coords, "landmark")?;
         let ((ox, oy), (sp, cp)) = (frame.lever, frame.heading);

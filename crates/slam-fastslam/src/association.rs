@@ -44,22 +44,11 @@ impl FastSlam {
         set.keys.sort_unstable();
         set.keys.dedup();
         let q = self.measurement.noise();
-        set.found.clear();
-        set.found.extend(
-            set.keys
-                .iter()
-                .filter_map(|&key| Some((key, *particle.landmarks.get(key)?))),
-        );
-        set.linearizations.clear();
-        if linearize {
-            // All at the one pose: the model shares what depends on the pose alone.
-            set.means.clear();
-            set.means.extend(set.found.iter().map(|(_, lm)| lm.gaussian.mean));
-            self.measurement
-                .linearize_each(pose, &set.means, &mut set.linearizations);
-        }
-        for (i, &(key, ref lm)) in set.found.iter().enumerate() {
-            if !linearize {
+        if !linearize {
+            for &key in &set.keys {
+                let Some(lm) = particle.landmarks.get(key) else {
+                    continue;
+                };
                 set.candidates.push(Candidate {
                     landmark: LandmarkKey(key),
                     id: lm.id,
@@ -73,29 +62,40 @@ impl FastSlam {
                 });
                 set.filters.push(*lm);
                 set.jac_landmarks.push(Matrix2::zeros());
-                continue;
             }
-            let Some(Ok(lin)) = set.linearizations.get(i) else {
-                continue;
-            };
-            let landmark = lin.jac_landmark * lm.gaussian.covariance * lin.jac_landmark.transpose();
-            let mut s = landmark + q;
-            if let Some(r) = pose_noise {
-                s += lin.jac_pose * r * lin.jac_pose.transpose();
+        } else {
+            // All at the one pose: the model shares what depends on the pose alone.
+            set.found.extend(
+                set.keys
+                    .iter()
+                    .filter_map(|&key| Some((key, *particle.landmarks.get(key)?))),
+            );
+            set.means.extend(set.found.iter().map(|(_, lm)| lm.gaussian.mean));
+            self.measurement
+                .linearize_each(pose, &set.means, &mut set.linearizations);
+            for (&(key, lm), lin) in set.found.iter().zip(&set.linearizations) {
+                let Ok(lin) = lin else {
+                    continue;
+                };
+                let landmark = lin.jac_landmark * lm.gaussian.covariance * lin.jac_landmark.transpose();
+                let mut s = landmark + q;
+                if let Some(r) = pose_noise {
+                    s += lin.jac_pose * r * lin.jac_pose.transpose();
+                }
+                set.candidates.push(Candidate {
+                    landmark: LandmarkKey(key),
+                    id: lm.id,
+                    predicted: lin.z,
+                    innovation_covariance: symmetrize(&s),
+                });
+                set.joint.terms.push(SharedPoseTerm {
+                    jac_pose: lin.jac_pose,
+                    landmark,
+                    anchor: (),
+                });
+                set.filters.push(lm);
+                set.jac_landmarks.push(lin.jac_landmark);
             }
-            set.candidates.push(Candidate {
-                landmark: LandmarkKey(key),
-                id: lm.id,
-                predicted: lin.z,
-                innovation_covariance: symmetrize(&s),
-            });
-            set.joint.terms.push(SharedPoseTerm {
-                jac_pose: lin.jac_pose,
-                landmark,
-                anchor: (),
-            });
-            set.filters.push(*lm);
-            set.jac_landmarks.push(lin.jac_landmark);
         }
         // Without a control the pose is known: the joint covariance is block-diagonal.
         set.joint.correlation = OnePose(joint_pose_noise.unwrap_or_else(Matrix3::zeros));

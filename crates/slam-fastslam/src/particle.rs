@@ -155,6 +155,9 @@ impl CandidateSet {
         self.joint.terms.clear();
         self.filters.clear();
         self.jac_landmarks.clear();
+        self.found.clear();
+        self.means.clear();
+        self.linearizations.clear();
     }
 }
 
