@@ -29,6 +29,9 @@ pub struct BackendOptions {
     /// [`slam::graph::online::GraphSlamConfig::incremental_for_strategy`]) instead of batch
     /// solves.
     pub incremental: bool,
+    /// FastSLAM negative evidence (`slam run --existence`); `None`: landmarks are never
+    /// removed.
+    pub existence: Option<slam::fastslam::ExistenceModel>,
 }
 
 impl Default for BackendOptions {
@@ -40,6 +43,7 @@ impl Default for BackendOptions {
             resample_threshold: None,
             solve_every: None,
             incremental: false,
+            existence: None,
         }
     }
 }
@@ -186,6 +190,7 @@ fn fastslam(
         config.resample_threshold = threshold;
     }
     config.candidates = CandidateSearch::for_strategy(options.strategy()?);
+    config.existence = options.existence;
     FastSlam::for_log(log, fastslam_associators(options)?, config)
         .map(|f| Box::new(f) as Box<dyn DynCheckpoint>)
         .map_err(|e| e.to_string())

@@ -40,7 +40,7 @@ pub enum Command {
     /// Evaluate a saved estimate against a saved log.
     Eval(eval::Args),
     /// Run a back end over a scenario or dataset and print its metrics.
-    Run(run::Args),
+    Run(Box<run::Args>),
     /// Optimize a g2o pose graph or landmark graph (batch graph SLAM).
     Optimize(optimize::Args),
     /// Replay a pose graph pose by pose through the incremental smoother (iSAM2), timing

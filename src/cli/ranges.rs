@@ -60,6 +60,33 @@ pub fn fraction(text: &str) -> Result<f64, String> {
     number_in(text, 0.0, 1.0)
 }
 
+/// `slam run --existence RANGE,HALF_ANGLE,REMOVE_BELOW`: FastSLAM's negative evidence
+/// ([`slam::fastslam::ExistenceModel`]) with a sensor view of `RANGE` metres (above 0) and
+/// `HALF_ANGLE` radians (0 to pi) either side of its axis; a new landmark's count starts
+/// at 1, and it is removed when the count falls below `REMOVE_BELOW` (an integer).
+pub fn existence(text: &str) -> Result<slam::fastslam::ExistenceModel, String> {
+    let parts: Vec<&str> = text.split(',').collect();
+    let [range, half_angle, remove_below] = parts[..] else {
+        return Err(format!(
+            "`{text}` is not RANGE,HALF_ANGLE,REMOVE_BELOW (three comma-separated numbers)"
+        ));
+    };
+    let max_range: f64 = range.trim().parse().unwrap_or(f64::NAN);
+    if !(max_range.is_finite() && max_range > 0.0) {
+        return Err(format!("RANGE: `{range}` is not a number above 0 (metres)"));
+    }
+    let half_angle = number_in(half_angle, 0.0, std::f64::consts::PI).map_err(|e| format!("HALF_ANGLE: {e}"))?;
+    let remove_below: i32 = remove_below
+        .trim()
+        .parse()
+        .map_err(|_| format!("REMOVE_BELOW: `{remove_below}` is not an integer"))?;
+    Ok(slam::fastslam::ExistenceModel {
+        view: slam::core::FieldOfView { max_range, half_angle },
+        initial: 1,
+        remove_below,
+    })
+}
+
 /// `slam outliers --count`: 0 to [`MAX_OUTLIERS`].
 pub fn outlier_count(text: &str) -> Result<usize, String> {
     count_in(text, 0, MAX_OUTLIERS)
@@ -77,5 +104,30 @@ pub fn translation(text: &str) -> Result<f64, String> {
         Ok(value)
     } else {
         Err(format!("{value} must be above 0 (and at most {MAX_TRANSLATION})"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::existence;
+
+    #[test]
+    fn existence_reads_range_half_angle_and_threshold_and_names_a_bad_part() {
+        let e = existence("4,0.45,-1").unwrap();
+        assert_eq!(
+            (e.view.max_range, e.view.half_angle, e.initial, e.remove_below),
+            (4.0, 0.45, 1, -1)
+        );
+        for (text, part) in [
+            ("0,0.45,-1", "RANGE"),
+            ("NaN,0.45,-1", "RANGE"),
+            ("4,4,-1", "HALF_ANGLE"),
+            ("4,-0.1,-1", "HALF_ANGLE"),
+            ("4,0.45,-1.5", "REMOVE_BELOW"),
+            ("4,0.45", "RANGE,HALF_ANGLE,REMOVE_BELOW"),
+        ] {
+            let error = existence(text).unwrap_err();
+            assert!(error.contains(part), "{text}: {error}");
+        }
     }
 }

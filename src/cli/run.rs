@@ -46,6 +46,12 @@ pub struct Args {
     /// at every step, also with known ids (the default with an unknown association).
     #[arg(long)]
     pub incremental: bool,
+    /// FastSLAM negative evidence (Montemerlo 2003, section 3.5): a landmark within RANGE
+    /// metres and HALF_ANGLE radians of the sensor's axis that a step with observations does
+    /// not see loses one count (it starts at 1 and gains one per sighting), and leaves the
+    /// particle's map below REMOVE_BELOW. Off by default.
+    #[arg(long, value_name = "RANGE,HALF_ANGLE,REMOVE_BELOW", value_parser = crate::cli::ranges::existence)]
+    pub existence: Option<slam::fastslam::ExistenceModel>,
     /// The log to process.
     #[command(flatten)]
     pub input: Input,
@@ -109,6 +115,7 @@ fn run(args: &Args, log: &Log) -> Result<Outcome, String> {
         resample_threshold: args.resample_threshold,
         solve_every: args.solve_every,
         incremental: args.incremental,
+        existence: args.existence,
     };
     let unknown = !options.strategy()?.uses_ids();
     let (input, withheld) = if unknown {
@@ -206,6 +213,7 @@ fn run_description(args: &Args, assoc: &str) -> serde_json::Value {
         "resample_threshold": args.resample_threshold,
         "solve_every": args.solve_every,
         "incremental": args.incremental,
+        "existence": args.existence,
         "seed": input.seed,
         "scenario": input.scenario,
         "dataset": input.dataset,
@@ -419,6 +427,7 @@ mod tests {
             resample_threshold: None,
             solve_every: None,
             incremental: false,
+            existence: None,
             input: Input {
                 scenario: Some("loop".into()),
                 dataset: None,

@@ -75,6 +75,13 @@ impl Associator for MaximumLikelihood {
         }
     }
 
+    fn sampled_new_landmark_weight(&self) -> Option<f64> {
+        match self.selection {
+            LikelihoodSelection::Max => None,
+            LikelihoodSelection::Sampled(_) => Some(self.new_landmark_likelihood),
+        }
+    }
+
     fn associate(&mut self, problem: &AssociationProblem<'_>) -> Result<Vec<Association>> {
         let d = problem.distances()?;
         let m = problem.candidates.len();

@@ -119,6 +119,18 @@ pub trait Associator: Send {
         true
     }
 
+    /// `Some(p0)` when the strategy draws each decision at random, a landmark `j` with
+    /// probability `p_j / (sum_k p_k + p0)` and a new landmark with `p0 / (sum_k p_k + p0)`
+    /// (data association sampling), where `p_j = N(z; z_j, S_j)`. A particle filter then
+    /// weighs the observation by the normalizer `sum_k p_k + p0`, the likelihood with the
+    /// association summed out: target over proposal, `p_c / (p_c / Z) = Z` (Nieto, Guivant,
+    /// Nebot & Thrun, *Real time data association for FastSLAM*, ICRA 2003), so a particle
+    /// that drew a less likely hypothesis keeps its weight until later sightings judge it.
+    /// `None` (the default) for a strategy that chooses.
+    fn sampled_new_landmark_weight(&self) -> Option<f64> {
+        None
+    }
+
     /// The strategy's mutable state (what rebuilding it by name does not restore), for a
     /// back end's checkpoint. Stateless strategies keep the default.
     fn state(&self) -> AssociatorState {

@@ -314,3 +314,64 @@ fn fastslam2_samples_only_at_observations_with_the_motion_noise_since_the_last_o
         }
     }
 }
+
+/// Data association sampling weighs an observation by its likelihood with the association
+/// summed out, `p_1 + p_2 + p0`, whichever landmark a particle drew (Nieto et al. 2003): two
+/// particles at the same exact pose that drew different landmarks keep equal weights, where
+/// weighing by the drawn likelihood would give them `p_a / (p_a + p_b)`.
+#[test]
+fn sampled_association_weighs_by_the_likelihood_summed_over_its_hypotheses() {
+    let log = Log {
+        metadata: Metadata::default(),
+        motion: MotionModelKind::WorldTranslation(WorldTranslation::new(0.0, 0.0).unwrap()),
+        measurement: MeasurementModelKind::WorldOffset(WorldOffset::new(0.5, 0.5).unwrap()),
+        start_time: 0.0,
+        initial_pose: Pose2::new(0.0, 0.0, 0.0),
+        initial_covariance: Matrix3::zeros(),
+        steps: vec![],
+        truth: None,
+    };
+    let step = |time: f64, zs: &[(f64, f64)]| Step {
+        time,
+        control: Some(Control::Translation { dx: 0.0, dy: 0.0 }),
+        observations: zs
+            .iter()
+            .map(|&(x, y)| Observation {
+                z: Vector2::new(x, y),
+                id: None,
+            })
+            .collect(),
+    };
+    let mut drew_apart = 0;
+    for seed in 0..20 {
+        let mut config = FastSlamConfig::new(Variant::V1, 2, seed);
+        config.candidates = CandidateSearch::SPATIAL;
+        config.resample_threshold = 0.0;
+        let sampled: AssociatorFactory = Arc::new(|seed| Box::new(MaximumLikelihood::sampled(1e-3, seed).unwrap()));
+        let mut f = FastSlam::for_log(&log, sampled, config).unwrap();
+        // Two landmarks 1 m apart, then one observation 0.4 m from the first, 0.6 m from
+        // the second: both within reach of a draw.
+        f.step(&step(1.0, &[(0.0, 0.0), (1.0, 0.0)])).unwrap();
+        f.step(&step(2.0, &[(0.4, 0.0)])).unwrap();
+        let [a, b] = f.particles() else { unreachable!() };
+        let updated = |p: &Particle| -> Vec<(f64, f64)> {
+            p.landmarks()
+                .iter()
+                .map(|(_, l)| (l.gaussian.mean.x, l.gaussian.mean.y))
+                .collect()
+        };
+        if updated(a) != updated(b) && a.landmarks().len() == 2 && b.landmarks().len() == 2 {
+            drew_apart += 1;
+            assert!(
+                (a.log_weight() - b.log_weight()).abs() < 1e-12,
+                "seed {seed}: {} vs {}",
+                a.log_weight(),
+                b.log_weight()
+            );
+        }
+    }
+    assert!(
+        drew_apart >= 3,
+        "the particles drew different landmarks in only {drew_apart} runs of 20"
+    );
+}
