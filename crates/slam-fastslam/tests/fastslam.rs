@@ -34,22 +34,28 @@ fn rmse(est: &Estimate, truth: &[Pose2]) -> f64 {
     (se / truth.len() as f64).sqrt()
 }
 
+/// A linear-Gaussian log without steps: noise-free world translations, world-offset
+/// measurements with standard deviations `sigma`, starting exactly at `start`.
+fn linear_log(sigma: (f64, f64), start: Pose2) -> Log {
+    Log {
+        metadata: Metadata::default(),
+        motion: MotionModelKind::WorldTranslation(WorldTranslation::new(0.0, 0.0).unwrap()),
+        measurement: MeasurementModelKind::WorldOffset(WorldOffset::new(sigma.0, sigma.1).unwrap()),
+        start_time: 0.0,
+        initial_pose: start,
+        initial_covariance: Matrix3::zeros(),
+        steps: vec![],
+        truth: None,
+    }
+}
+
 #[test]
 fn one_particle_without_pose_noise_is_the_closed_form_kalman_filter() {
     // Linear-Gaussian: world translation with zero noise, world-offset measurements with
     // covariance diag(4, 1). A landmark seen n times from exactly known poses has the posterior
     // N(mean of (x_k + z_k), Q / n).
     let q = (2.0f64, 1.0f64);
-    let log = Log {
-        metadata: Metadata::default(),
-        motion: MotionModelKind::WorldTranslation(WorldTranslation::new(0.0, 0.0).unwrap()),
-        measurement: MeasurementModelKind::WorldOffset(WorldOffset::new(q.0, q.1).unwrap()),
-        start_time: 0.0,
-        initial_pose: Pose2::new(1.0, 2.0, 0.0),
-        initial_covariance: Matrix3::zeros(),
-        steps: vec![],
-        truth: None,
-    };
+    let log = linear_log(q, Pose2::new(1.0, 2.0, 0.0));
     let zs = [(4.0, 3.0), (2.5, 2.0), (1.0, 0.5), (-0.5, 1.5)];
     let moves = [(0.0, 0.0), (1.0, 0.5), (1.5, 1.0), (1.0, -0.5)];
     let mut filter = FastSlam::for_log(&log, known(), FastSlamConfig::new(Variant::V1, 1, 1)).unwrap();
@@ -321,16 +327,7 @@ fn fastslam2_samples_only_at_observations_with_the_motion_noise_since_the_last_o
 /// weighing by the drawn likelihood would give them `p_a / (p_a + p_b)`.
 #[test]
 fn sampled_association_weighs_by_the_likelihood_summed_over_its_hypotheses() {
-    let log = Log {
-        metadata: Metadata::default(),
-        motion: MotionModelKind::WorldTranslation(WorldTranslation::new(0.0, 0.0).unwrap()),
-        measurement: MeasurementModelKind::WorldOffset(WorldOffset::new(0.5, 0.5).unwrap()),
-        start_time: 0.0,
-        initial_pose: Pose2::new(0.0, 0.0, 0.0),
-        initial_covariance: Matrix3::zeros(),
-        steps: vec![],
-        truth: None,
-    };
+    let log = linear_log((0.5, 0.5), Pose2::new(0.0, 0.0, 0.0));
     let step = |time: f64, zs: &[(f64, f64)]| Step {
         time,
         control: Some(Control::Translation { dx: 0.0, dy: 0.0 }),
