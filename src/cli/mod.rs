@@ -73,6 +73,33 @@ where
 pub fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     progress::set_quiet(cli.quiet);
+    on_pool(move || run_command(cli))
+}
+
+/// Stack of rayon's worker threads in the binary: a main thread's 8 MiB, with room to spare
+/// (the command runs on one of them, [`on_pool`]; reserved, not committed).
+const WORKER_STACK_BYTES: usize = 64 << 20;
+
+/// Run `command` on a worker thread of rayon's global pool (built with
+/// [`WORKER_STACK_BYTES`] stacks), not on the calling thread. A back end that splits each
+/// step over the pool (FastSLAM, [`slam::fastslam::PARALLEL_MIN_WORK`]) then forks from
+/// inside it: the other worker steals half of the step from its queue. Called from outside
+/// the pool, every step would be injected into the pool's shared queue while the calling
+/// thread blocks until a worker has run it and wakes it, two thread handoffs per step. On
+/// `loop` (500 steps, 100 particles, 2 cores) that was 1,744 context switches per run
+/// against 110 from inside, and FastSLAM 1.0's median cold run went from 233 to 177 µs/step
+/// (README, "FastSLAM speed"). Results are the same bit for bit (particles draw from their
+/// own streams).
+fn on_pool<R: Send>(command: impl FnOnce() -> R + Send) -> R {
+    // Fails only when the global pool already exists; it is then used as it is.
+    let _ = rayon::ThreadPoolBuilder::new()
+        .stack_size(WORKER_STACK_BYTES)
+        .build_global();
+    rayon::scope(|_| command())
+}
+
+/// Run the parsed command and return its exit status.
+fn run_command(cli: Cli) -> std::process::ExitCode {
     let result = match cli.command {
         None => demo::execute(),
         Some(Command::Info) => {
