@@ -32,6 +32,9 @@ pub struct BackendOptions {
     /// FastSLAM negative evidence (`slam run --existence`); `None`: landmarks are never
     /// removed.
     pub existence: Option<slam::fastslam::ExistenceModel>,
+    /// New-landmark likelihood of the `ml` and `ml-sampled` strategies and of FastSLAM's
+    /// weight (`slam run --p0`); `None`: [`slam::assoc::named::DEFAULT_P0`].
+    pub p0: Option<slam::assoc::NewLandmarkLikelihood>,
 }
 
 impl Default for BackendOptions {
@@ -44,6 +47,7 @@ impl Default for BackendOptions {
             solve_every: None,
             incremental: false,
             existence: None,
+            p0: None,
         }
     }
 }
@@ -54,7 +58,12 @@ pub const DEFAULT_PARTICLES: usize = 100;
 impl BackendOptions {
     /// The association strategy these options name (known ids by default).
     pub fn associator(&self) -> Result<Box<dyn slam::assoc::Associator>, String> {
-        slam::assoc::by_name(self.assoc.as_deref().unwrap_or("known"), self.seed).map_err(|e| e.to_string())
+        Ok(self.strategy()?.build_with(self.seed, self.new_landmark_likelihood()))
+    }
+
+    /// The new-landmark likelihood `p0` ([`BackendOptions::p0`], else the default).
+    pub fn new_landmark_likelihood(&self) -> slam::assoc::NewLandmarkLikelihood {
+        self.p0.unwrap_or_default()
     }
 
     /// The association strategy these options name, as a [`slam::assoc::Strategy`].
@@ -191,6 +200,7 @@ fn fastslam(
     }
     config.candidates = CandidateSearch::for_strategy(options.strategy()?);
     config.existence = options.existence;
+    config.new_landmark_likelihood = options.new_landmark_likelihood().get();
     FastSlam::for_log(log, fastslam_associators(options)?, config)
         .map(|f| Box::new(f) as Box<dyn DynCheckpoint>)
         .map_err(|e| e.to_string())
@@ -199,6 +209,6 @@ fn fastslam(
 /// FastSLAM's associators: the strategy of `options`, one per particle and step, built from
 /// a seed.
 fn fastslam_associators(options: &BackendOptions) -> Result<slam::fastslam::AssociatorFactory, String> {
-    let strategy = options.strategy()?;
-    Ok(std::sync::Arc::new(move |seed| strategy.build(seed)))
+    let (strategy, p0) = (options.strategy()?, options.new_landmark_likelihood());
+    Ok(std::sync::Arc::new(move |seed| strategy.build_with(seed, p0)))
 }

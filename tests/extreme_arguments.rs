@@ -50,6 +50,8 @@ fn no_numeric_argument_panics() {
     let cases: Vec<(Vec<String>, &str)> = vec![
         (run("fastslam2"), "--particles"),
         (run("fastslam2"), "--resample-threshold"),
+        ([run("ekf"), vec!["--assoc".into(), "ml".into()]].concat(), "--p0"),
+        (run("fastslam1"), "--p0"),
         (run("graph"), "--solve-every"),
         (run("ekf"), "--seed"),
         (run("ekf"), "--until"),

@@ -55,6 +55,13 @@ pub fn particles(text: &str) -> Result<usize, String> {
     })
 }
 
+/// `slam run --p0`: a new-landmark likelihood, finite and above 0
+/// ([`slam::assoc::NewLandmarkLikelihood`]).
+pub fn p0(text: &str) -> Result<slam::assoc::NewLandmarkLikelihood, String> {
+    let value: f64 = text.trim().parse().map_err(|_| format!("`{text}` is not a number"))?;
+    slam::assoc::NewLandmarkLikelihood::new(value).map_err(|e| e.to_string())
+}
+
 /// A fraction in `[0, 1]` (`slam run --resample-threshold`).
 pub fn fraction(text: &str) -> Result<f64, String> {
     number_in(text, 0.0, 1.0)

@@ -56,6 +56,13 @@ pub struct Args {
     /// model). Off by default.
     #[arg(long, value_name = "RANGE,HALF_ANGLE,REMOVE_BELOW[,DETECTION]", value_parser = crate::cli::ranges::existence)]
     pub existence: Option<slam::fastslam::ExistenceModel>,
+    /// New-landmark likelihood p0: an observation whose likelihood under every landmark of
+    /// the map is below it starts a landmark (`--assoc ml`, `ml-sampled`), and a FastSLAM
+    /// particle's weight takes the factor p0 for each landmark it starts. Default 1e-3, chosen
+    /// on the simulated `loop`; on UTIAS MRCLAM, 1e-4 was chosen on robot 2 (README, "Unknown
+    /// association on UTIAS"). Other back ends take it only with `ml` or `ml-sampled`.
+    #[arg(long, value_name = "P0", value_parser = crate::cli::ranges::p0)]
+    pub p0: Option<slam::assoc::NewLandmarkLikelihood>,
     /// The log to process.
     #[command(flatten)]
     pub input: Input,
@@ -120,7 +127,15 @@ fn run(args: &Args, log: &Log) -> Result<Outcome, String> {
         solve_every: args.solve_every,
         incremental: args.incremental,
         existence: args.existence,
+        p0: args.p0,
     };
+    if args.p0.is_some() && !args.backend.starts_with("fastslam") && !options.strategy()?.uses_p0() {
+        return Err(format!(
+            "--p0 is the new-landmark likelihood of --assoc ml and ml-sampled and of FastSLAM's weight; back end `{}` with `{}` has none",
+            args.backend,
+            options.strategy()?
+        ));
+    }
     let unknown = !options.strategy()?.uses_ids();
     let (input, withheld) = if unknown {
         let (input, ids) = withhold_ids(log);
@@ -218,6 +233,7 @@ fn run_description(args: &Args, assoc: &str) -> serde_json::Value {
         "solve_every": args.solve_every,
         "incremental": args.incremental,
         "existence": args.existence,
+        "p0": args.p0.map(|p| p.get()),
         "seed": input.seed,
         "scenario": input.scenario,
         "dataset": input.dataset,
@@ -432,6 +448,7 @@ mod tests {
             solve_every: None,
             incremental: false,
             existence: None,
+            p0: None,
             input: Input {
                 scenario: Some("loop".into()),
                 dataset: None,
@@ -501,5 +518,46 @@ mod tests {
         assert!(!known.estimate.landmarks.is_empty());
         assert!(known.estimate.landmarks.iter().all(|l| truth.contains(&l.id)));
         assert_eq!(known.metrics.matched_landmarks, known.estimate.landmarks.len());
+    }
+
+    /// `--p0` reaches the `ml` strategy of every back end and FastSLAM's weight: the default
+    /// and an explicit 1e-3 run the same, and a `p0` above every likelihood the sensor can
+    /// give starts a landmark at every observation. A back end whose strategy has no `p0`
+    /// refuses it.
+    #[test]
+    fn p0_sets_the_new_landmark_likelihood() {
+        let log = args("ekf", "known").input.load().unwrap();
+        let observations: usize = log.steps.iter().map(|s| s.observations.len()).sum();
+        let with_p0 = |backend: &str, p0: f64| Args {
+            p0: Some(slam::assoc::NewLandmarkLikelihood::new(p0).unwrap()),
+            ..args(backend, "ml")
+        };
+        for backend in ["ekf", "fastslam2"] {
+            let default = run(&args(backend, "ml"), &log).unwrap();
+            assert_eq!(
+                run(&with_p0(backend, 1e-3), &log).unwrap().estimate,
+                default.estimate,
+                "{backend}"
+            );
+            assert!(
+                default.estimate.landmarks.len() < 20,
+                "{backend}: {}",
+                default.estimate.landmarks.len()
+            );
+            let every = run(&with_p0(backend, 1e9), &log).unwrap();
+            assert_eq!(every.estimate.landmarks.len(), observations, "{backend}");
+            let total = every.decisions.unwrap().summary(1).total;
+            assert_eq!(total.correct + total.wrong, 0, "{backend}: {total:?}");
+        }
+        let err = run(
+            &Args {
+                assoc: Some("jcbb".into()),
+                ..with_p0("ekf", 1e-4)
+            },
+            &log,
+        )
+        .err()
+        .unwrap();
+        assert!(err.contains("--p0") && err.contains("jcbb"), "{err}");
     }
 }

@@ -81,10 +81,15 @@ pub(crate) const UTIAS_UNKNOWN: [(&str, &str); 6] = [
     ("fastslam2", "ml"),
 ];
 
-/// The negative-evidence settings of the UTIAS runs with sampled association (`slam run
-/// --existence`): view and threshold chosen on robot 2 alone, and with the detection
-/// probability measured on robot 2 against its ground truth (`(name, setting)`).
-pub(crate) const UTIAS_SAMPLED: [(&str, &str); 2] = [("counts", "4,0.45,-1"), ("detection", "4,0.45,-1,0.59")];
+/// The settings of the UTIAS runs with sampled association, `(name, slam run arguments)`:
+/// negative evidence (`--existence`) with the view and threshold chosen on robot 2 alone,
+/// with the detection probability measured on robot 2 against its ground truth, and with
+/// the new-landmark likelihood `--p0` chosen on robot 2 (README).
+pub(crate) const UTIAS_SAMPLED: [(&str, &[&str]); 3] = [
+    ("counts", &["--existence", "4,0.45,-1"]),
+    ("detection", &["--existence", "4,0.45,-1,0.59"]),
+    ("detection-p0", &["--existence", "4,0.45,-1,0.59", "--p0", "1e-4"]),
+];
 
 /// Key of a UTIAS run of FastSLAM 2.0 with sampled association and negative evidence.
 pub(crate) fn utias_sampled_key(setting: &str, robot: usize, seed: u64) -> String {
@@ -164,25 +169,15 @@ pub fn runs() -> Vec<Run> {
         }
     }
     // Sampled association over seeds: seed 0 of each robot in CI, the others with `--full`.
-    for (setting, existence) in UTIAS_SAMPLED {
+    for (setting, extra) in UTIAS_SAMPLED {
         for robot in 1..=5 {
             let (spec, folder) = (format!("utias:robot{robot}"), utias_folder(robot));
             for seed in SEEDS {
                 let tier = if seed == 0 { Tier::Fast } else { Tier::Full };
-                let args = [
-                    "run",
-                    "--backend",
-                    "fastslam2",
-                    "--assoc",
-                    "ml-sampled",
-                    "--existence",
-                    existence,
-                    "--dataset",
-                    &spec,
-                    "--seed",
-                    &seed.to_string(),
-                    "--json",
-                ];
+                let seed_text = seed.to_string();
+                let mut args = vec!["run", "--backend", "fastslam2", "--assoc", "ml-sampled"];
+                args.extend_from_slice(extra);
+                args.extend_from_slice(&["--dataset", &spec, "--seed", &seed_text, "--json"]);
                 out.push(run(utias_sampled_key(setting, robot, seed), &args, Some(&folder), tier));
             }
         }

@@ -169,11 +169,11 @@ pub fn render(r: &Results) -> BTreeMap<&'static str, String> {
         .collect();
     if have(&keys) {
         let mut t = String::from(
-            "| robot | `--existence` | ATE by seed (m) | median ATE | / known ids | seeds within 1.5x | median landmarks (matched) | median map RMSE |\n|---|---|---|---:|---:|---:|---:|---:|\n",
+            "| robot | settings | ATE by seed (m) | median ATE | / known ids | seeds within 1.5x | median landmarks (matched) | median map RMSE |\n|---|---|---|---:|---:|---:|---:|---:|\n",
         );
         for n in 1..=5 {
             let known = r.num(&format!("utias-unknown/robot{n}/fastslam2/known"), "ate_rmse");
-            for (setting, existence) in UTIAS_SAMPLED {
+            for (setting, extra) in UTIAS_SAMPLED {
                 let field = |f: &str| -> Vec<f64> {
                     SEEDS
                         .filter_map(|s| r.num(&utias_sampled_key(setting, n, s), f))
@@ -184,7 +184,8 @@ pub fn render(r: &Results) -> BTreeMap<&'static str, String> {
                 let ratio = median(ate.clone()).zip(known).map(|(a, k)| a / k);
                 let within = known.map_or(0, |k| ate.iter().filter(|&&a| a <= 1.5 * k).count());
                 t += &format!(
-                    "| {n} | `{existence}` | {} | {} m | {}x | {within}/{} | {} ({}) | {} m |\n",
+                    "| {n} | `{}` | {} | {} m | {}x | {within}/{} | {} ({}) | {} m |\n",
+                    extra.join(" "),
                     by_seed.join(" / "),
                     fmt(median(ate.clone()), 3),
                     fmt(ratio, 1),

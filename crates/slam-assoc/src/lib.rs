@@ -47,7 +47,7 @@ pub use jcbb::Jcbb;
 pub use known::{GatedKnownIds, KNOWN_ID_OUTLIER_PROBABILITY, KnownIds};
 pub use likelihood::{LikelihoodSelection, MaximumLikelihood};
 pub use mahalanobis::Mahalanobis;
-pub use named::{STRATEGIES, Strategy, by_name};
+pub use named::{NewLandmarkLikelihood, STRATEGIES, Strategy, by_name};
 pub use nearest::NearestNeighbor;
 pub use problem::{
     Association, AssociationProblem, Associator, AssociatorState, Candidate, JointInnovation, MEASUREMENT_DIM, Pairing,

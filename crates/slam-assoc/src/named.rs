@@ -36,6 +36,34 @@ pub const DEFAULT_NN_GATE: f64 = 0.7;
 /// (`cargo run --release --example p0_sweep`).
 pub const DEFAULT_P0: f64 = 1e-3;
 
+/// A new-landmark likelihood `p0` checked once (finite and > 0), for
+/// [`Strategy::build_with`]: the density, in measurement space, below which an observation
+/// is better explained by a landmark not yet in the map than by any in it. It depends on the
+/// sensor (its units are those of `1 / (range x bearing)` for a range-bearing sensor) and on
+/// how often the world shows it a landmark it has not seen, so a dataset may call for
+/// another value than the simulated [`DEFAULT_P0`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NewLandmarkLikelihood(f64);
+
+impl NewLandmarkLikelihood {
+    /// `p0`, or an error naming it when it is not finite and > 0.
+    pub fn new(p0: f64) -> Result<Self> {
+        Ok(Self(crate::chi2::ensure_positive("new-landmark likelihood p0", p0)?))
+    }
+
+    /// The value.
+    pub fn get(self) -> f64 {
+        self.0
+    }
+}
+
+impl Default for NewLandmarkLikelihood {
+    /// [`DEFAULT_P0`].
+    fn default() -> Self {
+        Self(DEFAULT_P0)
+    }
+}
+
 /// A strategy by name, parsed once ([`Strategy::parse`]) and built any number of times
 /// ([`Strategy::build`], which cannot fail), e.g. once per particle and step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -81,6 +109,14 @@ impl Strategy {
 
     /// The strategy with its default parameters; `seed` seeds `ml-sampled`.
     pub fn build(self, seed: u64) -> Box<dyn Associator> {
+        self.build_with(seed, NewLandmarkLikelihood::default())
+    }
+
+    /// The strategy with new-landmark likelihood `p0` for `ml` and `ml-sampled` (the
+    /// others have none: see [`Strategy::uses_p0`]) and its other parameters at their
+    /// defaults; `seed` seeds `ml-sampled`.
+    pub fn build_with(self, seed: u64, p0: NewLandmarkLikelihood) -> Box<dyn Associator> {
+        let p0 = p0.get();
         match self {
             Self::Known => Box::new(KnownIds),
             Self::KnownGated => Box::new(GatedKnownIds::default()),
@@ -88,8 +124,8 @@ impl Strategy {
             Self::Mahalanobis => Box::new(Mahalanobis::new(Gate::default())),
             Self::Gnn => Box::new(Gnn::new(Gate::default())),
             Self::Jcbb => Box::new(Jcbb::default()),
-            Self::MaximumLikelihood => Box::new(MaximumLikelihood::with_valid_p0(DEFAULT_P0, None)),
-            Self::MaximumLikelihoodSampled => Box::new(MaximumLikelihood::with_valid_p0(DEFAULT_P0, Some(seed))),
+            Self::MaximumLikelihood => Box::new(MaximumLikelihood::with_valid_p0(p0, None)),
+            Self::MaximumLikelihoodSampled => Box::new(MaximumLikelihood::with_valid_p0(p0, Some(seed))),
         }
     }
 }
@@ -99,6 +135,12 @@ impl Strategy {
     /// other strategy must be given a log whose ids are withheld.
     pub fn uses_ids(self) -> bool {
         matches!(self, Self::Known | Self::KnownGated)
+    }
+
+    /// Whether the strategy weighs a new landmark against the map's with a new-landmark
+    /// likelihood `p0` (`ml`, `ml-sampled`); the gated strategies decide by chi-square gates.
+    pub fn uses_p0(self) -> bool {
+        matches!(self, Self::MaximumLikelihood | Self::MaximumLikelihoodSampled)
     }
 
     /// Its command-line name, one of [`STRATEGIES`].
@@ -168,5 +210,54 @@ mod tests {
         }
         let err = by_name("hungarian", 0).err().unwrap().to_string();
         assert!(err.contains("hungarian") && err.contains("jcbb"), "{err}");
+    }
+
+    /// One observation 2 sigma from its only candidate (unit innovation covariance): its
+    /// likelihood is `exp(-2) / (2 pi) = 0.0215`, so `ml` built with a `p0` below it pairs
+    /// the two and with one above it starts a landmark; the default `p0` pairs them.
+    #[test]
+    fn ml_built_with_a_p0_starts_a_landmark_only_below_it() {
+        use crate::problem::{Association, AssociationProblem, Candidate};
+        use nalgebra::{Matrix2, Vector2};
+        use slam_core::{LandmarkKey, Observation, RangeBearing};
+        let model = RangeBearing::new(1.0, 1.0).unwrap();
+        let observations = [Observation {
+            z: Vector2::new(5.0, 2.0),
+            id: None,
+        }];
+        let key = LandmarkKey::of_index(4);
+        let candidates = [Candidate {
+            landmark: key,
+            id: None,
+            predicted: Vector2::new(5.0, 0.0),
+            innovation_covariance: Matrix2::identity(),
+        }];
+        let problem = AssociationProblem {
+            observations: &observations,
+            candidates: &candidates,
+            model: &model,
+            joint: None,
+        };
+        let p = (-2.0f64).exp() / (2.0 * std::f64::consts::PI);
+        let decide = |p0: NewLandmarkLikelihood| {
+            Strategy::MaximumLikelihood
+                .build_with(0, p0)
+                .associate(&problem)
+                .unwrap()
+        };
+        assert_eq!(
+            decide(NewLandmarkLikelihood::new(0.99 * p).unwrap()),
+            [Association::Landmark(key)]
+        );
+        assert_eq!(
+            decide(NewLandmarkLikelihood::new(1.01 * p).unwrap()),
+            [Association::New]
+        );
+        assert_eq!(decide(NewLandmarkLikelihood::default()), [Association::Landmark(key)]);
+        for bad in [0.0, -1e-3, f64::NAN, f64::INFINITY] {
+            let err = NewLandmarkLikelihood::new(bad).unwrap_err().to_string();
+            assert!(err.contains("p0"), "{err}");
+        }
+        assert!(Strategy::MaximumLikelihoodSampled.uses_p0() && !Strategy::Jcbb.uses_p0());
     }
 }
