@@ -59,8 +59,9 @@ pub struct Args {
     /// New-landmark likelihood p0: an observation whose likelihood under every landmark of
     /// the map is below it starts a landmark (`--assoc ml`, `ml-sampled`), and a FastSLAM
     /// particle's weight takes the factor p0 for each landmark it starts. Default 1e-3, chosen
-    /// on the simulated `loop`; on UTIAS MRCLAM, 1e-4 was chosen on robot 2 (README, "Unknown
-    /// association on UTIAS"). Other back ends take it only with `ml` or `ml-sampled`.
+    /// on the simulated `loop`; on UTIAS MRCLAM, 1e-4 was chosen on robot 2 (README, "FastSLAM
+    /// 2.0 with sampled association and negative evidence"). Other back ends take it only
+    /// with `ml` or `ml-sampled`.
     #[arg(long, value_name = "P0", value_parser = crate::cli::ranges::p0)]
     pub p0: Option<slam::assoc::NewLandmarkLikelihood>,
     /// The log to process.
