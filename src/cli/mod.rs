@@ -87,9 +87,9 @@ const WORKER_STACK_BYTES: usize = 64 << 20;
 /// the pool, every step would be injected into the pool's shared queue while the calling
 /// thread blocks until a worker has run it and wakes it, two thread handoffs per step. On
 /// `loop` (500 steps, 100 particles, 2 cores) that was 1,744 context switches per run
-/// against 110 from inside, and FastSLAM 1.0's median cold run went from 233 to 177 µs/step
-/// (README, "FastSLAM speed"). Results are the same bit for bit (particles draw from their
-/// own streams).
+/// against 110 from inside, and FastSLAM 1.0's median cold run on two threads went from 244
+/// to 216 µs/step (README, "FastSLAM speed"). Results are the same bit for bit (particles
+/// draw from their own streams).
 fn on_pool<R: Send>(command: impl FnOnce() -> R + Send) -> R {
     // Fails only when the global pool already exists; it is then used as it is.
     let _ = rayon::ThreadPoolBuilder::new()

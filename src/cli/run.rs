@@ -130,14 +130,14 @@ fn run(args: &Args, log: &Log) -> Result<Outcome, String> {
         existence: args.existence,
         p0: args.p0,
     };
-    if args.p0.is_some() && !args.backend.starts_with("fastslam") && !options.strategy()?.uses_p0() {
+    let strategy = options.strategy()?;
+    if args.p0.is_some() && !args.backend.starts_with("fastslam") && !strategy.uses_p0() {
         return Err(format!(
-            "--p0 is the new-landmark likelihood of --assoc ml and ml-sampled and of FastSLAM's weight; back end `{}` with `{}` has none",
-            args.backend,
-            options.strategy()?
+            "--p0 is the new-landmark likelihood of --assoc ml and ml-sampled and of FastSLAM's weight; back end `{}` with `{strategy}` has none",
+            args.backend
         ));
     }
-    let unknown = !options.strategy()?.uses_ids();
+    let unknown = !strategy.uses_ids();
     let (input, withheld) = if unknown {
         let (input, ids) = withhold_ids(log);
         (std::borrow::Cow::Owned(input), Some(ids))
