@@ -66,6 +66,26 @@ impl BackendOptions {
         self.p0.unwrap_or_default()
     }
 
+    /// Whether back end `backend` takes these options: negative evidence
+    /// ([`BackendOptions::existence`]) is FastSLAM's, and `p0` is the new-landmark likelihood of
+    /// FastSLAM's weight and of the strategies that have one ([`slam::assoc::Strategy::uses_p0`]).
+    /// The error names the option and the back end, so that a setting is never ignored.
+    pub fn check(&self, backend: &str) -> Result<(), String> {
+        let fastslam = backend.starts_with("fastslam");
+        if self.existence.is_some() && !fastslam {
+            return Err(format!(
+                "existence (--existence) is FastSLAM's negative evidence; back end `{backend}` has none"
+            ));
+        }
+        let strategy = self.strategy()?;
+        if self.p0.is_some() && !fastslam && !strategy.uses_p0() {
+            return Err(format!(
+                "p0 (--p0) is the new-landmark likelihood of --assoc ml and ml-sampled and of FastSLAM's weight; back end `{backend}` with `{strategy}` has none"
+            ));
+        }
+        Ok(())
+    }
+
     /// The association strategy these options name, as a [`slam::assoc::Strategy`].
     pub fn strategy(&self) -> Result<slam::assoc::Strategy, String> {
         slam::assoc::Strategy::parse(self.assoc.as_deref().unwrap_or("known")).map_err(|e| e.to_string())
@@ -108,6 +128,7 @@ pub const BACKENDS: &[&str] = &["odometry", "ekf", "fastslam1", "fastslam2", "gr
 
 /// Build the back end `name` for `log` (its motion and measurement models, its start).
 pub fn build(name: &str, log: &Log, options: &BackendOptions) -> Result<Box<dyn DynOnlineSlam>, String> {
+    options.check(name)?;
     match name {
         "odometry" => Ok(Box::new(slam::sim::DeadReckoning::for_log(log))),
         "ekf-graph" => slam::smoothing::EkfAssociatedGraph::for_log(
@@ -143,6 +164,7 @@ fn not_checkpointed(name: &str) -> String {
 
 /// Build one of the [`CHECKPOINTED`] back ends for `log`, as [`build`] does.
 pub fn build_checkpointed(name: &str, log: &Log, options: &BackendOptions) -> Result<Box<dyn DynCheckpoint>, String> {
+    options.check(name)?;
     match name {
         "ekf" => slam::ekf::EkfSlam::for_log(log, options.associator()?, slam::ekf::EkfConfig::default())
             .map(|f| Box::new(f) as Box<dyn DynCheckpoint>)
@@ -164,6 +186,7 @@ pub fn resume(path: &Path, name: &str, options: &BackendOptions) -> Result<Box<d
     if !CHECKPOINTED.contains(&name) {
         return Err(not_checkpointed(name));
     }
+    options.check(name)?;
     let source = path.display().to_string();
     let bytes = slam::core::persist::read_file(path).map_err(|e| e.to_string())?;
     let header = slam::core::persist::StateHeader::parse(&bytes, &source).map_err(|e| e.to_string())?;

@@ -130,13 +130,8 @@ fn run(args: &Args, log: &Log) -> Result<Outcome, String> {
         existence: args.existence,
         p0: args.p0,
     };
+    options.check(&args.backend)?;
     let strategy = options.strategy()?;
-    if args.p0.is_some() && !args.backend.starts_with("fastslam") && !strategy.uses_p0() {
-        return Err(format!(
-            "--p0 is the new-landmark likelihood of --assoc ml and ml-sampled and of FastSLAM's weight; back end `{}` with `{strategy}` has none",
-            args.backend
-        ));
-    }
     let unknown = !strategy.uses_ids();
     let (input, withheld) = if unknown {
         let (input, ids) = withhold_ids(log);
@@ -560,5 +555,25 @@ mod tests {
         .err()
         .unwrap();
         assert!(err.contains("--p0") && err.contains("jcbb"), "{err}");
+    }
+
+    /// `--existence` is FastSLAM's negative evidence: another back end refuses it with the
+    /// reason instead of ignoring it, and FastSLAM with the same log takes it.
+    #[test]
+    fn existence_is_refused_by_a_back_end_without_it() {
+        let log = args("ekf", "known").input.load().unwrap();
+        let with_existence = |backend: &str, assoc: &str| Args {
+            existence: Some(crate::cli::ranges::existence("4,0.45,-1").unwrap()),
+            ..args(backend, assoc)
+        };
+        for backend in ["ekf", "graph", "ekf-graph", "odometry"] {
+            let err = run(&with_existence(backend, "jcbb"), &log).err().unwrap();
+            assert!(
+                err.contains("--existence") && err.contains(&format!("`{backend}`")),
+                "{err}"
+            );
+        }
+        let fastslam = run(&with_existence("fastslam2", "ml"), &log).unwrap();
+        assert!(!fastslam.estimate.landmarks.is_empty());
     }
 }

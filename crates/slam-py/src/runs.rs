@@ -192,18 +192,44 @@ fn read_log(path: std::path::PathBuf) -> PyResult<Log> {
     })
 }
 
+/// The FastSLAM and association settings of `run` and `Filter` beyond the particle count,
+/// as `slam run` takes them: `existence` in the text of `--existence`
+/// (`"RANGE,HALF_ANGLE,REMOVE_BELOW[,DETECTION]"`), `p0` the value of `--p0`.
+struct Extra<'a> {
+    existence: Option<&'a str>,
+    p0: Option<f64>,
+}
+
 /// The options of `slam run` for these arguments: without `assoc`, the back end's default
-/// for the log ([`backends::default_association`]).
-fn options(backend: &str, log: &slam::core::Log, assoc: Option<&str>, particles: usize, seed: u64) -> BackendOptions {
-    BackendOptions {
+/// for the log ([`backends::default_association`]). A bad `existence` or `p0` is refused
+/// with the reason `slam run` gives.
+fn options(
+    backend: &str,
+    log: &slam::core::Log,
+    assoc: Option<&str>,
+    particles: usize,
+    seed: u64,
+    extra: Extra<'_>,
+) -> PyResult<BackendOptions> {
+    let existence = extra
+        .existence
+        .map(|text| slam::cli::ranges::existence(text).map_err(|e| error(format!("existence: {e}"))))
+        .transpose()?;
+    let p0 = extra
+        .p0
+        .map(|p| slam::assoc::NewLandmarkLikelihood::new(p).map_err(|e| error(format!("p0: {e}"))))
+        .transpose()?;
+    Ok(BackendOptions {
         assoc: Some(assoc.map_or_else(
             || backends::default_association(backend, log).name().to_string(),
             str::to_string,
         )),
         seed,
         particles,
+        existence,
+        p0,
         ..BackendOptions::default()
-    }
+    })
 }
 
 /// The poses of an estimate as rows `[time, x, y, theta]`.
@@ -285,9 +311,13 @@ pub struct RunResult {
 /// `ekf-graph`) over `log` with association `assoc` (`None`: the log's ids when it has
 /// them, else the back end's default; any other strategy withholds the ids, as
 /// `slam run --assoc` does), FastSLAM's
-/// `particles` and the `seed` of every random draw. The GIL is released while it runs.
+/// `particles` and the `seed` of every random draw; `existence` (FastSLAM's negative
+/// evidence, the text of `slam run --existence`, e.g. `"4,0.45,-1,0.59"`) and `p0` (the
+/// new-landmark likelihood, `slam run --p0`) as the command takes them, refused with the
+/// reason by a back end that has no use for them. The GIL is released while it runs.
 #[pyfunction]
-#[pyo3(signature = (log, backend = "ekf", assoc = None, particles = 100, seed = 0))]
+#[pyo3(signature = (log, backend = "ekf", assoc = None, particles = 100, seed = 0, existence = None, p0 = None))]
+#[allow(clippy::too_many_arguments)]
 fn run(
     py: Python<'_>,
     log: &Log,
@@ -295,8 +325,10 @@ fn run(
     assoc: Option<&str>,
     particles: usize,
     seed: u64,
+    existence: Option<&str>,
+    p0: Option<f64>,
 ) -> PyResult<RunResult> {
-    let options = options(backend, &log.inner, assoc, particles, seed);
+    let options = options(backend, &log.inner, assoc, particles, seed, Extra { existence, p0 })?;
     let unknown = !options.strategy().map_err(error)?.uses_ids();
     // The log is copied only when its ids must be withheld.
     let input = if unknown {
@@ -403,16 +435,21 @@ pub struct Filter {
 #[pymethods]
 impl Filter {
     /// Back end `backend` for `log`'s models and start, with association `assoc` (`None`:
-    /// by the observations' ids).
+    /// by the observations' ids) and the settings of [`run`] (`particles`, `seed`,
+    /// `existence`, `p0`).
     #[new]
-    #[pyo3(signature = (log, backend = "ekf", assoc = None, particles = 100, seed = 0))]
-    fn new(log: &Log, backend: &str, assoc: Option<&str>, particles: usize, seed: u64) -> PyResult<Self> {
-        let slam = backends::build(
-            backend,
-            &log.inner,
-            &options(backend, &log.inner, assoc, particles, seed),
-        )
-        .map_err(error)?;
+    #[pyo3(signature = (log, backend = "ekf", assoc = None, particles = 100, seed = 0, existence = None, p0 = None))]
+    fn new(
+        log: &Log,
+        backend: &str,
+        assoc: Option<&str>,
+        particles: usize,
+        seed: u64,
+        existence: Option<&str>,
+        p0: Option<f64>,
+    ) -> PyResult<Self> {
+        let options = options(backend, &log.inner, assoc, particles, seed, Extra { existence, p0 })?;
+        let slam = backends::build(backend, &log.inner, &options).map_err(error)?;
         // The kind of control the models take: the log's first, or for a velocity model
         // without steps yet, a velocity control (the Python side gives all of v, omega, dt).
         let template = log

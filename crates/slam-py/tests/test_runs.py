@@ -108,6 +108,33 @@ def test_bad_names_raise():
         slam.read_log("/nonexistent/log.json")
 
 
+def test_existence_and_p0_are_the_commands_flags(slam_bin):
+    # FastSLAM 2.0 with sampled association, negative evidence with the detection weight,
+    # and a new-landmark likelihood: the numbers of `slam run` with the same flags.
+    log = slam.simulate("loop", seed=3)
+    settings = dict(existence="4,0.45,-1,0.59", p0=1e-4)
+    result = slam.run(log, "fastslam2", assoc="ml-sampled", particles=30, seed=3, **settings)
+    cli = cli_run(
+        slam_bin,
+        *["--backend", "fastslam2", "--scenario", "loop", "--seed", "3", "--particles", "30"],
+        *["--assoc", "ml-sampled", "--existence", settings["existence"], "--p0", "1e-4"],
+    )
+    for name in ("ate_rmse", "landmark_rmse", "landmarks"):
+        assert result.metrics[name] == pytest.approx(cli[name], rel=1e-12), name
+    plain = slam.run(log, "fastslam2", assoc="ml-sampled", particles=30, seed=3)
+    assert plain.metrics["ate_rmse"] != result.metrics["ate_rmse"]
+    # A filter stepped from Python takes them too.
+    slam.Filter(log, "fastslam2", assoc="ml-sampled", particles=30, **settings)
+    with pytest.raises(slam.SlamError, match="HALF_ANGLE"):
+        slam.run(log, "fastslam2", assoc="ml", existence="4,7,-1")
+    with pytest.raises(slam.SlamError, match="p0"):
+        slam.run(log, "fastslam2", assoc="ml", p0=-1.0)
+    with pytest.raises(slam.SlamError, match="negative evidence"):
+        slam.run(log, "ekf", assoc="jcbb", existence="4,0.45,-1")
+    with pytest.raises(slam.SlamError, match="jcbb"):
+        slam.Filter(log, "ekf", assoc="jcbb", p0=1e-4)
+
+
 def test_a_log_from_numpy_arrays_runs_as_the_simulated_one():
     # The loop world's steps as arrays (v, omega per step; range, bearing, id per
     # observation) with the loop's models: the EKF's estimate is the simulated log's, up to

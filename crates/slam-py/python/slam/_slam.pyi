@@ -118,7 +118,13 @@ class RunResult:
     metrics: Dict[str, Optional[float]]
 
 def run(
-    log: Log, backend: str = "ekf", assoc: Optional[str] = None, particles: int = 100, seed: int = 0
+    log: Log,
+    backend: str = "ekf",
+    assoc: Optional[str] = None,
+    particles: int = 100,
+    seed: int = 0,
+    existence: Optional[str] = None,
+    p0: Optional[float] = None,
 ) -> RunResult: ...
 
 def evaluate(
@@ -133,7 +139,14 @@ class Filter:
     """A back end stepped from Python."""
 
     def __init__(
-        self, log: Log, backend: str = "ekf", assoc: Optional[str] = None, particles: int = 100, seed: int = 0
+        self,
+        log: Log,
+        backend: str = "ekf",
+        assoc: Optional[str] = None,
+        particles: int = 100,
+        seed: int = 0,
+        existence: Optional[str] = None,
+        p0: Optional[float] = None,
     ) -> None: ...
     def step(
         self, time: float, control: Optional[Sequence[float]] = None, observations: Optional[_Matrix] = None
