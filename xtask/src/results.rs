@@ -83,17 +83,43 @@ pub(crate) const UTIAS_UNKNOWN: [(&str, &str); 6] = [
 
 /// The settings of the UTIAS runs with sampled association, `(name, slam run arguments)`:
 /// negative evidence (`--existence`) with the view and threshold chosen on robot 2 alone,
-/// with the detection probability measured on robot 2 against its ground truth, and with
-/// the new-landmark likelihood `--p0` chosen on robot 2 (README).
-pub(crate) const UTIAS_SAMPLED: [(&str, &[&str]); 3] = [
+/// with the detection probability measured on robot 2 against its ground truth, with the
+/// new-landmark likelihood `--p0` chosen on robot 2, and the last at ten times the default
+/// particle count (README).
+pub(crate) const UTIAS_SAMPLED: [(&str, &[&str]); 4] = [
     ("counts", &["--existence", "4,0.45,-1"]),
     ("detection", &["--existence", "4,0.45,-1,0.59"]),
     ("detection-p0", &["--existence", "4,0.45,-1,0.59", "--p0", "1e-4"]),
+    (
+        "detection-p0-1000",
+        &["--existence", "4,0.45,-1,0.59", "--p0", "1e-4", "--particles", "1000"],
+    ),
 ];
 
 /// Key of a UTIAS run of FastSLAM 2.0 with sampled association and negative evidence.
 pub(crate) fn utias_sampled_key(setting: &str, robot: usize, seed: u64) -> String {
     format!("utias-sampled/{setting}/robot{robot}/{seed}")
+}
+
+/// The particle count a setting's arguments give, when not the default.
+pub(crate) fn particles_of(extra: &[&str]) -> Option<&'static str> {
+    let i = extra.iter().position(|a| *a == "--particles")?;
+    UTIAS_SAMPLED_PARTICLES
+        .iter()
+        .copied()
+        .find(|p| extra.get(i + 1) == Some(p))
+}
+
+/// The particle counts other than the default that [`UTIAS_SAMPLED`] uses.
+const UTIAS_SAMPLED_PARTICLES: [&str; 1] = ["1000"];
+
+/// Key of the known-id run that a sampled setting of `robot` is compared with: FastSLAM 2.0
+/// with the same particle count (seed 0).
+pub(crate) fn utias_sampled_reference_key(extra: &[&str], robot: usize) -> String {
+    match particles_of(extra) {
+        Some(p) => format!("utias-sampled/known-{p}/robot{robot}"),
+        None => format!("utias-unknown/robot{robot}/fastslam2/known"),
+    }
 }
 
 /// The decision tables of UTIAS robot 1: (back end, strategy).
@@ -168,12 +194,37 @@ pub fn runs() -> Vec<Run> {
             ));
         }
     }
-    // Sampled association over seeds: seed 0 of each robot in CI, the others with `--full`.
+    // Sampled association over seeds: seed 0 of each robot in CI, the others with `--full`;
+    // at 1,000 particles (a minute a run in the development build) only robot 1's seed 0 in
+    // CI, and the known-id references with `--full`.
+    for p in UTIAS_SAMPLED_PARTICLES {
+        for robot in 1..=5 {
+            let spec = format!("utias:robot{robot}");
+            out.push(run(
+                utias_sampled_reference_key(&["--particles", p], robot),
+                &[
+                    "run",
+                    "--backend",
+                    "fastslam2",
+                    "--assoc",
+                    "known",
+                    "--particles",
+                    p,
+                    "--dataset",
+                    &spec,
+                    "--json",
+                ],
+                Some(&utias_folder(robot)),
+                Tier::Full,
+            ));
+        }
+    }
     for (setting, extra) in UTIAS_SAMPLED {
         for robot in 1..=5 {
             let (spec, folder) = (format!("utias:robot{robot}"), utias_folder(robot));
             for seed in SEEDS {
-                let tier = if seed == 0 { Tier::Fast } else { Tier::Full };
+                let fast = seed == 0 && (particles_of(extra).is_none() || robot == 1);
+                let tier = if fast { Tier::Fast } else { Tier::Full };
                 let seed_text = seed.to_string();
                 let mut args = vec!["run", "--backend", "fastslam2", "--assoc", "ml-sampled"];
                 args.extend_from_slice(extra);

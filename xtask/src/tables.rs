@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 
 use crate::results::{
     BACKENDS, OTHER_DATASETS, Results, SEEDS, UTIAS_DECISIONS, UTIAS_SAMPLED, UTIAS_UNKNOWN, VICTORIA_PARK,
-    utias_sampled_key, victoria_park_key,
+    utias_sampled_key, utias_sampled_reference_key, victoria_park_key,
 };
 
 fn fmt(v: Option<f64>, digits: usize) -> String {
@@ -164,16 +164,21 @@ pub fn render(r: &Results) -> BTreeMap<&'static str, String> {
     // FastSLAM 2.0 with sampled association over seeds, against its known-id run.
     let keys: Vec<String> = UTIAS_SAMPLED
         .iter()
-        .flat_map(|(setting, _)| (1..=5).flat_map(move |n| SEEDS.map(move |s| utias_sampled_key(setting, n, s))))
-        .chain((1..=5).map(|n| format!("utias-unknown/robot{n}/fastslam2/known")))
+        .flat_map(|(setting, extra)| {
+            (1..=5).flat_map(move |n| {
+                SEEDS
+                    .map(move |s| utias_sampled_key(setting, n, s))
+                    .chain(std::iter::once(utias_sampled_reference_key(extra, n)))
+            })
+        })
         .collect();
     if have(&keys) {
         let mut t = String::from(
             "| robot | settings | ATE by seed (m) | median ATE | / known ids | seeds within 1.5x | median landmarks (matched) | median map RMSE |\n|---|---|---|---:|---:|---:|---:|---:|\n",
         );
         for n in 1..=5 {
-            let known = r.num(&format!("utias-unknown/robot{n}/fastslam2/known"), "ate_rmse");
             for (setting, extra) in UTIAS_SAMPLED {
+                let known = r.num(&utias_sampled_reference_key(extra, n), "ate_rmse");
                 let field = |f: &str| -> Vec<f64> {
                     SEEDS
                         .filter_map(|s| r.num(&utias_sampled_key(setting, n, s), f))
