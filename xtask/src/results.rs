@@ -101,17 +101,11 @@ pub(crate) fn utias_sampled_key(setting: &str, robot: usize, seed: u64) -> Strin
     format!("utias-sampled/{setting}/robot{robot}/{seed}")
 }
 
-/// The particle count a setting's arguments give, when not the default.
-pub(crate) fn particles_of(extra: &[&str]) -> Option<&'static str> {
+/// The particle count a setting's arguments give (`--particles N`), when not the default.
+pub(crate) fn particles_of<'a>(extra: &[&'a str]) -> Option<&'a str> {
     let i = extra.iter().position(|a| *a == "--particles")?;
-    UTIAS_SAMPLED_PARTICLES
-        .iter()
-        .copied()
-        .find(|p| extra.get(i + 1) == Some(p))
+    extra.get(i + 1).copied()
 }
-
-/// The particle counts other than the default that [`UTIAS_SAMPLED`] uses.
-const UTIAS_SAMPLED_PARTICLES: [&str; 1] = ["1000"];
 
 /// Key of the known-id run that a sampled setting of `robot` is compared with: FastSLAM 2.0
 /// with the same particle count (seed 0).
@@ -197,7 +191,13 @@ pub fn runs() -> Vec<Run> {
     // Sampled association over seeds: seed 0 of each robot in CI, the others with `--full`;
     // at 1,000 particles (a minute a run in the development build) only robot 1's seed 0 in
     // CI, and the known-id references with `--full`.
-    for p in UTIAS_SAMPLED_PARTICLES {
+    let mut counts: Vec<&str> = UTIAS_SAMPLED
+        .iter()
+        .filter_map(|(_, extra)| particles_of(extra))
+        .collect();
+    counts.sort_unstable();
+    counts.dedup();
+    for p in counts {
         for robot in 1..=5 {
             let spec = format!("utias:robot{robot}");
             out.push(run(
