@@ -30,7 +30,9 @@ pub struct Args {
     /// for the other back ends.
     #[arg(long, value_name = "STRATEGY", value_parser = clap::builder::PossibleValuesParser::new(slam::assoc::STRATEGIES))]
     pub assoc: Option<String>,
-    /// Particles of the FastSLAM back ends.
+    /// Particles of the FastSLAM back ends. More hold rarer association hypotheses until later
+    /// sightings judge them: on UTIAS MRCLAM with the ids withheld, robot 1 comes within 1.5x of
+    /// its known-id run at 1000, not at 100 (README, "Robot 1 needs more particles, not another model").
     #[arg(long, default_value_t = backends::DEFAULT_PARTICLES, value_parser = crate::cli::ranges::particles)]
     pub particles: usize,
     /// FastSLAM: resample when the effective sample size falls below this fraction of the
