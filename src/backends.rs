@@ -142,7 +142,7 @@ pub fn build(name: &str, log: &Log, options: &BackendOptions) -> Result<Box<dyn 
         )
         .map(|g| Box::new(g) as Box<dyn DynOnlineSlam>)
         .map_err(|e| e.to_string()),
-        other => build_checkpointed(other, log, options).map(|b| b as Box<dyn DynOnlineSlam>),
+        other => checkpointed(other, log, options).map(|b| b as Box<dyn DynOnlineSlam>),
     }
 }
 
@@ -165,6 +165,11 @@ fn not_checkpointed(name: &str) -> String {
 /// Build one of the [`CHECKPOINTED`] back ends for `log`, as [`build`] does.
 pub fn build_checkpointed(name: &str, log: &Log, options: &BackendOptions) -> Result<Box<dyn DynCheckpoint>, String> {
     options.check(name)?;
+    checkpointed(name, log, options)
+}
+
+/// [`build_checkpointed`] once the options are checked.
+fn checkpointed(name: &str, log: &Log, options: &BackendOptions) -> Result<Box<dyn DynCheckpoint>, String> {
     match name {
         "ekf" => slam::ekf::EkfSlam::for_log(log, options.associator()?, slam::ekf::EkfConfig::default())
             .map(|f| Box::new(f) as Box<dyn DynCheckpoint>)

@@ -132,7 +132,6 @@ fn run(args: &Args, log: &Log) -> Result<Outcome, String> {
         existence: args.existence,
         p0: args.p0,
     };
-    options.check(&args.backend)?;
     let strategy = options.strategy()?;
     let unknown = !strategy.uses_ids();
     let (input, withheld) = if unknown {

@@ -107,10 +107,10 @@ pub(crate) fn particles_of<'a>(extra: &[&'a str]) -> Option<&'a str> {
     extra.get(i + 1).copied()
 }
 
-/// Key of the known-id run that a sampled setting of `robot` is compared with: FastSLAM 2.0
-/// with the same particle count (seed 0).
-pub(crate) fn utias_sampled_reference_key(extra: &[&str], robot: usize) -> String {
-    match particles_of(extra) {
+/// Key of the known-id run that a sampled setting of `robot` with `particles` (`None`: the
+/// default) is compared with: FastSLAM 2.0 with the same particle count (seed 0).
+pub(crate) fn utias_sampled_reference_key(particles: Option<&str>, robot: usize) -> String {
+    match particles {
         Some(p) => format!("utias-sampled/known-{p}/robot{robot}"),
         None => format!("utias-unknown/robot{robot}/fastslam2/known"),
     }
@@ -201,7 +201,7 @@ pub fn runs() -> Vec<Run> {
         for robot in 1..=5 {
             let spec = format!("utias:robot{robot}");
             out.push(run(
-                utias_sampled_reference_key(&["--particles", p], robot),
+                utias_sampled_reference_key(Some(p), robot),
                 &[
                     "run",
                     "--backend",

@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 
 use crate::results::{
     BACKENDS, OTHER_DATASETS, Results, SEEDS, UTIAS_DECISIONS, UTIAS_SAMPLED, UTIAS_UNKNOWN, VICTORIA_PARK,
-    utias_sampled_key, utias_sampled_reference_key, victoria_park_key,
+    particles_of, utias_sampled_key, utias_sampled_reference_key, victoria_park_key,
 };
 
 fn fmt(v: Option<f64>, digits: usize) -> String {
@@ -168,7 +168,7 @@ pub fn render(r: &Results) -> BTreeMap<&'static str, String> {
             (1..=5).flat_map(move |n| {
                 SEEDS
                     .map(move |s| utias_sampled_key(setting, n, s))
-                    .chain(std::iter::once(utias_sampled_reference_key(extra, n)))
+                    .chain(std::iter::once(utias_sampled_reference_key(particles_of(extra), n)))
             })
         })
         .collect();
@@ -178,7 +178,7 @@ pub fn render(r: &Results) -> BTreeMap<&'static str, String> {
         );
         for n in 1..=5 {
             for (setting, extra) in UTIAS_SAMPLED {
-                let known = r.num(&utias_sampled_reference_key(extra, n), "ate_rmse");
+                let known = r.num(&utias_sampled_reference_key(particles_of(extra), n), "ate_rmse");
                 let field = |f: &str| -> Vec<f64> {
                     SEEDS
                         .filter_map(|s| r.num(&utias_sampled_key(setting, n, s), f))

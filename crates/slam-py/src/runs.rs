@@ -192,31 +192,23 @@ fn read_log(path: std::path::PathBuf) -> PyResult<Log> {
     })
 }
 
-/// The FastSLAM and association settings of `run` and `Filter` beyond the particle count,
-/// as `slam run` takes them: `existence` in the text of `--existence`
-/// (`"RANGE,HALF_ANGLE,REMOVE_BELOW[,DETECTION]"`), `p0` the value of `--p0`.
-struct Extra<'a> {
-    existence: Option<&'a str>,
-    p0: Option<f64>,
-}
-
 /// The options of `slam run` for these arguments: without `assoc`, the back end's default
-/// for the log ([`backends::default_association`]). A bad `existence` or `p0` is refused
-/// with the reason `slam run` gives.
+/// for the log ([`backends::default_association`]); `existence` in the text of
+/// `--existence` (`"RANGE,HALF_ANGLE,REMOVE_BELOW[,DETECTION]"`), `p0` the value of `--p0`,
+/// a bad one refused with the reason `slam run` gives.
 fn options(
     backend: &str,
     log: &slam::core::Log,
     assoc: Option<&str>,
     particles: usize,
     seed: u64,
-    extra: Extra<'_>,
+    existence: Option<&str>,
+    p0: Option<f64>,
 ) -> PyResult<BackendOptions> {
-    let existence = extra
-        .existence
+    let existence = existence
         .map(|text| slam::cli::ranges::existence(text).map_err(|e| error(format!("existence: {e}"))))
         .transpose()?;
-    let p0 = extra
-        .p0
+    let p0 = p0
         .map(|p| slam::assoc::NewLandmarkLikelihood::new(p).map_err(|e| error(format!("p0: {e}"))))
         .transpose()?;
     Ok(BackendOptions {
@@ -328,7 +320,7 @@ fn run(
     existence: Option<&str>,
     p0: Option<f64>,
 ) -> PyResult<RunResult> {
-    let options = options(backend, &log.inner, assoc, particles, seed, Extra { existence, p0 })?;
+    let options = options(backend, &log.inner, assoc, particles, seed, existence, p0)?;
     let unknown = !options.strategy().map_err(error)?.uses_ids();
     // The log is copied only when its ids must be withheld.
     let input = if unknown {
@@ -448,7 +440,7 @@ impl Filter {
         existence: Option<&str>,
         p0: Option<f64>,
     ) -> PyResult<Self> {
-        let options = options(backend, &log.inner, assoc, particles, seed, Extra { existence, p0 })?;
+        let options = options(backend, &log.inner, assoc, particles, seed, existence, p0)?;
         let slam = backends::build(backend, &log.inner, &options).map_err(error)?;
         // The kind of control the models take: the log's first, or for a velocity model
         // without steps yet, a velocity control (the Python side gives all of v, omega, dt).
