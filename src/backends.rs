@@ -35,6 +35,9 @@ pub struct BackendOptions {
     /// New-landmark likelihood of the `ml` and `ml-sampled` strategies and of FastSLAM's
     /// weight (`slam run --p0`); `None`: [`slam::assoc::named::DEFAULT_P0`].
     pub p0: Option<slam::assoc::NewLandmarkLikelihood>,
+    /// EKF: a bank of this many association hypotheses (`slam run --hypotheses`,
+    /// [`slam::ekf::MultiHypothesisEkf`]); `None`: the single filter.
+    pub hypotheses: Option<usize>,
 }
 
 impl Default for BackendOptions {
@@ -48,6 +51,7 @@ impl Default for BackendOptions {
             incremental: false,
             existence: None,
             p0: None,
+            hypotheses: None,
         }
     }
 }
@@ -66,24 +70,42 @@ impl BackendOptions {
         self.p0.unwrap_or_default()
     }
 
-    /// Whether back end `backend` takes these options: negative evidence
-    /// ([`BackendOptions::existence`]) is FastSLAM's, and `p0` is the new-landmark likelihood of
-    /// FastSLAM's weight and of the strategies that have one ([`slam::assoc::Strategy::uses_p0`]).
-    /// The error names the option and the back end, so that a setting is never ignored.
+    /// Whether back end `backend` takes these options: a hypothesis bank
+    /// ([`BackendOptions::hypotheses`]) is the EKF's; negative evidence
+    /// ([`BackendOptions::existence`]) weighs FastSLAM's particles and the EKF's hypotheses;
+    /// and `p0` is the new-landmark likelihood of their weights and of the strategies that
+    /// have one ([`slam::assoc::Strategy::uses_p0`]). The error names the option and the back
+    /// end, so that a setting is never ignored.
     pub fn check(&self, backend: &str) -> Result<(), String> {
         let fastslam = backend.starts_with("fastslam");
-        if self.existence.is_some() && !fastslam {
+        if self.hypotheses.is_some() && backend != "ekf" {
             return Err(format!(
-                "existence (--existence) is FastSLAM's negative evidence; back end `{backend}` has none"
+                "hypotheses (--hypotheses) are the EKF's association hypotheses; back end `{backend}` has none"
+            ));
+        }
+        let weighed = fastslam || self.hypotheses.is_some();
+        if self.existence.is_some() && !weighed {
+            return Err(format!(
+                "existence (--existence) is the negative evidence of FastSLAM and of the EKF with --hypotheses; back end `{backend}` has none"
             ));
         }
         let strategy = self.strategy()?;
-        if self.p0.is_some() && !fastslam && !strategy.uses_p0() {
+        if self.p0.is_some() && !weighed && !strategy.uses_p0() {
             return Err(format!(
-                "p0 (--p0) is the new-landmark likelihood of --assoc ml and ml-sampled and of FastSLAM's weight; back end `{backend}` with `{strategy}` has none"
+                "p0 (--p0) is the new-landmark likelihood of --assoc ml and ml-sampled and of the weights of FastSLAM and of the EKF with --hypotheses; back end `{backend}` with `{strategy}` has none"
             ));
         }
         Ok(())
+    }
+
+    /// The EKF's hypothesis bank settings for [`BackendOptions::hypotheses`] `capacity`:
+    /// `p0` and the negative evidence of these options.
+    pub fn hypothesis_config(&self, capacity: usize) -> slam::ekf::HypothesisConfig {
+        slam::ekf::HypothesisConfig {
+            new_landmark_likelihood: self.new_landmark_likelihood().get(),
+            existence: self.existence,
+            ..slam::ekf::HypothesisConfig::new(capacity)
+        }
     }
 
     /// The association strategy these options name, as a [`slam::assoc::Strategy`].
@@ -142,6 +164,18 @@ pub fn build(name: &str, log: &Log, options: &BackendOptions) -> Result<Box<dyn 
         )
         .map(|g| Box::new(g) as Box<dyn DynOnlineSlam>)
         .map_err(|e| e.to_string()),
+        "ekf" if let Some(capacity) = options.hypotheses => {
+            let filter = slam::ekf::EkfSlam::for_log(log, options.associator()?, slam::ekf::EkfConfig::default())
+                .map_err(|e| e.to_string())?;
+            let (strategy, seed, p0) = (options.strategy()?, options.seed, options.new_landmark_likelihood());
+            slam::ekf::MultiHypothesisEkf::new(
+                filter,
+                Box::new(move || strategy.build_with(seed, p0)),
+                options.hypothesis_config(capacity),
+            )
+            .map(|f| Box::new(f) as Box<dyn DynOnlineSlam>)
+            .map_err(|e| e.to_string())
+        }
         other => checkpointed(other, log, options).map(|b| b as Box<dyn DynOnlineSlam>),
     }
 }
@@ -170,6 +204,9 @@ pub fn build_checkpointed(name: &str, log: &Log, options: &BackendOptions) -> Re
 
 /// [`build_checkpointed`] once the options are checked.
 fn checkpointed(name: &str, log: &Log, options: &BackendOptions) -> Result<Box<dyn DynCheckpoint>, String> {
+    if options.hypotheses.is_some() {
+        return Err(HYPOTHESES_NOT_SAVED.into());
+    }
     match name {
         "ekf" => slam::ekf::EkfSlam::for_log(log, options.associator()?, slam::ekf::EkfConfig::default())
             .map(|f| Box::new(f) as Box<dyn DynCheckpoint>)
@@ -183,6 +220,9 @@ fn checkpointed(name: &str, log: &Log, options: &BackendOptions) -> Result<Box<d
     }
 }
 
+/// Why a hypothesis bank cannot be saved or resumed.
+const HYPOTHESES_NOT_SAVED: &str = "the EKF's hypothesis bank (--hypotheses) has no state file to save or resume";
+
 /// Resume back end `name` from the state file at `path`, rebuilding what the file cannot
 /// hold (the associator) from `options`. A file that is not a state file, is of another
 /// back end or layout version, or does not read back whole is refused with the reason.
@@ -192,6 +232,9 @@ pub fn resume(path: &Path, name: &str, options: &BackendOptions) -> Result<Box<d
         return Err(not_checkpointed(name));
     }
     options.check(name)?;
+    if options.hypotheses.is_some() {
+        return Err(HYPOTHESES_NOT_SAVED.into());
+    }
     let source = path.display().to_string();
     let bytes = slam::core::persist::read_file(path).map_err(|e| e.to_string())?;
     let header = slam::core::persist::StateHeader::parse(&bytes, &source).map_err(|e| e.to_string())?;

@@ -52,6 +52,10 @@ fn no_numeric_argument_panics() {
         (run("fastslam2"), "--resample-threshold"),
         ([run("ekf"), vec!["--assoc".into(), "ml".into()]].concat(), "--p0"),
         (run("fastslam1"), "--p0"),
+        (
+            [run("ekf"), vec!["--assoc".into(), "jcbb".into()]].concat(),
+            "--hypotheses",
+        ),
         (run("graph"), "--solve-every"),
         (run("ekf"), "--seed"),
         (run("ekf"), "--until"),

@@ -48,24 +48,32 @@ pub struct Args {
     /// at every step, also with known ids (the default with an unknown association).
     #[arg(long)]
     pub incremental: bool,
-    /// FastSLAM negative evidence (Montemerlo 2003, section 3.5): a landmark within RANGE
+    /// Negative evidence of FastSLAM and of the EKF with --hypotheses (Montemerlo 2003, section 3.5): a landmark within RANGE
     /// metres (MIN..MAX for a sensor that sees nothing closer than MIN) and HALF_ANGLE
     /// radians of the sensor's axis that a step with observations does
     /// not see loses one count (it starts at 1 and gains one per sighting), and leaves the
-    /// particle's map below REMOVE_BELOW. With DETECTION (a probability P_D strictly between
-    /// 0 and 1), each particle's weight is also multiplied by P_D for every landmark in view
-    /// it observed and by 1 - P_D for every one it did not (the multi-target measurement
-    /// model). Off by default.
+    /// particle's (or hypothesis's) map below REMOVE_BELOW. With DETECTION (a probability P_D
+    /// strictly between 0 and 1), each particle's or hypothesis's weight is also multiplied by
+    /// P_D for every landmark in view it observed and by 1 - P_D for every one it did not
+    /// (the multi-target measurement model). Off by default.
     #[arg(long, value_name = "RANGE,HALF_ANGLE,REMOVE_BELOW[,DETECTION]", value_parser = crate::cli::ranges::existence)]
     pub existence: Option<slam::fastslam::ExistenceModel>,
     /// New-landmark likelihood p0: an observation whose likelihood under every landmark of
     /// the map is below it starts a landmark (`--assoc ml`, `ml-sampled`), and a FastSLAM
     /// particle's weight takes the factor p0 for each landmark it starts. Default 1e-3, chosen
     /// on the simulated `loop`; on UTIAS MRCLAM, 1e-4 was chosen on robot 2 (README, "FastSLAM
-    /// 2.0 with sampled association and negative evidence"). Other back ends take it only
-    /// with `ml` or `ml-sampled`.
+    /// 2.0 with sampled association and negative evidence"). The EKF with --hypotheses weighs
+    /// each observation it pairs with no landmark by p0. Other back ends take it only with
+    /// `ml` or `ml-sampled`.
     #[arg(long, value_name = "P0", value_parser = crate::cli::ranges::p0)]
     pub p0: Option<slam::assoc::NewLandmarkLikelihood>,
+    /// EKF: keep up to K association hypotheses, each a whole filter, branching at every
+    /// scan on the single-observation alternatives inside the 99% gate and weighted by how
+    /// well each explains the observations (multiple hypothesis tracking; Reid 1979, Cox &
+    /// Leonard 1994); the estimate is the heaviest's. A run costs about K times the single
+    /// filter's. Not saved by --save-state.
+    #[arg(long, value_name = "K", value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=10_000))]
+    pub hypotheses: Option<usize>,
     /// The log to process.
     #[command(flatten)]
     pub input: Input,
@@ -131,6 +139,7 @@ fn run(args: &Args, log: &Log) -> Result<Outcome, String> {
         incremental: args.incremental,
         existence: args.existence,
         p0: args.p0,
+        hypotheses: args.hypotheses,
     };
     let strategy = options.strategy()?;
     let unknown = !strategy.uses_ids();
@@ -231,6 +240,7 @@ fn run_description(args: &Args, assoc: &str) -> serde_json::Value {
         "incremental": args.incremental,
         "existence": args.existence,
         "p0": args.p0.map(|p| p.get()),
+        "hypotheses": args.hypotheses,
         "seed": input.seed,
         "scenario": input.scenario,
         "dataset": input.dataset,
@@ -446,6 +456,7 @@ mod tests {
             incremental: false,
             existence: None,
             p0: None,
+            hypotheses: None,
             input: Input {
                 scenario: Some("loop".into()),
                 dataset: None,
@@ -576,5 +587,39 @@ mod tests {
         }
         let fastslam = run(&with_existence("fastslam2", "ml"), &log).unwrap();
         assert!(!fastslam.estimate.landmarks.is_empty());
+    }
+
+    /// `--hypotheses` is the EKF's: another back end refuses it with the reason; with it the
+    /// EKF takes `--existence` and `--p0` (which weigh its hypotheses) and refuses
+    /// `--save-state`; a bank of one with neither is the single filter, bit for bit.
+    #[test]
+    fn hypotheses_are_the_ekfs() {
+        let log = args("ekf", "known").input.load().unwrap();
+        let bank = |backend: &str, k: usize| Args {
+            hypotheses: Some(k),
+            ..args(backend, "jcbb")
+        };
+        for backend in ["fastslam2", "graph", "ekf-graph", "odometry"] {
+            let err = run(&bank(backend, 4), &log).err().unwrap();
+            assert!(
+                err.contains("--hypotheses") && err.contains(&format!("`{backend}`")),
+                "{err}"
+            );
+        }
+        let single = run(&args("ekf", "jcbb"), &log).unwrap();
+        assert_eq!(run(&bank("ekf", 1), &log).unwrap().estimate, single.estimate);
+        let weighed = Args {
+            existence: Some(crate::cli::ranges::existence("10,3.1,-1,0.9").unwrap()),
+            p0: Some(slam::assoc::NewLandmarkLikelihood::new(1e-4).unwrap()),
+            ..bank("ekf", 4)
+        };
+        assert!(!run(&weighed, &log).unwrap().estimate.landmarks.is_empty());
+        let dir = std::env::temp_dir().join(format!("slam-hypotheses-{}", std::process::id()));
+        let saved = Args {
+            save_state: Some(dir.join("state.json")),
+            ..bank("ekf", 4)
+        };
+        let err = run(&saved, &log).err().unwrap();
+        assert!(err.contains("--hypotheses") && err.contains("state file"), "{err}");
     }
 }

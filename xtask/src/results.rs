@@ -116,6 +116,42 @@ pub(crate) fn utias_sampled_reference_key(particles: Option<&str>, robot: usize)
     }
 }
 
+/// The settings of the UTIAS runs of the EKF's hypothesis bank, `(name, slam run arguments)`:
+/// the beam width (a computing budget: 5, 10, 20) with `jcbb`, and 10 with `mahalanobis`; the
+/// negative evidence and its detection probability as FastSLAM's, chosen and measured on
+/// robot 2 alone; `p0` the default (chosen on the simulated `loop`). The EKF is deterministic:
+/// one run per robot.
+pub(crate) const UTIAS_HYPOTHESES: [(&str, &[&str]); 4] = [
+    (
+        "jcbb-5",
+        &["--assoc", "jcbb", "--hypotheses", "5", "--existence", "4,0.45,-1,0.59"],
+    ),
+    (
+        "jcbb-10",
+        &["--assoc", "jcbb", "--hypotheses", "10", "--existence", "4,0.45,-1,0.59"],
+    ),
+    (
+        "jcbb-20",
+        &["--assoc", "jcbb", "--hypotheses", "20", "--existence", "4,0.45,-1,0.59"],
+    ),
+    (
+        "mahalanobis-10",
+        &[
+            "--assoc",
+            "mahalanobis",
+            "--hypotheses",
+            "10",
+            "--existence",
+            "4,0.45,-1,0.59",
+        ],
+    ),
+];
+
+/// Key of a UTIAS run of the EKF's hypothesis bank.
+pub(crate) fn utias_hypotheses_key(setting: &str, robot: usize) -> String {
+    format!("utias-hypotheses/{setting}/robot{robot}")
+}
+
 /// The decision tables of UTIAS robot 1: (back end, strategy).
 pub(crate) const UTIAS_DECISIONS: [(&str, &str); 3] = [("ekf", "mahalanobis"), ("ekf", "jcbb"), ("fastslam2", "ml")];
 
@@ -231,6 +267,26 @@ pub fn runs() -> Vec<Run> {
                 args.extend_from_slice(&["--dataset", &spec, "--seed", &seed_text, "--json"]);
                 out.push(run(utias_sampled_key(setting, robot, seed), &args, Some(&folder), tier));
             }
+        }
+    }
+    // The hypothesis bank: robot 1 at a beam of 10 in CI, the others with `--full`.
+    for (setting, extra) in UTIAS_HYPOTHESES {
+        for robot in 1..=5 {
+            let spec = format!("utias:robot{robot}");
+            let mut args = vec!["run", "--backend", "ekf"];
+            args.extend_from_slice(extra);
+            args.extend_from_slice(&["--dataset", &spec, "--json"]);
+            let tier = if setting == "jcbb-10" && robot == 1 {
+                Tier::Fast
+            } else {
+                Tier::Full
+            };
+            out.push(run(
+                utias_hypotheses_key(setting, robot),
+                &args,
+                Some(&utias_folder(robot)),
+                tier,
+            ));
         }
     }
     for (b, a) in UTIAS_DECISIONS {

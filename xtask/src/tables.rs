@@ -4,8 +4,9 @@
 use std::collections::BTreeMap;
 
 use crate::results::{
-    BACKENDS, OTHER_DATASETS, Results, SEEDS, UTIAS_DECISIONS, UTIAS_SAMPLED, UTIAS_UNKNOWN, VICTORIA_PARK,
-    particles_of, utias_sampled_key, utias_sampled_reference_key, victoria_park_key,
+    BACKENDS, OTHER_DATASETS, Results, SEEDS, UTIAS_DECISIONS, UTIAS_HYPOTHESES, UTIAS_SAMPLED, UTIAS_UNKNOWN,
+    VICTORIA_PARK, particles_of, utias_hypotheses_key, utias_sampled_key, utias_sampled_reference_key,
+    victoria_park_key,
 };
 
 fn fmt(v: Option<f64>, digits: usize) -> String {
@@ -160,6 +161,47 @@ pub fn render(r: &Results) -> BTreeMap<&'static str, String> {
             t += "\n";
         }
         out.insert("utias-unknown", t);
+    }
+    // The EKF's hypothesis bank, against the single EKF with known ids.
+    let keys: Vec<String> = (1..=5)
+        .flat_map(|n| {
+            UTIAS_HYPOTHESES
+                .iter()
+                .map(move |(setting, _)| utias_hypotheses_key(setting, n))
+                .chain(std::iter::once(format!("utias-unknown/robot{n}/ekf/known")))
+        })
+        .collect();
+    if have(&keys) {
+        let mut t = String::from("| robot | ekf known |");
+        for (_, extra) in UTIAS_HYPOTHESES {
+            t += &format!(" `{}` |", extra[..4].join(" "));
+        }
+        t += "\n|---|---|";
+        t += &"---|".repeat(UTIAS_HYPOTHESES.len());
+        t += "\n";
+        for n in 1..=5 {
+            let reference = format!("utias-unknown/robot{n}/ekf/known");
+            let known = r.num(&reference, "ate_rmse");
+            t += &format!(
+                "| {n} | {} m, map {} m |",
+                fmt(known, 3),
+                fmt(r.num(&reference, "landmark_rmse"), 3)
+            );
+            for (setting, _) in UTIAS_HYPOTHESES {
+                let k = utias_hypotheses_key(setting, n);
+                let ate = r.num(&k, "ate_rmse");
+                t += &format!(
+                    " {} m ({}x), {} lm ({} matched), map {} m |",
+                    fmt(ate, 3),
+                    fmt(ate.zip(known).map(|(a, b)| a / b), 2),
+                    r.num(&k, "landmarks").unwrap_or(0.0),
+                    r.num(&k, "matched_landmarks").unwrap_or(0.0),
+                    fmt(r.num(&k, "landmark_rmse"), 3)
+                );
+            }
+            t += "\n";
+        }
+        out.insert("utias-hypotheses", t);
     }
     // FastSLAM 2.0 with sampled association over seeds, against its known-id run.
     let keys: Vec<String> = UTIAS_SAMPLED

@@ -52,8 +52,8 @@ pub use error::{CoreError, Result};
 pub use gaussian::{Gaussian, symmetrize};
 pub use landmark::{LandmarkGaussian, LandmarkInnovation};
 pub use measurement::{
-    FieldOfView, InverseMeasurement, MeasurementLinearization, MeasurementModel, MeasurementModelKind, RangeBearing,
-    RobotFrameOffset, WorldOffset,
+    ExistenceModel, FieldOfView, InverseMeasurement, MeasurementLinearization, MeasurementModel, MeasurementModelKind,
+    RangeBearing, RobotFrameOffset, WorldOffset,
 };
 pub use motion::{
     AckermannMotion, MotionLinearization, MotionModel, MotionModelKind, OdometryIncrement, RotTransRotOdometry,

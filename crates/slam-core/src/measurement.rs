@@ -92,6 +92,33 @@ pub trait MeasurementModel: std::fmt::Debug + Send + Sync {
     }
 }
 
+/// Negative evidence, a back end's landmark existence model (Montemerlo's FastSLAM thesis,
+/// 2003, section 3.5): a landmark inside the sensor's range and field of view that is not
+/// observed loses one count; one that is observed gains one; it is removed below `remove_below`.
+/// With a detection probability `P_D` the weight of the map's hypothesis (a
+/// FastSLAM particle, a hypothesis of the multi-hypothesis EKF) also takes it (below).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ExistenceModel {
+    /// Where the sensor sees.
+    #[serde(flatten)]
+    pub view: FieldOfView,
+    /// Count of a new landmark.
+    pub initial: i32,
+    /// Removal threshold.
+    pub remove_below: i32,
+    /// The probability `P_D` that the sensor reports a landmark inside its view at a step
+    /// it reports. With it, at each such step a particle's weight is multiplied by `P_D`
+    /// for each landmark of its map it observed and by `1 - P_D` for each one in view it
+    /// did not: the standard multi-target measurement model (Mahler, *Statistical
+    /// Multisource-Multitarget Information Fusion*, 2007, section 12.3; in SLAM, Mullane, Vo,
+    /// Adams & Vo, *A random-finite-set approach to Bayesian SLAM*, IEEE T-RO 27(2), 2011).
+    /// A map that holds a landmark twice then pays `2 (1 - P_D)` per sighting against one
+    /// that holds it once, and a spurious landmark in view pays `1 - P_D`. `None`: the
+    /// counts alone.
+    #[serde(default)]
+    pub detection_probability: Option<f64>,
+}
+
 /// The part of the world a sensor sees: landmarks within `max_range` of it and within
 /// `half_angle` of its axis and at least `min_range` away, measured in the sensor's own frame
 /// ([`MeasurementModel::range_and_bearing`], so a sensor mounted off the robot origin is

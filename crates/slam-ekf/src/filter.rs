@@ -55,7 +55,7 @@ pub struct PreparedStep {
     step: Step,
     /// The filter's step count when it was planned.
     at: usize,
-    plan: StepPlan,
+    pub(crate) plan: StepPlan,
 }
 
 impl std::fmt::Debug for PreparedStep {
@@ -77,18 +77,40 @@ impl PreparedStep {
 }
 
 /// The plan of one step, computed before anything is written.
-struct StepPlan {
-    predicted: PredictedPose,
-    outcomes: Vec<ObservationOutcome>,
+pub(crate) struct StepPlan {
+    pub(crate) predicted: PredictedPose,
+    pub(crate) outcomes: Vec<ObservationOutcome>,
     new_landmarks: Vec<(usize, InverseMeasurement)>,
     rows: Vec<SparseJacobian>,
     /// The observation of each row of `rows`.
     paired: Vec<usize>,
-    chol_l: DMatrix<f64>,
+    /// Lower Cholesky factor of the joint innovation covariance of the pairings.
+    pub(crate) chol_l: DMatrix<f64>,
     nu: DVector<f64>,
-    joint_nis: f64,
-    seen: Vec<LandmarkKey>,
+    /// `nu^T S^-1 nu` of the pairings together.
+    pub(crate) joint_nis: f64,
+    /// The landmarks the step's pairings update.
+    pub(crate) seen: Vec<LandmarkKey>,
+    /// Per observation, the landmarks inside its individual 99% gate (filled only for a
+    /// plan asked for its alternatives: [`Decide::WithAlternatives`]).
+    pub(crate) gated: Vec<Vec<LandmarkKey>>,
 }
+
+/// Who decides a planned step's association.
+#[derive(Clone, Copy)]
+pub(crate) enum Decide<'a> {
+    /// The filter's associator.
+    Associator,
+    /// The associator, and list each observation's gated landmarks ([`StepPlan::gated`]).
+    WithAlternatives,
+    /// These decisions, one per observation (a landmark that is not a candidate this step
+    /// is rejected).
+    Given(&'a [Association]),
+}
+
+/// Squared Mahalanobis distance inside which a landmark is an alternative for an
+/// observation: the chi-square 99% point for 2 degrees of freedom.
+const ALTERNATIVE_GATE: f64 = 9.210_340_371_976_184;
 
 impl EkfSlam {
     /// A filter with any motion and measurement model, the crate's or a user-written one,
@@ -257,7 +279,33 @@ impl EkfSlam {
         Ok(PreparedStep {
             step: step.clone(),
             at: self.state.steps,
-            plan: self.plan(step)?,
+            plan: self.plan(step, Decide::Associator)?,
+        })
+    }
+
+    /// [`EkfSlam::prepare_step`] with the association decided by `decide`.
+    pub(crate) fn prepare_step_by(&mut self, step: &Step, decide: Decide<'_>) -> Result<PreparedStep> {
+        self.validate(step)?;
+        Ok(PreparedStep {
+            step: step.clone(),
+            at: self.state.steps,
+            plan: self.plan(step, decide)?,
+        })
+    }
+
+    /// A second filter in the same state, with its own `associator`, for a filter whose
+    /// models are data ([`EkfSlam::for_log`]; `None` for one built from model objects, which
+    /// cannot be copied). The path is copied too: a caller that forks often keeps it short.
+    pub(crate) fn fork(&self, associator: Box<dyn Associator>) -> Option<Self> {
+        let (motion, measurement) = self.model_kinds?;
+        Some(Self {
+            motion: Box::new(motion),
+            measurement: Box::new(measurement),
+            associator,
+            config: self.config.clone(),
+            mode: self.mode.clone(),
+            state: self.state.clone(),
+            model_kinds: self.model_kinds,
         })
     }
 
@@ -297,7 +345,7 @@ impl EkfSlam {
         )
     }
 
-    fn landmark_point(&self, slot: usize) -> Point2 {
+    pub(crate) fn landmark_point(&self, slot: usize) -> Point2 {
         Point2::new(self.state.mean[3 + 2 * slot], self.state.mean[4 + 2 * slot])
     }
 
@@ -333,7 +381,7 @@ impl EkfSlam {
     }
 
     /// Everything the step will do, computed from the current state without changing it.
-    fn plan(&mut self, step: &Step) -> Result<StepPlan> {
+    fn plan(&mut self, step: &Step, decide: Decide<'_>) -> Result<StepPlan> {
         let k = self.state.steps;
         let predicted = self.predicted_pose(step.control.as_ref())?;
         let noise = self.measurement.noise();
@@ -367,14 +415,36 @@ impl EkfSlam {
             model: self.measurement.as_ref(),
             joint: Some(&blocks),
         };
-        let decisions = self
-            .associator
-            .associate(&problem)
-            .map_err(|source| EkfError::Association {
-                step: k,
-                strategy: self.associator.name(),
-                source,
-            })?;
+        let decisions = match decide {
+            Decide::Given(given) => given.to_vec(),
+            Decide::Associator | Decide::WithAlternatives => {
+                self.associator
+                    .associate(&problem)
+                    .map_err(|source| EkfError::Association {
+                        step: k,
+                        strategy: self.associator.name(),
+                        source,
+                    })?
+            }
+        };
+        let gated = match decide {
+            Decide::WithAlternatives => {
+                let d = problem.distances().map_err(|source| EkfError::Association {
+                    step: k,
+                    strategy: self.associator.name(),
+                    source,
+                })?;
+                (0..step.observations.len())
+                    .map(|i| {
+                        (0..candidates.len())
+                            .filter(|&c| d.get(i, c) < ALTERNATIVE_GATE)
+                            .map(|c| candidates[c].landmark)
+                            .collect()
+                    })
+                    .collect()
+            }
+            _ => Vec::new(),
+        };
         let mut pairings = Vec::new();
         let mut new_landmarks = Vec::new();
         let mut outcomes = Vec::with_capacity(decisions.len());
@@ -440,6 +510,7 @@ impl EkfSlam {
             }
         }
         Ok(StepPlan {
+            gated,
             predicted,
             outcomes,
             new_landmarks,

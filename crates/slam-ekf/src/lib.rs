@@ -17,13 +17,17 @@
 //! - [`EkfSlam::last_report`] gives the NIS of every update;
 //! - a step rejected for bad input leaves the state ([`EkfSlam::state`]) unchanged;
 //! - [`slam_core::Checkpoint`]: the whole filter saves to a state file ([`EkfCheckpoint`])
-//!   and resumes bit for bit.
+//!   and resumes bit for bit;
+//! - [`MultiHypothesisEkf`]: a bank of filters, one per data-association hypothesis, branched
+//!   on the alternatives inside the gate and weighted by the step likelihood of each
+//!   (multiple hypothesis tracking; Reid 1979, Cox & Leonard 1994).
 
 mod checkpoint;
 pub mod config;
 pub mod covariance;
 pub mod error;
 mod filter;
+mod hypotheses;
 mod innovation;
 mod noise;
 mod predict;
@@ -34,3 +38,4 @@ pub use config::{EkfConfig, Linearization, Mode, UpdateMode};
 pub use covariance::Covariance;
 pub use error::{EkfError, Result};
 pub use filter::{EkfSlam, EkfState, LandmarkSlot, ObservationOutcome, PreparedStep, UpdateReport};
+pub use hypotheses::{AssociatorSource, HypothesisConfig, MultiHypothesisEkf};

@@ -195,7 +195,8 @@ fn read_log(path: std::path::PathBuf) -> PyResult<Log> {
 /// The options of `slam run` for these arguments: without `assoc`, the back end's default
 /// for the log ([`backends::default_association`]); `existence` in the text of
 /// `--existence` (`"RANGE,HALF_ANGLE,REMOVE_BELOW[,DETECTION]"`), `p0` the value of `--p0`,
-/// a bad one refused with the reason `slam run` gives.
+/// `hypotheses` that of `--hypotheses`, a bad one refused with the reason `slam run` gives.
+#[allow(clippy::too_many_arguments)]
 fn options(
     backend: &str,
     log: &slam::core::Log,
@@ -204,6 +205,7 @@ fn options(
     seed: u64,
     existence: Option<&str>,
     p0: Option<f64>,
+    hypotheses: Option<usize>,
 ) -> PyResult<BackendOptions> {
     let existence = existence
         .map(|text| slam::cli::ranges::existence(text).map_err(|e| error(format!("existence: {e}"))))
@@ -220,6 +222,7 @@ fn options(
         particles,
         existence,
         p0,
+        hypotheses,
         ..BackendOptions::default()
     })
 }
@@ -305,10 +308,11 @@ pub struct RunResult {
 /// `slam run --assoc` does), FastSLAM's
 /// `particles` and the `seed` of every random draw; `existence` (FastSLAM's negative
 /// evidence, the text of `slam run --existence`, e.g. `"4,0.45,-1,0.59"`) and `p0` (the
-/// new-landmark likelihood, `slam run --p0`) as the command takes them, refused with the
-/// reason by a back end that has no use for them. The GIL is released while it runs.
+/// new-landmark likelihood, `slam run --p0`) and `hypotheses` (the EKF's bank of association
+/// hypotheses, `slam run --hypotheses`) as the command takes them, refused with the reason by
+/// a back end that has no use for them. The GIL is released while it runs.
 #[pyfunction]
-#[pyo3(signature = (log, backend = "ekf", assoc = None, particles = 100, seed = 0, existence = None, p0 = None))]
+#[pyo3(signature = (log, backend = "ekf", assoc = None, particles = 100, seed = 0, existence = None, p0 = None, hypotheses = None))]
 #[allow(clippy::too_many_arguments)]
 fn run(
     py: Python<'_>,
@@ -319,8 +323,9 @@ fn run(
     seed: u64,
     existence: Option<&str>,
     p0: Option<f64>,
+    hypotheses: Option<usize>,
 ) -> PyResult<RunResult> {
-    let options = options(backend, &log.inner, assoc, particles, seed, existence, p0)?;
+    let options = options(backend, &log.inner, assoc, particles, seed, existence, p0, hypotheses)?;
     let unknown = !options.strategy().map_err(error)?.uses_ids();
     // The log is copied only when its ids must be withheld.
     let input = if unknown {
@@ -428,9 +433,10 @@ pub struct Filter {
 impl Filter {
     /// Back end `backend` for `log`'s models and start, with association `assoc` (`None`:
     /// by the observations' ids) and the settings of [`run`] (`particles`, `seed`,
-    /// `existence`, `p0`).
+    /// `existence`, `p0`, `hypotheses`).
     #[new]
-    #[pyo3(signature = (log, backend = "ekf", assoc = None, particles = 100, seed = 0, existence = None, p0 = None))]
+    #[pyo3(signature = (log, backend = "ekf", assoc = None, particles = 100, seed = 0, existence = None, p0 = None, hypotheses = None))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         log: &Log,
         backend: &str,
@@ -439,8 +445,9 @@ impl Filter {
         seed: u64,
         existence: Option<&str>,
         p0: Option<f64>,
+        hypotheses: Option<usize>,
     ) -> PyResult<Self> {
-        let options = options(backend, &log.inner, assoc, particles, seed, existence, p0)?;
+        let options = options(backend, &log.inner, assoc, particles, seed, existence, p0, hypotheses)?;
         let slam = backends::build(backend, &log.inner, &options).map_err(error)?;
         // The kind of control the models take: the log's first, or for a velocity model
         // without steps yet, a velocity control (the Python side gives all of v, omega, dt).

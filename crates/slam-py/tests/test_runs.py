@@ -135,6 +135,26 @@ def test_existence_and_p0_are_the_commands_flags(slam_bin):
         slam.Filter(log, "ekf", assoc="jcbb", p0=1e-4)
 
 
+def test_hypotheses_are_the_commands_flag(slam_bin):
+    # The EKF's bank of association hypotheses with the detection weight: the numbers of
+    # `slam run --hypotheses` with the same flags; another back end refuses it.
+    log = slam.simulate("loop", seed=3)
+    settings = dict(existence="20,3.1,-1,0.99", hypotheses=4)
+    result = slam.run(log, "ekf", assoc="jcbb", **settings)
+    cli = cli_run(
+        slam_bin,
+        *["--backend", "ekf", "--scenario", "loop", "--seed", "3", "--assoc", "jcbb"],
+        *["--existence", settings["existence"], "--hypotheses", "4"],
+    )
+    for name in ("ate_rmse", "landmark_rmse", "landmarks"):
+        assert result.metrics[name] == pytest.approx(cli[name], rel=1e-12), name
+    slam.Filter(log, "ekf", assoc="jcbb", **settings)
+    with pytest.raises(slam.SlamError, match="hypotheses"):
+        slam.run(log, "fastslam2", assoc="ml", hypotheses=4)
+    with pytest.raises(slam.SlamError, match="capacity 0"):
+        slam.run(log, "ekf", assoc="jcbb", hypotheses=0)
+
+
 def test_a_log_from_numpy_arrays_runs_as_the_simulated_one():
     # The loop world's steps as arrays (v, omega per step; range, bearing, id per
     # observation) with the loop's models: the EKF's estimate is the simulated log's, up to

@@ -106,7 +106,7 @@ impl EkfSlam {
         self.state.tracker = Some(tracker);
     }
 
-    fn remove_slot(&mut self, slot: usize) {
+    pub(crate) fn remove_slot(&mut self, slot: usize) {
         let st = &mut self.state;
         let last = st.landmarks.len() - 1;
         st.cov.swap_remove_pair(3 + 2 * slot, 3 + 2 * last);

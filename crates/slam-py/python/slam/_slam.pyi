@@ -125,6 +125,7 @@ def run(
     seed: int = 0,
     existence: Optional[str] = None,
     p0: Optional[float] = None,
+    hypotheses: Optional[int] = None,
 ) -> RunResult: ...
 
 def evaluate(
@@ -147,6 +148,7 @@ class Filter:
         seed: int = 0,
         existence: Optional[str] = None,
         p0: Optional[float] = None,
+        hypotheses: Optional[int] = None,
     ) -> None: ...
     def step(
         self, time: float, control: Optional[Sequence[float]] = None, observations: Optional[_Matrix] = None

@@ -1,0 +1,387 @@
+//! Multiple-hypothesis EKF SLAM: a bank of EKFs, each with its own data-association
+//! history, weighted by how well that history explains the observations.
+//!
+//! An EKF commits to one association per observation. Where the pose is uncertain a wrong
+//! pairing can lie inside the gate and look as likely as the right one, and once taken it
+//! cannot be undone: the filter's covariance shrinks around it. Multiple hypothesis
+//! tracking keeps the alternatives until later observations judge them (Reid, *An
+//! algorithm for tracking multiple targets*, IEEE T-AC 24(6), 1979; for a mobile robot's
+//! map, Cox & Leonard, *Modeling a dynamic environment using a Bayesian multiple hypothesis
+//! approach*, Artificial Intelligence 66(2), 1994). Each hypothesis is a whole EKF. At a step
+//! with observations, every hypothesis proposes its associator's decisions and each of their
+//! single-observation alternatives inside the individual 99% gate (another landmark, a new
+//! one instead of a pairing, a pairing instead of a new one). A child's weight is its
+//! parent's times the likelihood of the step under the child's decisions,
+//!
+//! `p(z | d) = N(nu; 0, S) * p0^u * prod_in_view P_D^seen (1 - P_D)^missed`,
+//!
+//! with `nu`, `S` the joint innovation and its covariance of the pairings, `u` the number of
+//! observations paired with no landmark (new or rejected), `p0` the density of such an
+//! observation in measurement space, and the last factor the detection model of the map's
+//! landmarks in view ([`ExistenceModel::detection_probability`], Mahler 2007, section 12.3).
+//! The `capacity` heaviest children are kept, the beam of a track-oriented MHT; a child whose
+//! pose estimate lies within [`HypothesisConfig::merge_below`] (squared Mahalanobis distance)
+//! of a heavier kept one with a map of the same size predicts the same observations and is
+//! dropped, so that the beam holds different hypotheses rather than copies of one.
+
+use std::collections::{BTreeMap, HashSet};
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+use slam_assoc::{Association, Associator};
+use slam_core::{Decision, Estimate, EstimatedPose, ExistenceModel, LandmarkKey, OnlineSlam, Pose2, Step, wrap_angle};
+
+use crate::error::{EkfError, Result};
+use crate::filter::{Decide, EkfSlam, PreparedStep};
+
+/// Settings of [`MultiHypothesisEkf`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct HypothesisConfig {
+    /// The most hypotheses kept after a step (the beam width): a computing budget, as a
+    /// particle filter's particle count is. 1 is the single EKF.
+    pub capacity: usize,
+    /// `p0`: the likelihood of an observation of no landmark in the map (new, or rejected),
+    /// a density in the sensor's measurement space, as the `ml` strategies use it.
+    pub new_landmark_likelihood: f64,
+    /// Negative evidence: the detection weight ([`ExistenceModel::detection_probability`])
+    /// and the counts that remove a landmark of a hypothesis's map when in view and unseen.
+    pub existence: Option<ExistenceModel>,
+    /// Two hypotheses whose pose estimates lie within this squared Mahalanobis distance
+    /// (under the heavier one's pose covariance) and whose maps hold as many landmarks are
+    /// one: the lighter is dropped.
+    pub merge_below: f64,
+}
+
+impl HypothesisConfig {
+    /// `capacity` hypotheses, `p0` 1e-3 (the `ml` strategies' default, chosen on the
+    /// simulated `loop`), no negative evidence, and hypotheses merged within one standard
+    /// deviation of pose.
+    pub fn new(capacity: usize) -> Self {
+        Self {
+            capacity,
+            new_landmark_likelihood: 1e-3,
+            existence: None,
+            merge_below: 1.0,
+        }
+    }
+
+    /// Check the settings: a capacity of at least 1, a finite positive `p0`, a finite
+    /// non-negative merge distance, and a valid existence model.
+    pub fn validate(&self) -> Result<()> {
+        if self.capacity == 0 {
+            return Err(EkfError::Config(
+                "a hypothesis bank holds at least 1 hypothesis (capacity 0)".into(),
+            ));
+        }
+        if !(self.new_landmark_likelihood.is_finite() && self.new_landmark_likelihood > 0.0) {
+            return Err(EkfError::Config(format!(
+                "the new-landmark likelihood p0 must be finite and positive, not {}",
+                self.new_landmark_likelihood
+            )));
+        }
+        if !(self.merge_below.is_finite() && self.merge_below >= 0.0) {
+            return Err(EkfError::Config(format!(
+                "the hypothesis merge distance must be finite and non-negative, not {}",
+                self.merge_below
+            )));
+        }
+        if let Some(e) = &self.existence {
+            e.view.validate().map_err(|source| EkfError::Model {
+                context: "existence view".into(),
+                source,
+            })?;
+            if let Some(p) = e.detection_probability
+                && !(p > 0.0 && p < 1.0)
+            {
+                return Err(EkfError::Config(format!(
+                    "the detection probability P_D must lie strictly between 0 and 1, not {p}"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// One pose of a hypothesis's path, shared with the hypotheses that descend from it.
+struct PathNode {
+    pose: EstimatedPose,
+    previous: Option<Arc<PathNode>>,
+}
+
+/// One association history: its filter (whose own path is kept empty), its log-weight
+/// relative to the heaviest, its path, and its landmarks' existence counts.
+struct Hypothesis {
+    filter: EkfSlam,
+    log_weight: f64,
+    path: Option<Arc<PathNode>>,
+    counts: BTreeMap<LandmarkKey, i32>,
+}
+
+impl Hypothesis {
+    /// Move the poses the filter appended into the shared path.
+    fn take_path(&mut self) {
+        for pose in self.filter.state.path.drain(..) {
+            self.path = Some(Arc::new(PathNode {
+                pose,
+                previous: self.path.take(),
+            }));
+        }
+    }
+}
+
+/// Builds one associator for each new hypothesis.
+pub type AssociatorSource = Box<dyn Fn() -> Box<dyn Associator> + Send + Sync>;
+
+/// A bank of EKF SLAM filters, one per data-association hypothesis (module docs). Its
+/// estimate is the heaviest hypothesis's.
+pub struct MultiHypothesisEkf {
+    hypotheses: Vec<Hypothesis>,
+    config: HypothesisConfig,
+    associators: AssociatorSource,
+}
+
+impl std::fmt::Debug for MultiHypothesisEkf {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MultiHypothesisEkf")
+            .field("config", &self.config)
+            .field("hypotheses", &self.hypotheses.len())
+            .finish()
+    }
+}
+
+impl MultiHypothesisEkf {
+    /// A bank that starts with `filter` as its one hypothesis. The filter must be built from
+    /// a log ([`EkfSlam::for_log`]: its models are data, so it can be copied) and not have
+    /// stepped; `associators` makes the associator of every copy.
+    pub fn new(filter: EkfSlam, associators: AssociatorSource, config: HypothesisConfig) -> Result<Self> {
+        config.validate()?;
+        if filter.model_kinds.is_none() {
+            return Err(EkfError::Config(
+                "a hypothesis bank copies its filter, which needs the models as data (EkfSlam::for_log)".into(),
+            ));
+        }
+        let mut first = Hypothesis {
+            filter,
+            log_weight: 0.0,
+            path: None,
+            counts: BTreeMap::new(),
+        };
+        first.take_path();
+        Ok(Self {
+            hypotheses: vec![first],
+            config,
+            associators,
+        })
+    }
+
+    /// The hypotheses' log-weights, heaviest first (the heaviest is 0).
+    pub fn log_weights(&self) -> Vec<f64> {
+        self.hypotheses.iter().map(|h| h.log_weight).collect()
+    }
+
+    /// The filter of hypothesis `i` (0 is the heaviest); its path is empty (the bank keeps
+    /// the paths: [`OnlineSlam::estimate`]).
+    pub fn filter(&self, i: usize) -> Option<&EkfSlam> {
+        self.hypotheses.get(i).map(|h| &h.filter)
+    }
+
+    /// `log p(z | d)` of a planned step (module docs): the joint Gaussian of its pairings,
+    /// `p0` for each observation paired with no landmark, and the detection factor of the
+    /// landmarks in view from the predicted pose.
+    fn log_likelihood(&self, filter: &EkfSlam, prepared: &PreparedStep) -> f64 {
+        let plan = &prepared.plan;
+        let paired = plan.seen.len() as f64;
+        let half_log_det: f64 = (0..plan.chol_l.nrows()).map(|r| plan.chol_l[(r, r)].ln()).sum();
+        let unpaired = plan.outcomes.len() as f64 - paired;
+        let mut ll = -0.5 * plan.joint_nis - half_log_det - paired * std::f64::consts::TAU.ln()
+            + unpaired * self.config.new_landmark_likelihood.ln();
+        if let Some(e) = &self.config.existence
+            && let Some(pd) = e.detection_probability
+        {
+            for slot in 0..filter.state.landmarks.len() {
+                let key = filter.state.landmarks[slot].key;
+                if e.view.contains(
+                    filter.measurement.as_ref(),
+                    &plan.predicted.pose,
+                    &filter.landmark_point(slot),
+                ) {
+                    ll += if plan.seen.contains(&key) {
+                        pd.ln()
+                    } else {
+                        (1.0 - pd).ln()
+                    };
+                }
+            }
+        }
+        ll
+    }
+
+    /// The children of hypothesis `h`: its associator's decisions and their
+    /// single-observation alternatives, each planned, with its log-weight.
+    fn children(&mut self, h: usize, step: &Step, out: &mut Vec<(usize, f64, PreparedStep)>) -> Result<()> {
+        let base = self.hypotheses[h]
+            .filter
+            .prepare_step_by(step, Decide::WithAlternatives)?;
+        let decisions: Vec<Association> = base.outcomes().iter().map(|o| o.association).collect();
+        let gated = base.plan.gated.clone();
+        let parent = self.hypotheses[h].log_weight;
+        out.push((h, parent + self.log_likelihood(&self.hypotheses[h].filter, &base), base));
+        let used: HashSet<LandmarkKey> = decisions
+            .iter()
+            .filter_map(|a| match a {
+                Association::Landmark(k) => Some(*k),
+                _ => None,
+            })
+            .collect();
+        for (i, decision) in decisions.iter().enumerate() {
+            let free = gated[i]
+                .iter()
+                .filter(|g| !used.contains(g))
+                .map(|&g| Association::Landmark(g));
+            let alternatives: Vec<Association> = match decision {
+                Association::Landmark(_) => std::iter::once(Association::New).chain(free).collect(),
+                Association::New => free.collect(),
+                Association::Rejected => free.chain(std::iter::once(Association::New)).collect(),
+            };
+            for alternative in alternatives {
+                let mut given = decisions.clone();
+                given[i] = alternative;
+                let filter = &mut self.hypotheses[h].filter;
+                let prepared = filter.prepare_step_by(step, Decide::Given(&given))?;
+                let ll = self.log_likelihood(&self.hypotheses[h].filter, &prepared);
+                out.push((h, parent + ll, prepared));
+            }
+        }
+        Ok(())
+    }
+
+    /// Update hypothesis `h`'s existence counts after a step with observations, and remove
+    /// the landmarks whose count fell below the threshold.
+    fn count_existence(h: &mut Hypothesis, e: &ExistenceModel, seen: &[LandmarkKey]) {
+        let pose: Pose2 = h.filter.pose();
+        let mut removed = Vec::new();
+        for slot in 0..h.filter.state.landmarks.len() {
+            let key = h.filter.state.landmarks[slot].key;
+            let Some(count) = h.counts.get_mut(&key) else {
+                // Started at this step: its first sighting is its initial count.
+                h.counts.insert(key, e.initial);
+                continue;
+            };
+            if seen.contains(&key) {
+                *count += 1;
+            } else if e
+                .view
+                .contains(h.filter.measurement.as_ref(), &pose, &h.filter.landmark_point(slot))
+            {
+                *count -= 1;
+                if *count < e.remove_below {
+                    removed.push(key);
+                }
+            }
+        }
+        for key in removed {
+            if let Some(slot) = h.filter.state.landmarks.iter().position(|l| l.key == key) {
+                h.filter.remove_slot(slot);
+            }
+            h.counts.remove(&key);
+        }
+    }
+
+    /// Whether `a`'s pose lies within the merge distance of `b`'s (under `b`'s covariance)
+    /// and both maps hold as many landmarks.
+    fn same(&self, a: &EkfSlam, b: &EkfSlam) -> bool {
+        if a.state.landmarks.len() != b.state.landmarks.len() {
+            return false;
+        }
+        let (pa, pb) = (a.pose(), b.pose());
+        let d = nalgebra::Vector3::new(pa.x - pb.x, pa.y - pb.y, wrap_angle(pa.theta - pb.theta));
+        b.pose_covariance()
+            .try_inverse()
+            .is_some_and(|inv| d.dot(&(inv * d)) < self.config.merge_below)
+    }
+}
+
+impl OnlineSlam for MultiHypothesisEkf {
+    type Error = EkfError;
+
+    fn name(&self) -> &str {
+        "ekf"
+    }
+
+    /// Step every hypothesis; at a step with observations, branch each on its association
+    /// alternatives and keep the heaviest distinct children. On any error nothing changes.
+    fn step(&mut self, step: &Step) -> Result<()> {
+        if step.observations.is_empty() || self.config.capacity == 1 {
+            let mut prepared = Vec::with_capacity(self.hypotheses.len());
+            for h in &mut self.hypotheses {
+                prepared.push(h.filter.prepare_step(step)?);
+            }
+            for (h, p) in self.hypotheses.iter_mut().zip(prepared) {
+                let seen = p.plan.seen.clone();
+                h.filter.apply_step(p)?;
+                if let Some(e) = &self.config.existence
+                    && !step.observations.is_empty()
+                {
+                    Self::count_existence(h, e, &seen);
+                }
+                h.take_path();
+            }
+            return Ok(());
+        }
+        let mut children = Vec::new();
+        for h in 0..self.hypotheses.len() {
+            self.children(h, step, &mut children)?;
+        }
+        children.sort_by(|a, b| b.1.total_cmp(&a.1));
+        let heaviest = children[0].1;
+        let mut kept: Vec<Hypothesis> = Vec::with_capacity(self.config.capacity);
+        for (parent, log_weight, prepared) in children {
+            if kept.len() == self.config.capacity {
+                break;
+            }
+            let source = &self.hypotheses[parent];
+            let Some(filter) = source.filter.fork((self.associators)()) else {
+                return Err(EkfError::Config("a hypothesis's filter could not be copied".into()));
+            };
+            let seen = prepared.plan.seen.clone();
+            let mut child = Hypothesis {
+                filter,
+                log_weight: log_weight - heaviest,
+                path: source.path.clone(),
+                counts: source.counts.clone(),
+            };
+            child.filter.apply_step(prepared)?;
+            if let Some(e) = &self.config.existence {
+                Self::count_existence(&mut child, e, &seen);
+            }
+            if kept.iter().any(|k| self.same(&child.filter, &k.filter)) {
+                continue;
+            }
+            child.take_path();
+            kept.push(child);
+        }
+        self.hypotheses = kept;
+        Ok(())
+    }
+
+    /// The heaviest hypothesis's estimate, with its whole path.
+    fn estimate(&self) -> Estimate {
+        let best = &self.hypotheses[0];
+        let mut estimate = best.filter.estimate();
+        let mut poses = Vec::new();
+        let mut node = best.path.as_deref();
+        while let Some(n) = node {
+            poses.push(n.pose);
+            node = n.previous.as_deref();
+        }
+        poses.reverse();
+        estimate.poses = poses;
+        estimate
+    }
+
+    /// The heaviest hypothesis's decisions at the last step (a later step may make another
+    /// hypothesis the heaviest).
+    fn decisions(&self) -> Option<Vec<Decision>> {
+        self.hypotheses[0].filter.decisions()
+    }
+}
