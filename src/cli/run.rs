@@ -179,6 +179,16 @@ fn run(args: &Args, log: &Log) -> Result<Outcome, String> {
     } else {
         let mut slam = backends::build(&args.backend, &input, &options)?;
         let estimate = run_steps(slam.as_mut(), &input, 0, show, |i, slam| record(i, slam))?;
+        // A back end whose estimate can rest on other decisions than it reported step by step
+        // gives those at the end.
+        if let (Some(history), Some(ids)) = (slam.dyn_decision_history(), &withheld) {
+            let mut log = DecisionLog::new();
+            for (i, d) in history {
+                log.record(i, input.steps[i].time, &ids[i], &d)
+                    .map_err(|e| e.to_string())?;
+            }
+            decisions = Some(log);
+        }
         (estimate, slam.dyn_decisions().is_some())
     };
     let seconds = started.elapsed().as_secs_f64();

@@ -152,8 +152,39 @@ pub(crate) fn utias_hypotheses_key(setting: &str, robot: usize) -> String {
     format!("utias-hypotheses/{setting}/robot{robot}")
 }
 
-/// The decision tables of UTIAS robot 1: (back end, strategy).
-pub(crate) const UTIAS_DECISIONS: [(&str, &str); 3] = [("ekf", "mahalanobis"), ("ekf", "jcbb"), ("fastslam2", "ml")];
+/// The decision tables of UTIAS robot 1: (README marker, key under `utias-decisions/`,
+/// `slam run` arguments).
+pub(crate) const UTIAS_DECISIONS: [(&str, &str, &[&str]); 4] = [
+    (
+        "decisions-ekf-mahalanobis",
+        "ekf/mahalanobis",
+        &["--backend", "ekf", "--assoc", "mahalanobis"],
+    ),
+    (
+        "decisions-ekf-jcbb",
+        "ekf/jcbb",
+        &["--backend", "ekf", "--assoc", "jcbb"],
+    ),
+    (
+        "decisions-fastslam2-ml",
+        "fastslam2/ml",
+        &["--backend", "fastslam2", "--assoc", "ml"],
+    ),
+    (
+        "decisions-ekf-jcbb-hypotheses",
+        "ekf/jcbb-hypotheses-10",
+        &[
+            "--backend",
+            "ekf",
+            "--assoc",
+            "jcbb",
+            "--hypotheses",
+            "10",
+            "--existence",
+            "4,0.45,-1,0.59",
+        ],
+    ),
+];
 
 /// Victoria Park raw rows: (back end, strategy).
 pub(crate) const VICTORIA_PARK: [(&str, Option<&str>); 8] = [
@@ -289,10 +320,13 @@ pub fn runs() -> Vec<Run> {
             ));
         }
     }
-    for (b, a) in UTIAS_DECISIONS {
+    for (_, key, extra) in UTIAS_DECISIONS {
+        let mut args = vec!["run"];
+        args.extend_from_slice(extra);
+        args.extend_from_slice(&["--dataset", "utias", "--decisions"]);
         let mut r = run(
-            format!("utias-decisions/{b}/{a}"),
-            &["run", "--backend", b, "--assoc", a, "--dataset", "utias", "--decisions"],
+            format!("utias-decisions/{key}"),
+            &args,
             Some(&utias_folder(1)),
             Tier::Fast,
         );

@@ -245,15 +245,8 @@ pub fn render(r: &Results) -> BTreeMap<&'static str, String> {
         }
         out.insert("utias-sampled", t);
     }
-    for (name, (b, a)) in [
-        "decisions-ekf-mahalanobis",
-        "decisions-ekf-jcbb",
-        "decisions-fastslam2-ml",
-    ]
-    .into_iter()
-    .zip(UTIAS_DECISIONS)
-    {
-        if let Some(text) = r.get(&format!("utias-decisions/{b}/{a}")).and_then(|v| v.get("text")) {
+    for (name, key, _) in UTIAS_DECISIONS {
+        if let Some(text) = r.get(&format!("utias-decisions/{key}")).and_then(|v| v.get("text")) {
             out.insert(name, format!("{}\n", text.as_str().unwrap_or_default()));
         }
     }

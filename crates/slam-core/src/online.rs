@@ -30,6 +30,15 @@ pub trait OnlineSlam {
     fn decisions(&self) -> Option<Vec<Decision>> {
         None
     }
+
+    /// The decisions behind the current estimate, `(step index, decisions)` for every step
+    /// with observations, for a back end whose estimate can change which past decisions it
+    /// rests on (a bank of association hypotheses, whose heaviest changes as it runs); `None`
+    /// when the decisions each step reported ([`OnlineSlam::decisions`]) are those the estimate
+    /// rests on.
+    fn decision_history(&self) -> Option<Vec<(usize, Vec<Decision>)>> {
+        None
+    }
 }
 
 /// A back end's own name for one landmark of its map: the EKF's slot, a FastSLAM particle's
@@ -115,6 +124,8 @@ pub trait DynOnlineSlam {
     fn dyn_estimate(&self) -> Estimate;
     /// See [`OnlineSlam::decisions`].
     fn dyn_decisions(&self) -> Option<Vec<Decision>>;
+    /// See [`OnlineSlam::decision_history`].
+    fn dyn_decision_history(&self) -> Option<Vec<(usize, Vec<Decision>)>>;
 }
 
 impl<T: OnlineSlam> DynOnlineSlam for T {
@@ -129,6 +140,9 @@ impl<T: OnlineSlam> DynOnlineSlam for T {
     }
     fn dyn_decisions(&self) -> Option<Vec<Decision>> {
         OnlineSlam::decisions(self)
+    }
+    fn dyn_decision_history(&self) -> Option<Vec<(usize, Vec<Decision>)>> {
+        OnlineSlam::decision_history(self)
     }
 }
 

@@ -102,29 +102,55 @@ impl HypothesisConfig {
     }
 }
 
-/// One pose of a hypothesis's path, shared with the hypotheses that descend from it.
-struct PathNode {
-    pose: EstimatedPose,
-    previous: Option<Arc<PathNode>>,
+/// One entry of a list shared with the hypotheses that descend from it (a path's pose, a
+/// step's decisions), newest first.
+struct Node<T> {
+    value: T,
+    previous: Option<Arc<Node<T>>>,
+}
+
+/// A shared list: its newest entry, or `None` when empty.
+type Shared<T> = Option<Arc<Node<T>>>;
+
+/// The values of a shared list, oldest first.
+fn collect<T: Clone>(mut node: Option<&Node<T>>) -> Vec<T> {
+    let mut out = Vec::new();
+    while let Some(n) = node {
+        out.push(n.value.clone());
+        node = n.previous.as_deref();
+    }
+    out.reverse();
+    out
+}
+
+/// Prepend `value` to the shared list `list`.
+fn push<T>(list: &mut Shared<T>, value: T) {
+    *list = Some(Arc::new(Node {
+        value,
+        previous: list.take(),
+    }));
 }
 
 /// One association history: its filter (whose own path is kept empty), its log-weight
-/// relative to the heaviest, its path, and its landmarks' existence counts.
+/// relative to the heaviest, its path, its decisions at the steps with observations, and its
+/// landmarks' existence counts.
 struct Hypothesis {
     filter: EkfSlam,
     log_weight: f64,
-    path: Option<Arc<PathNode>>,
+    path: Shared<EstimatedPose>,
+    decided: Shared<(usize, Vec<Decision>)>,
     counts: BTreeMap<LandmarkKey, i32>,
 }
 
 impl Hypothesis {
-    /// Move the poses the filter appended into the shared path.
-    fn take_path(&mut self) {
+    /// After a step: move the poses the filter appended into the shared path, and record the
+    /// step's decisions when it had observations.
+    fn record(&mut self, observed: bool) {
         for pose in self.filter.state.path.drain(..) {
-            self.path = Some(Arc::new(PathNode {
-                pose,
-                previous: self.path.take(),
-            }));
+            push(&mut self.path, pose);
+        }
+        if observed && let Some(d) = self.filter.decisions() {
+            push(&mut self.decided, (self.filter.state.steps - 1, d));
         }
     }
 }
@@ -164,9 +190,10 @@ impl MultiHypothesisEkf {
             filter,
             log_weight: 0.0,
             path: None,
+            decided: None,
             counts: BTreeMap::new(),
         };
-        first.take_path();
+        first.record(false);
         Ok(Self {
             hypotheses: vec![first],
             config,
@@ -324,7 +351,7 @@ impl OnlineSlam for MultiHypothesisEkf {
                 {
                     Self::count_existence(h, e, &seen);
                 }
-                h.take_path();
+                h.record(!step.observations.is_empty());
             }
             return Ok(());
         }
@@ -348,6 +375,7 @@ impl OnlineSlam for MultiHypothesisEkf {
                 filter,
                 log_weight: log_weight - heaviest,
                 path: source.path.clone(),
+                decided: source.decided.clone(),
                 counts: source.counts.clone(),
             };
             child.filter.apply_step(prepared)?;
@@ -357,7 +385,7 @@ impl OnlineSlam for MultiHypothesisEkf {
             if kept.iter().any(|k| self.same(&child.filter, &k.filter)) {
                 continue;
             }
-            child.take_path();
+            child.record(true);
             kept.push(child);
         }
         self.hypotheses = kept;
@@ -368,20 +396,19 @@ impl OnlineSlam for MultiHypothesisEkf {
     fn estimate(&self) -> Estimate {
         let best = &self.hypotheses[0];
         let mut estimate = best.filter.estimate();
-        let mut poses = Vec::new();
-        let mut node = best.path.as_deref();
-        while let Some(n) = node {
-            poses.push(n.pose);
-            node = n.previous.as_deref();
-        }
-        poses.reverse();
-        estimate.poses = poses;
+        estimate.poses = collect(best.path.as_deref());
         estimate
     }
 
     /// The heaviest hypothesis's decisions at the last step (a later step may make another
-    /// hypothesis the heaviest).
+    /// hypothesis the heaviest: [`OnlineSlam::decision_history`] gives the decisions the
+    /// estimate rests on).
     fn decisions(&self) -> Option<Vec<Decision>> {
         self.hypotheses[0].filter.decisions()
+    }
+
+    /// The heaviest hypothesis's decisions at every step with observations.
+    fn decision_history(&self) -> Option<Vec<(usize, Vec<Decision>)>> {
+        Some(collect(self.hypotheses[0].decided.as_deref()))
     }
 }

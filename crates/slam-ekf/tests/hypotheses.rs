@@ -9,7 +9,9 @@ mod common;
 
 use nalgebra::{DMatrix, DVector, Vector2};
 use slam_assoc::{Associator, Jcbb};
-use slam_core::{ExistenceModel, FieldOfView, Log, MeasurementModel, Observation, OnlineSlam, Point2, Pose2, Step};
+use slam_core::{
+    Decision, ExistenceModel, FieldOfView, Log, MeasurementModel, Observation, OnlineSlam, Point2, Pose2, Step,
+};
 use slam_ekf::{EkfConfig, EkfSlam, HypothesisConfig, MultiHypothesisEkf};
 
 fn bank(log: &Log, config: HypothesisConfig) -> MultiHypothesisEkf {
@@ -243,4 +245,53 @@ fn on_the_loop_world_the_bank_maps_eight_landmarks() {
     let median = 0.5 * (ates[4] + ates[5]);
     println!("bank of 10 on loop: median aligned ATE {median:.3} m ({ates:.3?})");
     assert!(median <= 0.2, "median ATE {median}");
+}
+
+/// The decision history is one lineage's: every landmark a decision pairs with was started by
+/// an earlier decision of the history, every landmark of the final map was started in it, and
+/// it holds one entry per step with observations.
+#[test]
+fn the_decision_history_is_the_heaviest_hypothesiss() {
+    let mut sim = common::loop_world(503, 400);
+    common::strip_ids(&mut sim.log);
+    let config = HypothesisConfig {
+        existence: Some(ExistenceModel {
+            view: FieldOfView {
+                min_range: 0.0,
+                max_range: 20.0,
+                half_angle: std::f64::consts::PI,
+            },
+            initial: 1,
+            remove_below: -1,
+            detection_probability: Some(PD),
+        }),
+        ..HypothesisConfig::new(10)
+    };
+    let mut b = bank(&sim.log, config);
+    for s in &sim.log.steps {
+        b.step(s).unwrap();
+    }
+    let history = b.decision_history().unwrap();
+    let observed: Vec<usize> = (0..sim.log.steps.len())
+        .filter(|&k| !sim.log.steps[k].observations.is_empty())
+        .collect();
+    assert_eq!(history.iter().map(|(k, _)| *k).collect::<Vec<_>>(), observed);
+    let mut started = std::collections::HashSet::new();
+    for (k, decisions) in &history {
+        for d in decisions {
+            match d {
+                Decision::New(key) => assert!(started.insert(*key), "step {k}: {key} started twice"),
+                Decision::Matched(key) => assert!(started.contains(key), "step {k}: {key} never started"),
+                Decision::Rejected => {}
+            }
+        }
+    }
+    let filter = b.filter(0).unwrap();
+    for l in filter.state().landmarks() {
+        assert!(
+            started.contains(&l.key),
+            "{} of the map was not started in the history",
+            l.key
+        );
+    }
 }
