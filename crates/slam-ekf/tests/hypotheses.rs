@@ -38,6 +38,21 @@ fn sighting(time: f64, z: &[(f64, f64)]) -> Step {
     }
 }
 
+/// Negative evidence all around the sensor within 20 m (the `loop` world's range), a new
+/// landmark's count 1, removal below `remove_below`, detection probability `pd`.
+fn all_around(remove_below: i32, pd: f64) -> ExistenceModel {
+    ExistenceModel {
+        view: FieldOfView {
+            min_range: 0.0,
+            max_range: 20.0,
+            half_angle: std::f64::consts::PI,
+        },
+        initial: 1,
+        remove_below,
+        detection_probability: Some(pd),
+    }
+}
+
 /// The `loop` world's models, starting at the origin with no steps.
 fn empty_log() -> Log {
     let mut log = common::loop_world(0, 1).log;
@@ -129,20 +144,10 @@ fn the_weights_are_the_step_likelihoods() {
 #[test]
 fn negative_evidence_removes_a_landmark_in_view_and_unseen() {
     let log = empty_log();
-    let existence = ExistenceModel {
-        view: FieldOfView {
-            min_range: 0.0,
-            max_range: 20.0,
-            half_angle: std::f64::consts::PI,
-        },
-        initial: 1,
-        remove_below: 0,
-        detection_probability: Some(0.9),
-    };
     let mut b = bank(
         &log,
         HypothesisConfig {
-            existence: Some(existence),
+            existence: Some(all_around(0, 0.9)),
             ..HypothesisConfig::new(4)
         },
     );
@@ -208,6 +213,18 @@ fn bad_settings_are_refused() {
 /// detection weight, seed 0 with 31: nothing then makes a map pay for a second copy.)
 const PD: f64 = 0.99;
 
+/// A bank of 10 for the `loop` world: negative evidence all around, removal below -1, the
+/// detection weight [`PD`].
+fn loop_bank(log: &Log) -> MultiHypothesisEkf {
+    bank(
+        log,
+        HypothesisConfig {
+            existence: Some(all_around(-1, PD)),
+            ..HypothesisConfig::new(10)
+        },
+    )
+}
+
 /// The `loop` world without ids, 10 seeds: a bank of 10 with the detection weight maps
 /// exactly the eight landmarks and tracks the path with a median aligned ATE of at most
 /// 0.2 m, as the single filter does (`unknown_association.rs`).
@@ -217,21 +234,7 @@ fn on_the_loop_world_the_bank_maps_eight_landmarks() {
     for seed in 0..10 {
         let mut sim = common::loop_world(500 + seed, 500);
         common::strip_ids(&mut sim.log);
-        let existence = ExistenceModel {
-            view: FieldOfView {
-                min_range: 0.0,
-                max_range: 20.0,
-                half_angle: std::f64::consts::PI,
-            },
-            initial: 1,
-            remove_below: -1,
-            detection_probability: Some(PD),
-        };
-        let config = HypothesisConfig {
-            existence: Some(existence),
-            ..HypothesisConfig::new(10)
-        };
-        let mut b = bank(&sim.log, config);
+        let mut b = loop_bank(&sim.log);
         for s in &sim.log.steps {
             b.step(s).unwrap();
         }
@@ -254,20 +257,7 @@ fn on_the_loop_world_the_bank_maps_eight_landmarks() {
 fn the_decision_history_is_the_heaviest_hypothesiss() {
     let mut sim = common::loop_world(503, 400);
     common::strip_ids(&mut sim.log);
-    let config = HypothesisConfig {
-        existence: Some(ExistenceModel {
-            view: FieldOfView {
-                min_range: 0.0,
-                max_range: 20.0,
-                half_angle: std::f64::consts::PI,
-            },
-            initial: 1,
-            remove_below: -1,
-            detection_probability: Some(PD),
-        }),
-        ..HypothesisConfig::new(10)
-    };
-    let mut b = bank(&sim.log, config);
+    let mut b = loop_bank(&sim.log);
     for s in &sim.log.steps {
         b.step(s).unwrap();
     }
