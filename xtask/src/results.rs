@@ -147,6 +147,18 @@ pub(crate) const UTIAS_HYPOTHESES: [(&str, &[&str]); 4] = [
     ),
 ];
 
+/// The simulated worlds of the hypothesis bank's table, `(scenario, --existence)`: the
+/// sensor's view (20 m all around) and detection probability as the simulator makes them
+/// (`loop` reports every landmark in range, 0.99 keeping `1 - P_D` positive; `clutter`
+/// misses 10%).
+pub(crate) const SIM_HYPOTHESES: [(&str, &str); 2] = [("loop", "20,3.14159,-1,0.99"), ("clutter", "20,3.14159,-1,0.9")];
+
+/// Key of a simulated run of the EKF, `bank`: with `--hypotheses 10`.
+pub(crate) fn sim_hypotheses_key(scenario: &str, bank: bool, seed: u64) -> String {
+    let filter = if bank { "hypotheses-10" } else { "single" };
+    format!("sim-hypotheses/{scenario}/{filter}/{seed}")
+}
+
 /// Key of a UTIAS run of the EKF's hypothesis bank.
 pub(crate) fn utias_hypotheses_key(setting: &str, robot: usize) -> String {
     format!("utias-hypotheses/{setting}/robot{robot}")
@@ -318,6 +330,21 @@ pub fn runs() -> Vec<Run> {
                 Some(&utias_folder(robot)),
                 tier,
             ));
+        }
+    }
+    // The bank and the single EKF on the simulated worlds without ids: seed 0 in CI.
+    for (scenario, existence) in SIM_HYPOTHESES {
+        for seed in SEEDS {
+            let seed_text = seed.to_string();
+            let tier = if seed == 0 { Tier::Fast } else { Tier::Full };
+            for bank in [false, true] {
+                let mut args = vec!["run", "--backend", "ekf", "--assoc", "jcbb", "--scenario", scenario];
+                if bank {
+                    args.extend_from_slice(&["--hypotheses", "10", "--existence", existence]);
+                }
+                args.extend_from_slice(&["--seed", &seed_text, "--json"]);
+                out.push(run(sim_hypotheses_key(scenario, bank, seed), &args, None, tier));
+            }
         }
     }
     for (_, key, extra) in UTIAS_DECISIONS {

@@ -4,9 +4,9 @@
 use std::collections::BTreeMap;
 
 use crate::results::{
-    BACKENDS, OTHER_DATASETS, Results, SEEDS, UTIAS_DECISIONS, UTIAS_HYPOTHESES, UTIAS_SAMPLED, UTIAS_UNKNOWN,
-    VICTORIA_PARK, particles_of, utias_hypotheses_key, utias_sampled_key, utias_sampled_reference_key,
-    victoria_park_key,
+    BACKENDS, OTHER_DATASETS, Results, SEEDS, SIM_HYPOTHESES, UTIAS_DECISIONS, UTIAS_HYPOTHESES, UTIAS_SAMPLED,
+    UTIAS_UNKNOWN, VICTORIA_PARK, particles_of, sim_hypotheses_key, utias_hypotheses_key, utias_sampled_key,
+    utias_sampled_reference_key, victoria_park_key,
 };
 
 fn fmt(v: Option<f64>, digits: usize) -> String {
@@ -202,6 +202,40 @@ pub fn render(r: &Results) -> BTreeMap<&'static str, String> {
             t += "\n";
         }
         out.insert("utias-hypotheses", t);
+    }
+    // The bank and the single EKF on the simulated worlds, over seeds.
+    let keys: Vec<String> = SIM_HYPOTHESES
+        .iter()
+        .flat_map(|(scenario, _)| {
+            SEEDS.flat_map(move |s| [false, true].map(|bank| sim_hypotheses_key(scenario, bank, s)))
+        })
+        .collect();
+    if have(&keys) {
+        let mut t =
+            String::from("| world | EKF `jcbb` | median ATE | landmarks by seed (median) |\n|---|---|---:|---|\n");
+        for (scenario, existence) in SIM_HYPOTHESES {
+            for bank in [false, true] {
+                let field = |f: &str| -> Vec<f64> {
+                    SEEDS
+                        .filter_map(|s| r.num(&sim_hypotheses_key(scenario, bank, s), f))
+                        .collect()
+                };
+                let landmarks = field("landmarks");
+                let by_seed: Vec<String> = landmarks.iter().map(|x| format!("{x}")).collect();
+                let filter = if bank {
+                    format!("`--hypotheses 10 --existence {existence}`")
+                } else {
+                    "single filter".into()
+                };
+                t += &format!(
+                    "| `{scenario}` | {filter} | {} m | {} ({}) |\n",
+                    fmt(median(field("ate_rmse")), 3),
+                    by_seed.join(" / "),
+                    fmt(median(landmarks), 1)
+                );
+            }
+        }
+        out.insert("sim-hypotheses", t);
     }
     // FastSLAM 2.0 with sampled association over seeds, against its known-id run.
     let keys: Vec<String> = UTIAS_SAMPLED
