@@ -99,11 +99,12 @@ impl BackendOptions {
     }
 
     /// The EKF's hypothesis bank settings for [`BackendOptions::hypotheses`] `capacity`:
-    /// `p0` and the negative evidence of these options.
+    /// `p0`, the negative evidence and the seed of these options.
     pub fn hypothesis_config(&self, capacity: usize) -> slam::ekf::HypothesisConfig {
         slam::ekf::HypothesisConfig {
             new_landmark_likelihood: self.new_landmark_likelihood().get(),
             existence: self.existence,
+            seed: self.seed,
             ..slam::ekf::HypothesisConfig::new(capacity)
         }
     }
@@ -167,10 +168,10 @@ pub fn build(name: &str, log: &Log, options: &BackendOptions) -> Result<Box<dyn 
         "ekf" if let Some(capacity) = options.hypotheses => {
             let filter = slam::ekf::EkfSlam::for_log(log, options.associator()?, slam::ekf::EkfConfig::default())
                 .map_err(|e| e.to_string())?;
-            let (strategy, seed, p0) = (options.strategy()?, options.seed, options.new_landmark_likelihood());
+            let (strategy, p0) = (options.strategy()?, options.new_landmark_likelihood());
             slam::ekf::MultiHypothesisEkf::new(
                 filter,
-                Box::new(move || strategy.build_with(seed, p0)),
+                Box::new(move |stream| strategy.build_with(stream, p0)),
                 options.hypothesis_config(capacity),
             )
             .map(|f| Box::new(f) as Box<dyn DynOnlineSlam>)

@@ -41,6 +41,7 @@ pub mod online;
 pub mod persist;
 pub mod pose;
 pub mod pose3;
+pub mod seeding;
 
 pub use angle::wrap_angle;
 pub use control_noise::ControlNoise;

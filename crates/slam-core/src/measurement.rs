@@ -93,10 +93,11 @@ pub trait MeasurementModel: std::fmt::Debug + Send + Sync {
 }
 
 /// Negative evidence, a back end's landmark existence model (Montemerlo's FastSLAM thesis,
-/// 2003, section 3.5): a landmark inside the sensor's range and field of view that is not
-/// observed loses one count; one that is observed gains one; it is removed below `remove_below`.
-/// With a detection probability `P_D` the weight of the map's hypothesis (a
-/// FastSLAM particle, a hypothesis of the multi-hypothesis EKF) also takes it (below).
+/// 2003, section 3.5), kept per map hypothesis (a FastSLAM particle, a hypothesis of the
+/// EKF's bank): at a step whose sensor reported, a landmark inside the sensor's range and
+/// field of view that is not observed loses one count and one that is observed gains one; it
+/// is removed below `remove_below`. With a detection probability `P_D` the hypothesis's
+/// weight also takes it (below).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ExistenceModel {
     /// Where the sensor sees.
@@ -107,7 +108,7 @@ pub struct ExistenceModel {
     /// Removal threshold.
     pub remove_below: i32,
     /// The probability `P_D` that the sensor reports a landmark inside its view at a step
-    /// it reports. With it, at each such step a particle's weight is multiplied by `P_D`
+    /// it reports. With it, at each such step a hypothesis's weight is multiplied by `P_D`
     /// for each landmark of its map it observed and by `1 - P_D` for each one in view it
     /// did not: the standard multi-target measurement model (Mahler, *Statistical
     /// Multisource-Multitarget Information Fusion*, 2007, section 12.3; in SLAM, Mullane, Vo,

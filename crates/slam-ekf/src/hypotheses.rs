@@ -18,17 +18,22 @@
 //! with `nu`, `S` the joint innovation and its covariance of the pairings, `u` the number of
 //! observations paired with no landmark (new or rejected), `p0` the density of such an
 //! observation in measurement space, and the last factor the detection model of the map's
-//! landmarks in view ([`ExistenceModel::detection_probability`], Mahler 2007, section 12.3).
-//! The `capacity` heaviest children are kept, the beam of a track-oriented MHT; a child whose
-//! pose estimate lies within [`HypothesisConfig::merge_below`] (squared Mahalanobis distance)
-//! of a heavier kept one with a map of the same size predicts the same observations and is
-//! dropped, so that the beam holds different hypotheses rather than copies of one.
+//! landmarks, seen or in view and missed ([`ExistenceModel::detection_probability`], Mahler
+//! 2007, section 12.3).
+//! Each hypothesis is a whole association history (Reid's hypothesis-oriented MHT); the
+//! `capacity` heaviest children are kept, a beam; a child whose pose estimate lies within
+//! [`HypothesisConfig::merge_below`] (squared Mahalanobis distance) of a heavier kept one with
+//! a map of the same size predicts the same observations and is dropped, so that the beam
+//! holds different hypotheses rather than copies of one. Every landmark a step pairs takes
+//! the factor `P_D`, and every one in view that it does not pair `1 - P_D`, as a FastSLAM
+//! particle does; the existence counts use the same view from the same predicted pose.
 
 use std::collections::{BTreeMap, HashSet};
 use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 use slam_assoc::{Association, Associator};
+use slam_core::seeding::stream_seed;
 use slam_core::{Decision, Estimate, EstimatedPose, ExistenceModel, LandmarkKey, OnlineSlam, Pose2, Step, wrap_angle};
 
 use crate::error::{EkfError, Result};
@@ -46,22 +51,27 @@ pub struct HypothesisConfig {
     /// Negative evidence: the detection weight ([`ExistenceModel::detection_probability`])
     /// and the counts that remove a landmark of a hypothesis's map when in view and unseen.
     pub existence: Option<ExistenceModel>,
-    /// Two hypotheses whose pose estimates lie within this squared Mahalanobis distance
-    /// (under the heavier one's pose covariance) and whose maps hold as many landmarks are
-    /// one: the lighter is dropped.
+    /// Two hypotheses whose pose estimates lie strictly within this squared Mahalanobis
+    /// distance (under the heavier one's pose covariance) and whose maps hold as many
+    /// landmarks are one: the lighter is dropped. 0 keeps every child (and with a pose known
+    /// exactly, mapping with known poses, nothing is dropped).
     pub merge_below: f64,
+    /// Seed of the associators' random streams (a sampling strategy's draws), one stream per
+    /// kept child and step ([`slam_core::seeding::stream_seed`]).
+    pub seed: u64,
 }
 
 impl HypothesisConfig {
     /// `capacity` hypotheses, `p0` 1e-3 (the `ml` strategies' default, chosen on the
-    /// simulated `loop`), no negative evidence, and hypotheses merged within one standard
-    /// deviation of pose.
+    /// simulated `loop`), no negative evidence, hypotheses merged within a squared
+    /// Mahalanobis distance of 1 of pose, seed 0.
     pub fn new(capacity: usize) -> Self {
         Self {
             capacity,
             new_landmark_likelihood: 1e-3,
             existence: None,
             merge_below: 1.0,
+            seed: 0,
         }
     }
 
@@ -155,8 +165,10 @@ impl Hypothesis {
     }
 }
 
-/// Builds one associator for each new hypothesis.
-pub type AssociatorSource = Box<dyn Fn() -> Box<dyn Associator> + Send + Sync>;
+/// Builds the associator of a kept child from a stream seed: called for every child the bank
+/// keeps at every step with observations, so an associator's state (a sampling strategy's
+/// stream) lasts one step, as a FastSLAM particle's does.
+pub type AssociatorSource = Box<dyn Fn(u64) -> Box<dyn Associator> + Send + Sync>;
 
 /// A bank of EKF SLAM filters, one per data-association hypothesis (module docs). Its
 /// estimate is the heaviest hypothesis's.
@@ -181,6 +193,12 @@ impl MultiHypothesisEkf {
     /// stepped; `associators` makes the associator of every copy.
     pub fn new(filter: EkfSlam, associators: AssociatorSource, config: HypothesisConfig) -> Result<Self> {
         config.validate()?;
+        if filter.state.steps > 0 {
+            return Err(EkfError::Config(format!(
+                "a hypothesis bank starts from a filter that has not stepped ({} steps done)",
+                filter.state.steps
+            )));
+        }
         if filter.model_kinds.is_none() {
             return Err(EkfError::Config(
                 "a hypothesis bank copies its filter, which needs the models as data (EkfSlam::for_log)".into(),
@@ -225,22 +243,23 @@ impl MultiHypothesisEkf {
         if let Some(e) = &self.config.existence
             && let Some(pd) = e.detection_probability
         {
-            for slot in 0..filter.state.landmarks.len() {
-                let key = filter.state.landmarks[slot].key;
-                if e.view.contains(
-                    filter.measurement.as_ref(),
-                    &plan.predicted.pose,
-                    &filter.landmark_point(slot),
-                ) {
-                    ll += if plan.seen.contains(&key) {
-                        pd.ln()
-                    } else {
-                        (1.0 - pd).ln()
-                    };
-                }
-            }
+            let missed = Self::missed_in_view(filter, e, &plan.predicted.pose, &plan.seen).len();
+            ll += paired * pd.ln() + missed as f64 * (1.0 - pd).ln();
         }
         ll
+    }
+
+    /// The landmarks of `filter`'s map in `e`'s view from `pose` that `seen` does not hold.
+    fn missed_in_view(filter: &EkfSlam, e: &ExistenceModel, pose: &Pose2, seen: &[LandmarkKey]) -> Vec<LandmarkKey> {
+        (0..filter.state.landmarks.len())
+            .filter(|&slot| {
+                let key = filter.state.landmarks[slot].key;
+                !seen.contains(&key)
+                    && e.view
+                        .contains(filter.measurement.as_ref(), pose, &filter.landmark_point(slot))
+            })
+            .map(|slot| filter.state.landmarks[slot].key)
+            .collect()
     }
 
     /// The children of hypothesis `h`: its associator's decisions and their
@@ -273,36 +292,39 @@ impl MultiHypothesisEkf {
             for alternative in alternatives {
                 let mut given = decisions.clone();
                 given[i] = alternative;
+                // An alternative the filter cannot plan (a landmark it cannot start there, a joint
+                // covariance that is not positive definite) is not a child.
                 let filter = &mut self.hypotheses[h].filter;
-                let prepared = filter.prepare_step_by(step, Decide::Given(&given))?;
+                let Ok(prepared) = filter.prepare_step_by(step, Decide::Given(&given)) else {
+                    continue;
+                };
                 let ll = self.log_likelihood(&self.hypotheses[h].filter, &prepared);
-                out.push((h, parent + ll, prepared));
+                if ll.is_finite() {
+                    out.push((h, parent + ll, prepared));
+                }
             }
         }
         Ok(())
     }
 
-    /// Update hypothesis `h`'s existence counts after a step with observations, and remove
-    /// the landmarks whose count fell below the threshold.
-    fn count_existence(h: &mut Hypothesis, e: &ExistenceModel, seen: &[LandmarkKey]) {
-        let pose: Pose2 = h.filter.pose();
+    /// Hypothesis `h`'s existence counts after a step with observations: one more for each
+    /// landmark the step paired (`seen`), one less for each in view from the step's predicted
+    /// pose that it did not (`missed`, found before the step was applied); the landmarks whose
+    /// count fell below the threshold are removed. A landmark the step started begins at the
+    /// initial count.
+    fn count_existence(h: &mut Hypothesis, e: &ExistenceModel, seen: &[LandmarkKey], missed: &[LandmarkKey]) {
         let mut removed = Vec::new();
-        for slot in 0..h.filter.state.landmarks.len() {
-            let key = h.filter.state.landmarks[slot].key;
-            let Some(count) = h.counts.get_mut(&key) else {
-                // Started at this step: its first sighting is its initial count.
-                h.counts.insert(key, e.initial);
+        for l in &h.filter.state.landmarks {
+            let Some(count) = h.counts.get_mut(&l.key) else {
+                h.counts.insert(l.key, e.initial);
                 continue;
             };
-            if seen.contains(&key) {
-                *count += 1;
-            } else if e
-                .view
-                .contains(h.filter.measurement.as_ref(), &pose, &h.filter.landmark_point(slot))
-            {
-                *count -= 1;
+            if seen.contains(&l.key) {
+                *count = count.saturating_add(1);
+            } else if missed.contains(&l.key) {
+                *count = count.saturating_sub(1);
                 if *count < e.remove_below {
-                    removed.push(key);
+                    removed.push(l.key);
                 }
             }
         }
@@ -336,22 +358,29 @@ impl OnlineSlam for MultiHypothesisEkf {
     }
 
     /// Step every hypothesis; at a step with observations, branch each on its association
-    /// alternatives and keep the heaviest distinct children. On any error nothing changes.
+    /// alternatives and keep the heaviest distinct children. On any error the hypotheses are
+    /// as they were (only a sampling associator's stream may have moved on).
     fn step(&mut self, step: &Step) -> Result<()> {
-        if step.observations.is_empty() || self.config.capacity == 1 {
+        let observed = !step.observations.is_empty();
+        let existence = self.config.existence;
+        let missed = |filter: &EkfSlam, prepared: &PreparedStep| match &existence {
+            Some(e) if observed => Self::missed_in_view(filter, e, &prepared.plan.predicted.pose, &prepared.plan.seen),
+            _ => Vec::new(),
+        };
+        if !observed || self.config.capacity == 1 {
             let mut prepared = Vec::with_capacity(self.hypotheses.len());
             for h in &mut self.hypotheses {
                 prepared.push(h.filter.prepare_step(step)?);
             }
             for (h, p) in self.hypotheses.iter_mut().zip(prepared) {
-                let seen = p.plan.seen.clone();
+                let (seen, unseen) = (p.plan.seen.clone(), missed(&h.filter, &p));
                 h.filter.apply_step(p)?;
-                if let Some(e) = &self.config.existence
-                    && !step.observations.is_empty()
+                if let Some(e) = &existence
+                    && observed
                 {
-                    Self::count_existence(h, e, &seen);
+                    Self::count_existence(h, e, &seen, &unseen);
                 }
-                h.record(!step.observations.is_empty());
+                h.record(observed);
             }
             return Ok(());
         }
@@ -361,16 +390,18 @@ impl OnlineSlam for MultiHypothesisEkf {
         }
         children.sort_by(|a, b| b.1.total_cmp(&a.1));
         let heaviest = children[0].1;
+        let at = self.hypotheses[0].filter.state.steps as u64;
         let mut kept: Vec<Hypothesis> = Vec::with_capacity(self.config.capacity);
-        for (parent, log_weight, prepared) in children {
+        for (rank, (parent, log_weight, prepared)) in children.into_iter().enumerate() {
             if kept.len() == self.config.capacity {
                 break;
             }
             let source = &self.hypotheses[parent];
-            let Some(filter) = source.filter.fork((self.associators)()) else {
+            let associator = (self.associators)(stream_seed(self.config.seed, at, rank as u64));
+            let Some(filter) = source.filter.fork(associator) else {
                 return Err(EkfError::Config("a hypothesis's filter could not be copied".into()));
             };
-            let seen = prepared.plan.seen.clone();
+            let (seen, unseen) = (prepared.plan.seen.clone(), missed(&source.filter, &prepared));
             let mut child = Hypothesis {
                 filter,
                 log_weight: log_weight - heaviest,
@@ -379,8 +410,8 @@ impl OnlineSlam for MultiHypothesisEkf {
                 counts: source.counts.clone(),
             };
             child.filter.apply_step(prepared)?;
-            if let Some(e) = &self.config.existence {
-                Self::count_existence(&mut child, e, &seen);
+            if let Some(e) = &existence {
+                Self::count_existence(&mut child, e, &seen, &unseen);
             }
             if kept.iter().any(|k| self.same(&child.filter, &k.filter)) {
                 continue;

@@ -18,7 +18,7 @@ fn bank(log: &Log, config: HypothesisConfig) -> MultiHypothesisEkf {
     let filter = EkfSlam::for_log(log, Box::new(Jcbb::default()), EkfConfig::default()).unwrap();
     MultiHypothesisEkf::new(
         filter,
-        Box::new(|| Box::new(Jcbb::default()) as Box<dyn Associator>),
+        Box::new(|_| Box::new(Jcbb::default()) as Box<dyn Associator>),
         config,
     )
     .unwrap()
@@ -189,7 +189,7 @@ fn bad_settings_are_refused() {
         let filter = EkfSlam::for_log(&log, Box::new(Jcbb::default()), EkfConfig::default()).unwrap();
         MultiHypothesisEkf::new(
             filter,
-            Box::new(|| Box::new(Jcbb::default()) as Box<dyn Associator>),
+            Box::new(|_| Box::new(Jcbb::default()) as Box<dyn Associator>),
             config,
         )
         .unwrap_err()
@@ -206,6 +206,15 @@ fn bad_settings_are_refused() {
         ..HypothesisConfig::new(2)
     };
     assert!(make(merge).contains("merge"));
+    let mut stepped = EkfSlam::for_log(&log, Box::new(Jcbb::default()), EkfConfig::default()).unwrap();
+    stepped.step(&sighting(1.0, &[(5.0, 0.3)])).unwrap();
+    let err = MultiHypothesisEkf::new(
+        stepped,
+        Box::new(|_| Box::new(Jcbb::default()) as Box<dyn Associator>),
+        HypothesisConfig::new(2),
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("1 steps done"), "{err}");
 }
 
 /// The `loop` world's sensor reports every landmark within 20 m: its detection probability is

@@ -55,8 +55,9 @@ use crate::landmark::{LandmarkFilter, initial_landmark, log_normal2, updated_lan
 use crate::particle::{AssociatorFactory, Pairing, Particle, ParticlePlan};
 use crate::path::Path;
 use crate::resample::{effective_sample_size, normalize_log_weights};
-use crate::sampling::{sample_pose, splitmix64, stream_seed};
+use crate::sampling::sample_pose;
 use crate::tree::{PersistentMap, node_bytes};
+use slam_core::seeding::{splitmix64, stream_seed};
 
 /// The FastSLAM filter.
 pub struct FastSlam {

@@ -6,20 +6,6 @@ use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 use slam_core::Pose2;
 
-/// SplitMix64 (Steele, Lea & Flood, *Fast splittable pseudorandom number generators*,
-/// OOPSLA 2014): a bijective mixer that turns (seed, step, particle) into independent seeds.
-pub(crate) fn splitmix64(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
-/// The seed of stream `lane` (a particle, or `u64::MAX` for the filter's own draws) at `step`.
-pub(crate) fn stream_seed(seed: u64, step: u64, lane: u64) -> u64 {
-    splitmix64(seed ^ splitmix64(step ^ splitmix64(lane)))
-}
-
 /// A draw from `N(mean, cov)` on the pose's coordinates, `mean (+) L n` with `L L^T = cov`
 /// from [`semidefinite_cholesky`], for a symmetric positive semi-definite 3x3 `cov` (a
 /// singular one too, e.g. the rank-2 noise of a two-component control).
