@@ -35,6 +35,9 @@ pub struct BackendOptions {
     /// New-landmark likelihood of the `ml` and `ml-sampled` strategies and of FastSLAM's
     /// weight (`slam run --p0`); `None`: [`slam::assoc::named::DEFAULT_P0`].
     pub p0: Option<slam::assoc::NewLandmarkLikelihood>,
+    /// FastSLAM with an unknown association: merge landmarks the sensor cannot tell apart
+    /// (`slam run --merge`, [`slam::fastslam::FastSlamConfig::merge_gate`]); `None`: never.
+    pub merge: Option<f64>,
     /// EKF: a bank of this many association hypotheses (`slam run --hypotheses`,
     /// [`slam::ekf::MultiHypothesisEkf`]); `None`: the single filter.
     pub hypotheses: Option<usize>,
@@ -51,6 +54,7 @@ impl Default for BackendOptions {
             incremental: false,
             existence: None,
             p0: None,
+            merge: None,
             hypotheses: None,
         }
     }
@@ -73,8 +77,9 @@ impl BackendOptions {
     /// Whether back end `backend` takes these options: a hypothesis bank
     /// ([`BackendOptions::hypotheses`]) is the EKF's; negative evidence
     /// ([`BackendOptions::existence`]) weighs FastSLAM's particles and the EKF's hypotheses;
-    /// and `p0` is the new-landmark likelihood of their weights and of the strategies that
-    /// have one ([`slam::assoc::Strategy::uses_p0`]). The error names the option and the back
+    /// `p0` is the new-landmark likelihood of their weights and of the strategies that
+    /// have one ([`slam::assoc::Strategy::uses_p0`]); and the merge of landmarks is
+    /// FastSLAM's under an unknown association (known ids keep every id apart). The error names the option and the back
     /// end, so that a setting is never ignored.
     pub fn check(&self, backend: &str) -> Result<(), String> {
         let fastslam = backend.starts_with("fastslam");
@@ -90,6 +95,11 @@ impl BackendOptions {
             ));
         }
         let strategy = self.strategy()?;
+        if self.merge.is_some() && !(fastslam && !strategy.uses_ids()) {
+            return Err(format!(
+                "merge (--merge) joins the landmarks of a FastSLAM particle under an unknown association; back end `{backend}` with `{strategy}` has none"
+            ));
+        }
         if self.p0.is_some() && !weighed && !strategy.uses_p0() {
             return Err(format!(
                 "p0 (--p0) is the new-landmark likelihood of --assoc ml and ml-sampled and of the weights of FastSLAM and of the EKF with --hypotheses; back end `{backend}` with `{strategy}` has none"
@@ -272,6 +282,7 @@ fn fastslam(
     }
     config.candidates = CandidateSearch::for_strategy(options.strategy()?);
     config.existence = options.existence;
+    config.merge_gate = options.merge;
     config.new_landmark_likelihood = options.new_landmark_likelihood().get();
     FastSlam::for_log(log, fastslam_associators(options)?, config)
         .map(|f| Box::new(f) as Box<dyn DynCheckpoint>)

@@ -53,6 +53,10 @@ fn no_numeric_argument_panics() {
         ([run("ekf"), vec!["--assoc".into(), "ml".into()]].concat(), "--p0"),
         (run("fastslam1"), "--p0"),
         (
+            [run("fastslam2"), vec!["--assoc".into(), "ml-sampled".into()]].concat(),
+            "--merge",
+        ),
+        (
             [run("ekf"), vec!["--assoc".into(), "jcbb".into()]].concat(),
             "--hypotheses",
         ),

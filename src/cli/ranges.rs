@@ -62,6 +62,19 @@ pub fn p0(text: &str) -> Result<slam::assoc::NewLandmarkLikelihood, String> {
     slam::assoc::NewLandmarkLikelihood::new(value).map_err(|e| e.to_string())
 }
 
+/// `slam run --merge D2`: a squared Mahalanobis distance, finite and above 0
+/// ([`slam::fastslam::FastSlamConfig::merge_gate`]).
+pub fn merge_gate(text: &str) -> Result<f64, String> {
+    let value: f64 = text.trim().parse().map_err(|_| format!("`{text}` is not a number"))?;
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(format!(
+            "{value} is not a squared distance: need a finite number above 0"
+        ))
+    }
+}
+
 /// A fraction in `[0, 1]` (`slam run --resample-threshold`).
 pub fn fraction(text: &str) -> Result<f64, String> {
     number_in(text, 0.0, 1.0)

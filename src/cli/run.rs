@@ -67,6 +67,15 @@ pub struct Args {
     /// `ml` or `ml-sampled`.
     #[arg(long, value_name = "P0", value_parser = crate::cli::ranges::p0)]
     pub p0: Option<slam::assoc::NewLandmarkLikelihood>,
+    /// FastSLAM with an unknown association: after each step, fuse a landmark the step
+    /// paired or started with the nearest other landmark of its particle whose predicted
+    /// measurement is within squared Mahalanobis D2 of its own (the covariance of the
+    /// difference of two measurements; a chi-square value, 2 degrees of freedom): copies of
+    /// one landmark that the sensor cannot tell apart become one. Off by default; on UTIAS
+    /// MRCLAM, 4 was chosen on robot 2 (README, "FastSLAM 2.0 with sampled association and
+    /// negative evidence").
+    #[arg(long, value_name = "D2", value_parser = crate::cli::ranges::merge_gate)]
+    pub merge: Option<f64>,
     /// EKF: keep up to K association hypotheses, each a whole filter, branching at every
     /// scan on the single-observation alternatives inside the 99% gate and weighted by how
     /// well each explains the observations (multiple hypothesis tracking; Reid 1979, Cox &
@@ -139,6 +148,7 @@ fn run(args: &Args, log: &Log) -> Result<Outcome, String> {
         incremental: args.incremental,
         existence: args.existence,
         p0: args.p0,
+        merge: args.merge,
         hypotheses: args.hypotheses,
     };
     let strategy = options.strategy()?;
@@ -250,6 +260,7 @@ fn run_description(args: &Args, assoc: &str) -> serde_json::Value {
         "incremental": args.incremental,
         "existence": args.existence,
         "p0": args.p0.map(|p| p.get()),
+        "merge": args.merge,
         "hypotheses": args.hypotheses,
         "seed": input.seed,
         "scenario": input.scenario,
@@ -466,6 +477,7 @@ mod tests {
             incremental: false,
             existence: None,
             p0: None,
+            merge: None,
             hypotheses: None,
             input: Input {
                 scenario: Some("loop".into()),
@@ -577,6 +589,54 @@ mod tests {
         .err()
         .unwrap();
         assert!(err.contains("--p0") && err.contains("jcbb"), "{err}");
+    }
+
+    /// `--merge` joins what the sensor cannot tell apart: FastSLAM 2.0 with sampled
+    /// association on `loop` starts copies of its landmarks (one observation drawn to a new
+    /// landmark beside its own); with the merge its map has the world's landmarks once each,
+    /// placed as well as with known ids. Back ends without particles, and known ids, refuse it.
+    #[test]
+    fn merge_joins_the_copies_of_a_landmark() {
+        let log = args("ekf", "known").input.load().unwrap();
+        let world = log.truth.as_ref().unwrap().landmarks.len();
+        let sampled = |merge: Option<f64>| Args {
+            merge,
+            ..args("fastslam2", "ml-sampled")
+        };
+        let copies = run(&sampled(None), &log).unwrap();
+        assert!(
+            copies.estimate.landmarks.len() > world + 4,
+            "{} landmarks for {world}",
+            copies.estimate.landmarks.len()
+        );
+        let merged = run(&sampled(Some(4.0)), &log).unwrap();
+        let known = run(&args("fastslam2", "known"), &log).unwrap();
+        let found = merged.estimate.landmarks.len();
+        assert!((world..=world + 1).contains(&found), "{found} landmarks for {world}");
+        assert_eq!(merged.metrics.matched_landmarks, world);
+        let (rmse, reference) = (
+            merged.metrics.landmark_rmse.unwrap(),
+            known.metrics.landmark_rmse.unwrap(),
+        );
+        assert!(
+            rmse < 1.25 * reference,
+            "map RMSE {rmse} against {reference} with known ids"
+        );
+        for (backend, assoc) in [("ekf", "jcbb"), ("graph", "jcbb"), ("fastslam2", "known")] {
+            let err = run(
+                &Args {
+                    merge: Some(4.0),
+                    ..args(backend, assoc)
+                },
+                &log,
+            )
+            .err()
+            .unwrap();
+            assert!(
+                err.contains("--merge") && err.contains(&format!("`{backend}`")),
+                "{err}"
+            );
+        }
     }
 
     /// `--existence` is FastSLAM's negative evidence: another back end refuses it with the

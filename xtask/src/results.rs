@@ -84,15 +84,29 @@ pub(crate) const UTIAS_UNKNOWN: [(&str, &str); 6] = [
 /// The settings of the UTIAS runs with sampled association, `(name, slam run arguments)`:
 /// negative evidence (`--existence`) with the view and threshold chosen on robot 2 alone,
 /// with the detection probability measured on robot 2 against its ground truth, with the
-/// new-landmark likelihood `--p0` chosen on robot 2, and the last at ten times the default
-/// particle count (README).
-pub(crate) const UTIAS_SAMPLED: [(&str, &[&str]); 4] = [
+/// new-landmark likelihood `--p0` chosen on robot 2, then at ten times the default particle
+/// count, and last with the merge of landmarks the sensor cannot tell apart (`--merge`, its
+/// gate chosen on robot 2; README).
+pub(crate) const UTIAS_SAMPLED: [(&str, &[&str]); 5] = [
     ("counts", &["--existence", "4,0.45,-1"]),
     ("detection", &["--existence", "4,0.45,-1,0.59"]),
     ("detection-p0", &["--existence", "4,0.45,-1,0.59", "--p0", "1e-4"]),
     (
         "detection-p0-1000",
         &["--existence", "4,0.45,-1,0.59", "--p0", "1e-4", "--particles", "1000"],
+    ),
+    (
+        "detection-p0-merge-1000",
+        &[
+            "--existence",
+            "4,0.45,-1,0.59",
+            "--p0",
+            "1e-4",
+            "--merge",
+            "4",
+            "--particles",
+            "1000",
+        ],
     ),
 ];
 

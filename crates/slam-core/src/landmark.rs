@@ -90,6 +90,51 @@ impl LandmarkGaussian {
         })
     }
 
+    /// How far apart the sensor at `pose` sees this landmark `a` and `other` `b`: the squared
+    /// Mahalanobis distance `d^2 = D^T (S_a + S_b)^-1 D` of the difference
+    /// `D = h(x, l_a) - h(x, l_b)` of their predicted measurements (angles wrapped by the
+    /// model), each `S = H Sigma H^T + Q`: the covariance of the difference of two
+    /// measurements, one of each. Below a chi-square gate (2 degrees of freedom) what the
+    /// sensor reports of one could have been a report of the other. A matrix that cannot
+    /// be inverted is an error naming it.
+    pub fn measurement_distance(&self, other: &Self, model: &dyn MeasurementModel, pose: &Pose2) -> Result<f64> {
+        let a = model.linearize(pose, &self.mean)?;
+        let b = model.linearize(pose, &other.mean)?;
+        let q = model.noise();
+        let d = model.innovation(&a.z, &b.z);
+        let s = a.jac_landmark * self.covariance * a.jac_landmark.transpose()
+            + b.jac_landmark * other.covariance * b.jac_landmark.transpose()
+            + q * 2.0;
+        let s_inv = symmetrize(&s)
+            .try_inverse()
+            .ok_or_else(|| CoreError::NotPositiveDefinite {
+                what: "covariance of two landmarks' measurement difference".into(),
+            })?;
+        Ok(d.dot(&(s_inv * d)))
+    }
+
+    /// This landmark and `other` as one point: the product of the two Gaussians,
+    /// `Sigma = (Sigma_a^-1 + Sigma_b^-1)^-1` and `mu = Sigma (Sigma_a^-1 mu_a + Sigma_b^-1
+    /// mu_b)` (the information form of the Kalman update, Maybeck 1979, section 5.7), exact
+    /// when the two were estimated from disjoint measurements of one point from known poses.
+    /// A covariance that cannot be inverted is an error naming it.
+    pub fn fused(&self, other: &Self) -> Result<Self> {
+        let not_pd = || CoreError::NotPositiveDefinite {
+            what: "landmark covariance (fusing two landmarks)".into(),
+        };
+        let info_a = self.covariance.try_inverse().ok_or_else(not_pd)?;
+        let info_b = other.covariance.try_inverse().ok_or_else(not_pd)?;
+        let covariance = symmetrize(&(info_a + info_b).try_inverse().ok_or_else(not_pd)?);
+        let mean = covariance * (info_a * self.mean.coords + info_b * other.mean.coords);
+        if !mean.iter().all(|v| v.is_finite()) {
+            return Err(not_pd());
+        }
+        Ok(Self {
+            mean: Point2::from(mean),
+            covariance,
+        })
+    }
+
     /// [`LandmarkGaussian::innovation`] then [`LandmarkGaussian::updated_by`].
     pub fn updated(&self, model: &dyn MeasurementModel, pose: &Pose2, z: &Vector2<f64>) -> Result<Self> {
         self.updated_by(&self.innovation(model, pose, z)?)
@@ -128,6 +173,69 @@ mod tests {
         let nu = model.innovation(&z, &lin.z);
         let mean = first.mean + expected * lin.jac_landmark.transpose() * q_inv * nu;
         assert!((updated.mean - mean).norm() < 1e-12);
+    }
+
+    #[test]
+    fn fusing_two_landmarks_is_the_information_weighted_mean() {
+        // Diagonal covariances: each axis is a scalar product of Gaussians, mean
+        // (m1 / p1 + m2 / p2) / (1 / p1 + 1 / p2), variance 1 / (1 / p1 + 1 / p2).
+        let a = LandmarkGaussian {
+            mean: Point2::new(1.0, 2.0),
+            covariance: Matrix2::new(0.04, 0.0, 0.0, 0.01),
+        };
+        let b = LandmarkGaussian {
+            mean: Point2::new(1.3, 1.8),
+            covariance: Matrix2::new(0.01, 0.0, 0.0, 0.03),
+        };
+        let f = a.fused(&b).unwrap();
+        let axis = |m1: f64, p1: f64, m2: f64, p2: f64| {
+            ((m1 / p1 + m2 / p2) / (1.0 / p1 + 1.0 / p2), 1.0 / (1.0 / p1 + 1.0 / p2))
+        };
+        let (x, vx) = axis(1.0, 0.04, 1.3, 0.01);
+        let (y, vy) = axis(2.0, 0.01, 1.8, 0.03);
+        assert!((f.mean - Point2::new(x, y)).norm() < 1e-12, "{f:?}");
+        assert!((f.covariance - Matrix2::new(vx, 0.0, 0.0, vy)).abs().max() < 1e-15);
+        // Symmetric in its arguments.
+        let g = b.fused(&a).unwrap();
+        assert!((g.mean - f.mean).norm() < 1e-12);
+        let singular = LandmarkGaussian {
+            covariance: Matrix2::zeros(),
+            ..a
+        };
+        let err = singular.fused(&b).unwrap_err();
+        assert!(err.to_string().contains("fusing two landmarks"), "{err}");
+    }
+
+    #[test]
+    fn measurement_distance_of_two_landmarks_at_one_range_is_their_bearing_gap() {
+        // Two exactly known landmarks at range 3 from a sensor at the origin, bearings 0 and
+        // 0.1: the measurements differ by (0, 0.1), each with noise Q, so
+        // d^2 = 0.1^2 / (2 sigma_b^2).
+        let model = RangeBearing::new(0.15, 0.05).unwrap();
+        let pose = Pose2::new(0.0, 0.0, 0.0);
+        let at = |b: f64| LandmarkGaussian {
+            mean: Point2::new(3.0 * b.cos(), 3.0 * b.sin()),
+            covariance: Matrix2::zeros(),
+        };
+        let d2 = at(0.0).measurement_distance(&at(0.1), &model, &pose).unwrap();
+        assert!((d2 - 0.01 / (2.0 * 0.05 * 0.05)).abs() < 1e-9, "{d2}");
+        // Across the bearing wrap: -pi + 0.05 and pi - 0.05 are 0.1 apart, not 2 pi - 0.1.
+        let wrapped = at(std::f64::consts::PI - 0.05)
+            .measurement_distance(&at(-std::f64::consts::PI + 0.05), &model, &pose)
+            .unwrap();
+        assert!((wrapped - d2).abs() < 1e-6, "{wrapped} vs {d2}");
+        // Landmark uncertainty widens S: an isotropic 0.01 m^2 adds 0.01 / 3^2 rad^2 of
+        // bearing variance for each landmark (H Sigma H^T = 0.01 diag(1, 1 / r^2)).
+        let loose = |b: f64| LandmarkGaussian {
+            covariance: Matrix2::identity() * 0.01,
+            ..at(b)
+        };
+        let d2_loose = loose(0.0).measurement_distance(&loose(0.1), &model, &pose).unwrap();
+        let expected = 0.01 / (2.0 * 0.05 * 0.05 + 2.0 * 0.01 / 9.0);
+        assert!(
+            (d2_loose - expected).abs() < 1e-9 * expected,
+            "{d2_loose} vs {expected}"
+        );
     }
 
     #[test]

@@ -90,6 +90,22 @@ pub struct FastSlamConfig {
     pub candidates: CandidateSearch,
     /// Negative evidence, if any.
     pub existence: Option<ExistenceModel>,
+    /// Merge landmarks the sensor cannot tell apart: after each step, a landmark the step
+    /// paired or started is fused ([`slam_core::LandmarkGaussian::fused`]) with the nearest
+    /// other landmark of its particle whose predicted measurement from the particle's pose
+    /// lies within this squared Mahalanobis distance of its own
+    /// ([`slam_core::LandmarkGaussian::measurement_distance`]; a chi-square value, 2 degrees
+    /// of freedom). With an unknown association a particle that started a landmark twice
+    /// keeps both copies: each observation of the one point pairs with one copy and counts a
+    /// miss for the other, so the existence counts cannot tell copies from neighbours. The
+    /// merge is the pruning step of Gaussian-mixture map estimates (Vo & Ma, *The Gaussian
+    /// mixture probability hypothesis density filter*, IEEE T-SP 54(11), 2006, table II;
+    /// per particle in SLAM, Mullane, Vo, Adams & Vo, IEEE T-RO 27(2), 2011), judged in the
+    /// sensor's measurement space rather than by the landmarks' own covariances, which a
+    /// particle's fixed path makes far smaller than what the sensor resolves. Only with
+    /// [`CandidateSearch::Spatial`] (known ids keep every id apart). `None`: never.
+    #[serde(default)]
+    pub merge_gate: Option<f64>,
     /// Lower bound on one observation's log-likelihood in the weight, so one outlier
     /// detection cannot wipe out an otherwise good particle (`None`: no bound).
     pub min_log_likelihood: Option<f64>,
@@ -110,6 +126,7 @@ impl FastSlamConfig {
             new_landmark_likelihood: slam_assoc::named::DEFAULT_P0,
             candidates: CandidateSearch::ById,
             existence: None,
+            merge_gate: None,
             min_log_likelihood: None,
             seed,
         }
@@ -137,6 +154,11 @@ impl FastSlamConfig {
             if !(cell_size.is_finite() && cell_size > 0.0) {
                 return bad("cell_size", cell_size, "must be finite and > 0");
             }
+        }
+        if let Some(gate) = self.merge_gate
+            && !(gate.is_finite() && gate > 0.0)
+        {
+            return bad("merge_gate", gate, "must be finite and > 0");
         }
         if let Some(e) = self.existence {
             e.view.validate()?;

@@ -398,8 +398,8 @@ impl FastSlam {
     }
 
     /// Write `plan` into `particle` (the one it was planned from), in place: tree nodes are
-    /// copied only where another particle still shares them. Then negative evidence and
-    /// the path. Cannot fail.
+    /// copied only where another particle still shares them. Then negative evidence, the
+    /// merge of landmarks the sensor cannot tell apart, and the path. Cannot fail.
     fn apply_plan(&self, particle: &mut Particle, plan: &ParticlePlan, time: f64) {
         particle.pose = plan.pose;
         particle.pose_covariance = plan.pose_covariance;
@@ -429,6 +429,9 @@ impl FastSlam {
         }
         if let Some(existence) = &self.config.existence {
             self.apply_negative_evidence(particle, &plan.unseen, existence);
+        }
+        if let Some(gate) = self.config.merge_gate {
+            self.merge_unresolved(particle, plan.writes.iter().map(|(key, _)| *key), gate);
         }
         particle.path.push(time, particle.pose);
     }

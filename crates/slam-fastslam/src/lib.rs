@@ -21,6 +21,7 @@ mod evidence;
 pub mod filter;
 mod grid;
 pub mod landmark;
+mod merge;
 pub mod particle;
 pub mod path;
 mod proposal;

@@ -285,6 +285,14 @@ fn invalid_configurations_are_rejected() {
     cfg.particles = 5;
     cfg.new_landmark_likelihood = 0.0;
     assert!(FastSlam::for_log(&log, known(), cfg).is_err());
+    cfg.new_landmark_likelihood = 1e-3;
+    for gate in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        cfg.merge_gate = Some(gate);
+        assert!(matches!(
+            FastSlam::for_log(&log, known(), cfg),
+            Err(FastSlamError::InvalidConfig { name: "merge_gate", .. })
+        ));
+    }
 }
 
 #[test]

@@ -195,7 +195,8 @@ fn read_log(path: std::path::PathBuf) -> PyResult<Log> {
 /// The options of `slam run` for these arguments: without `assoc`, the back end's default
 /// for the log ([`backends::default_association`]); `existence` in the text of
 /// `--existence` (`"RANGE,HALF_ANGLE,REMOVE_BELOW[,DETECTION]"`), `p0` the value of `--p0`,
-/// `hypotheses` that of `--hypotheses`, a bad one refused with the reason `slam run` gives.
+/// `merge` that of `--merge`, `hypotheses` that of `--hypotheses`, a bad one refused with
+/// the reason `slam run` gives.
 #[allow(clippy::too_many_arguments)]
 fn options(
     backend: &str,
@@ -205,6 +206,7 @@ fn options(
     seed: u64,
     existence: Option<&str>,
     p0: Option<f64>,
+    merge: Option<f64>,
     hypotheses: Option<usize>,
 ) -> PyResult<BackendOptions> {
     let existence = existence
@@ -212,6 +214,9 @@ fn options(
         .transpose()?;
     let p0 = p0
         .map(|p| slam::assoc::NewLandmarkLikelihood::new(p).map_err(|e| error(format!("p0: {e}"))))
+        .transpose()?;
+    let merge = merge
+        .map(|d2| slam::cli::ranges::merge_gate(&d2.to_string()).map_err(|e| error(format!("merge: {e}"))))
         .transpose()?;
     Ok(BackendOptions {
         assoc: Some(assoc.map_or_else(
@@ -222,6 +227,7 @@ fn options(
         particles,
         existence,
         p0,
+        merge,
         hypotheses,
         ..BackendOptions::default()
     })
@@ -308,11 +314,12 @@ pub struct RunResult {
 /// `slam run --assoc` does), FastSLAM's
 /// `particles` and the `seed` of every random draw; `existence` (FastSLAM's negative
 /// evidence, the text of `slam run --existence`, e.g. `"4,0.45,-1,0.59"`) and `p0` (the
-/// new-landmark likelihood, `slam run --p0`) and `hypotheses` (the EKF's bank of association
-/// hypotheses, `slam run --hypotheses`) as the command takes them, refused with the reason by
+/// new-landmark likelihood, `slam run --p0`), `merge` (FastSLAM's merge of landmarks the
+/// sensor cannot tell apart, `slam run --merge`) and `hypotheses` (the EKF's bank of
+/// association hypotheses, `slam run --hypotheses`) as the command takes them, refused with the reason by
 /// a back end that has no use for them. The GIL is released while it runs.
 #[pyfunction]
-#[pyo3(signature = (log, backend = "ekf", assoc = None, particles = 100, seed = 0, existence = None, p0 = None, hypotheses = None))]
+#[pyo3(signature = (log, backend = "ekf", assoc = None, particles = 100, seed = 0, existence = None, p0 = None, merge = None, hypotheses = None))]
 #[allow(clippy::too_many_arguments)]
 fn run(
     py: Python<'_>,
@@ -323,9 +330,12 @@ fn run(
     seed: u64,
     existence: Option<&str>,
     p0: Option<f64>,
+    merge: Option<f64>,
     hypotheses: Option<usize>,
 ) -> PyResult<RunResult> {
-    let options = options(backend, &log.inner, assoc, particles, seed, existence, p0, hypotheses)?;
+    let options = options(
+        backend, &log.inner, assoc, particles, seed, existence, p0, merge, hypotheses,
+    )?;
     let unknown = !options.strategy().map_err(error)?.uses_ids();
     // The log is copied only when its ids must be withheld.
     let input = if unknown {
@@ -433,9 +443,9 @@ pub struct Filter {
 impl Filter {
     /// Back end `backend` for `log`'s models and start, with association `assoc` (`None`:
     /// by the observations' ids) and the settings of [`run`] (`particles`, `seed`,
-    /// `existence`, `p0`, `hypotheses`).
+    /// `existence`, `p0`, `merge`, `hypotheses`).
     #[new]
-    #[pyo3(signature = (log, backend = "ekf", assoc = None, particles = 100, seed = 0, existence = None, p0 = None, hypotheses = None))]
+    #[pyo3(signature = (log, backend = "ekf", assoc = None, particles = 100, seed = 0, existence = None, p0 = None, merge = None, hypotheses = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         log: &Log,
@@ -445,9 +455,12 @@ impl Filter {
         seed: u64,
         existence: Option<&str>,
         p0: Option<f64>,
+        merge: Option<f64>,
         hypotheses: Option<usize>,
     ) -> PyResult<Self> {
-        let options = options(backend, &log.inner, assoc, particles, seed, existence, p0, hypotheses)?;
+        let options = options(
+            backend, &log.inner, assoc, particles, seed, existence, p0, merge, hypotheses,
+        )?;
         let slam = backends::build(backend, &log.inner, &options).map_err(error)?;
         // The kind of control the models take: the log's first, or for a velocity model
         // without steps yet, a velocity control (the Python side gives all of v, omega, dt).

@@ -155,6 +155,28 @@ def test_hypotheses_are_the_commands_flag(slam_bin):
         slam.run(log, "ekf", assoc="jcbb", hypotheses=0)
 
 
+def test_merge_is_the_commands_flag(slam_bin):
+    # FastSLAM 2.0's merge of landmarks the sensor cannot tell apart: the numbers of
+    # `slam run --merge` with the same flags, fewer landmarks than without it; a bad gate and
+    # a back end without it are refused with the reason.
+    log = slam.simulate("loop", seed=3)
+    result = slam.run(log, "fastslam2", assoc="ml-sampled", particles=20, seed=3, merge=4.0)
+    cli = cli_run(
+        slam_bin,
+        *["--backend", "fastslam2", "--scenario", "loop", "--seed", "3", "--assoc", "ml-sampled"],
+        *["--particles", "20", "--merge", "4"],
+    )
+    for name in ("ate_rmse", "landmark_rmse", "landmarks"):
+        assert result.metrics[name] == pytest.approx(cli[name], rel=1e-12), name
+    unmerged = slam.run(log, "fastslam2", assoc="ml-sampled", particles=20, seed=3)
+    assert result.metrics["landmarks"] < unmerged.metrics["landmarks"]
+    slam.Filter(log, "fastslam2", assoc="ml-sampled", merge=4.0)
+    with pytest.raises(slam.SlamError, match="merge"):
+        slam.run(log, "fastslam2", assoc="ml-sampled", merge=-1.0)
+    with pytest.raises(slam.SlamError, match="merge"):
+        slam.run(log, "ekf", assoc="jcbb", merge=4.0)
+
+
 def test_a_log_from_numpy_arrays_runs_as_the_simulated_one():
     # The loop world's steps as arrays (v, omega per step; range, bearing, id per
     # observation) with the loop's models: the EKF's estimate is the simulated log's, up to

@@ -125,6 +125,7 @@ def run(
     seed: int = 0,
     existence: Optional[str] = None,
     p0: Optional[float] = None,
+    merge: Optional[float] = None,
     hypotheses: Optional[int] = None,
 ) -> RunResult: ...
 
@@ -148,6 +149,7 @@ class Filter:
         seed: int = 0,
         existence: Optional[str] = None,
         p0: Optional[float] = None,
+        merge: Optional[float] = None,
         hypotheses: Optional[int] = None,
     ) -> None: ...
     def step(
