@@ -95,7 +95,7 @@ impl BackendOptions {
             ));
         }
         let strategy = self.strategy()?;
-        if self.merge.is_some() && !(fastslam && !strategy.uses_ids()) {
+        if self.merge.is_some() && (!fastslam || strategy.uses_ids()) {
             return Err(format!(
                 "merge (--merge) joins the landmarks of a FastSLAM particle under an unknown association; back end `{backend}` with `{strategy}` has none"
             ));
