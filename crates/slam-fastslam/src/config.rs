@@ -92,8 +92,8 @@ pub struct FastSlamConfig {
     pub existence: Option<ExistenceModel>,
     /// Merge landmarks the sensor cannot tell apart: after each step, a landmark the step
     /// paired or started is fused ([`slam_core::LandmarkGaussian::fused`]) with the nearest
-    /// other landmark of its particle whose predicted measurement from the particle's pose
-    /// lies within this squared Mahalanobis distance of its own
+    /// other landmark of its particle, not observed at that step, whose predicted measurement
+    /// from the particle's pose lies within this squared Mahalanobis distance of its own
     /// ([`slam_core::LandmarkGaussian::measurement_distance`]; a chi-square value, 2 degrees
     /// of freedom). With an unknown association a particle that started a landmark twice
     /// keeps both copies: each observation of the one point pairs with one copy and counts a

@@ -431,7 +431,7 @@ impl FastSlam {
             self.apply_negative_evidence(particle, &plan.unseen, existence);
         }
         if let Some(gate) = self.config.merge_gate {
-            self.merge_unresolved(particle, plan.writes.iter().map(|(key, _)| *key), gate);
+            self.merge_unresolved(particle, plan.writes.iter().map(|(key, _)| *key), &plan.seen, gate);
         }
         particle.path.push(time, particle.pose);
     }

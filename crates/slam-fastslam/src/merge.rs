@@ -20,16 +20,28 @@ fn largest_eigenvalue(m: &Matrix2<f64>) -> f64 {
 impl FastSlam {
     /// Each landmark of `keys` still in `particle`, fused with the nearest other landmark of
     /// the particle whose [`slam_core::LandmarkGaussian::measurement_distance`] from the
-    /// particle's pose is below `gate`. The one kept is the one with the larger existence
+    /// particle's pose is below `gate` and that the step did not observe (`seen`: two
+    /// landmarks that one scan paired with two observations are two, however close; mutual
+    /// exclusion, as GNN and JCBB assume). The one kept is the one with the larger existence
     /// count (the older on a tie), with the fused Gaussian and the larger count; the other
     /// leaves the map. A pair whose distance or fusion cannot be computed is left apart, so
     /// the merge cannot fail. Without a spatial index (known ids) nothing is merged.
     ///
-    /// Candidates are first screened in the plane: to first order `d^2 = Delta^T (Sigma_a +
-    /// Sigma_b + 2 G Q G^T)^-1 Delta` for the landmarks' offset `Delta` (`G` the inverse
-    /// model's Jacobian at `a`), which is at least `|Delta|^2 / (lambda_max(Sigma_a + 2 G Q
-    /// G^T) + tr Sigma_b)`; a landmark farther than twice that bound's reach is not tested.
-    pub(crate) fn merge_unresolved(&self, particle: &mut Particle, keys: impl IntoIterator<Item = u64>, gate: f64) {
+    /// The candidates are the landmarks within the association's search radius
+    /// ([`CandidateSearch::Spatial`]), screened in the plane: to first order `d^2 = Delta^T
+    /// (Sigma_a + Sigma_b + 2 G Q G^T)^-1 Delta` for the landmarks' offset `Delta` (`G` the
+    /// inverse model's Jacobian at `a`), which is at least `|Delta|^2 / (lambda_max(Sigma_a +
+    /// 2 G Q G^T) + tr Sigma_b)`; a landmark whose offset exceeds twice the distance at which
+    /// that bound reaches the gate (room for the linearization) is not tested. The screen
+    /// takes both landmarks' covariances, so a pair is not missed for being written from the
+    /// wider one's side.
+    pub(crate) fn merge_unresolved(
+        &self,
+        particle: &mut Particle,
+        keys: impl IntoIterator<Item = u64>,
+        seen: &[u64],
+        gate: f64,
+    ) {
         let CandidateSearch::Spatial { radius, cell_size } = self.config.candidates else {
             return;
         };
@@ -44,11 +56,14 @@ impl FastSlam {
                 continue;
             };
             near.clear();
-            let reach = (4.0 * gate * spread).sqrt().min(radius);
-            query_cells(&particle.cells, &a.gaussian.mean, reach, cell_size, &mut near);
+            query_cells(&particle.cells, &a.gaussian.mean, radius, cell_size, &mut near);
             let mut nearest: Option<(u64, f64)> = None;
             for &other in &near {
-                let Some(b) = particle.landmarks.get(other).filter(|_| other != key) else {
+                let Some(b) = particle
+                    .landmarks
+                    .get(other)
+                    .filter(|_| other != key && !seen.contains(&other))
+                else {
                     continue;
                 };
                 let offset = (b.gaussian.mean - a.gaussian.mean).norm_squared();
