@@ -262,10 +262,52 @@ pub fn resume(path: &Path, name: &str, options: &BackendOptions) -> Result<Box<d
         "graph" => slam::graph::online::GraphSlam::resume_bytes(&bytes, &source, options.associator()?)
             .map(|g| Box::new(g) as Box<dyn DynCheckpoint>)
             .map_err(|e| e.to_string()),
-        _ => slam::fastslam::FastSlam::resume_bytes(&bytes, &source, fastslam_associators(options)?)
-            .map(|f| Box::new(f) as Box<dyn DynCheckpoint>)
-            .map_err(|e| e.to_string()),
+        _ => {
+            let f = slam::fastslam::FastSlam::resume_bytes(&bytes, &source, fastslam_associators(options)?)
+                .map_err(|e| e.to_string())?;
+            check_resumed_settings(f.config(), options, &source)?;
+            Ok(Box::new(f))
+        }
     }
+}
+
+/// A FastSLAM state resumes with the settings it was saved with: `--existence` and `--merge`
+/// may be left out (the saved ones hold) but not changed, and the new-landmark likelihood
+/// must be the saved one, since the association strategies are built afresh from `--p0`.
+fn check_resumed_settings(
+    saved: &slam::fastslam::FastSlamConfig,
+    options: &BackendOptions,
+    source: &str,
+) -> Result<(), String> {
+    let changed = |flag: &str, given: String, kept: String| {
+        Err(format!(
+            "{source}: the state was saved with {flag} {kept}, not {given}: a resumed run keeps the settings it was saved with"
+        ))
+    };
+    let shown = |v: Option<String>| v.unwrap_or_else(|| "off".into());
+    if let Some(gate) = options.merge
+        && saved.merge_gate != Some(gate)
+    {
+        return changed(
+            "--merge",
+            gate.to_string(),
+            shown(saved.merge_gate.map(|g| g.to_string())),
+        );
+    }
+    if let Some(e) = options.existence
+        && saved.existence != Some(e)
+    {
+        return changed(
+            "--existence",
+            format!("{e:?}"),
+            shown(saved.existence.map(|e| format!("{e:?}"))),
+        );
+    }
+    let p0 = options.new_landmark_likelihood().get();
+    if p0 != saved.new_landmark_likelihood {
+        return changed("--p0", p0.to_string(), saved.new_landmark_likelihood.to_string());
+    }
+    Ok(())
 }
 
 /// FastSLAM with `options.particles` particles; known ids search candidates by id, any other

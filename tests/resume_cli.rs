@@ -79,6 +79,65 @@ fn a_resumed_run_writes_the_estimate_of_the_uninterrupted_one() {
     }
 }
 
+/// FastSLAM saved with negative evidence, a new-landmark likelihood and the merge resumes
+/// with them: repeating the flags or leaving out `--existence` and `--merge` gives the
+/// uninterrupted run's estimate; another `--merge` or `--existence`, or a `--p0` other than
+/// the saved one (left out: the default), is refused with the saved value.
+#[test]
+fn a_resumed_fastslam_keeps_the_settings_it_was_saved_with() {
+    let dir = scratch("fastslam-settings");
+    let (full, state) = (dir.join("full"), dir.join("state.json"));
+    let settings = ["--existence", "20,3.1,-1,0.9", "--p0", "1e-4", "--merge", "4"];
+    run(
+        "fastslam2",
+        "ml-sampled",
+        &[&settings[..], &["--out", text(&full)]].concat(),
+    );
+    run(
+        "fastslam2",
+        "ml-sampled",
+        &[&settings[..], &["--until", "30.05", "--save-state", text(&state)]].concat(),
+    );
+    let expected = std::fs::read(full.join("estimate.json")).unwrap();
+    for (i, flags) in [&settings[..], &["--p0", "1e-4"]].into_iter().enumerate() {
+        let out = dir.join(format!("resumed{i}"));
+        run(
+            "fastslam2",
+            "ml-sampled",
+            &[flags, &["--resume", text(&state), "--out", text(&out)]].concat(),
+        );
+        assert!(
+            std::fs::read(out.join("estimate.json")).unwrap() == expected,
+            "resumed with {flags:?}"
+        );
+    }
+    for (flags, saved) in [
+        (&["--p0", "1e-4", "--merge", "9"][..], "--merge 4"),
+        (&["--p0", "1e-4", "--existence", "10,3.1,-1,0.9"][..], "--existence"),
+        (&[][..], "--p0 0.0001"),
+    ] {
+        let mut args = vec![
+            "run",
+            "--backend",
+            "fastslam2",
+            "--assoc",
+            "ml-sampled",
+            "--particles",
+            "30",
+            "--scenario",
+            "loop",
+            "--seed",
+            "3",
+            "--resume",
+            text(&state),
+        ];
+        args.extend_from_slice(flags);
+        let (ok, err) = slam(&args);
+        assert!(!ok && err.contains(&format!("saved with {saved}")), "{flags:?}: {err}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 #[test]
 fn a_state_file_that_cannot_be_resumed_is_refused_with_the_reason() {
     let dir = scratch("refused");

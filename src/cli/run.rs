@@ -593,8 +593,8 @@ mod tests {
 
     /// `--merge` joins what the sensor cannot tell apart: FastSLAM 2.0 with sampled
     /// association on `loop` starts copies of its landmarks (one observation drawn to a new
-    /// landmark beside its own); with the merge its map has the world's landmarks once each,
-    /// placed as well as with known ids. Back ends without particles, and known ids, refuse it.
+    /// landmark beside its own); with the merge its map matches every landmark of the world
+    /// with at most one extra, placed as well as with known ids. Back ends without particles, and known ids, refuse it.
     #[test]
     fn merge_joins_the_copies_of_a_landmark() {
         let log = args("ekf", "known").input.load().unwrap();

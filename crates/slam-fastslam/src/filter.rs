@@ -193,6 +193,11 @@ impl FastSlam {
         Ok(filter)
     }
 
+    /// The settings it runs with (on a resumed filter, the ones it was saved with).
+    pub fn config(&self) -> &FastSlamConfig {
+        &self.config
+    }
+
     /// The particles.
     pub fn particles(&self) -> &[Particle] {
         &self.particles
