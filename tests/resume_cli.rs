@@ -25,9 +25,9 @@ fn text(path: &Path) -> &str {
     path.to_str().unwrap()
 }
 
-/// `slam run` of `backend` with `assoc` on the loop scenario (seed 3), with `extra` arguments;
-/// it must succeed.
-fn run(backend: &str, assoc: &str, extra: &[&str]) {
+/// The arguments of `slam run` of `backend` with `assoc` on the loop scenario (seed 3), with
+/// `extra` arguments.
+fn loop_args<'a>(backend: &'a str, assoc: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
     let mut args = vec![
         "run",
         "--backend",
@@ -43,7 +43,12 @@ fn run(backend: &str, assoc: &str, extra: &[&str]) {
         "--json",
     ];
     args.extend_from_slice(extra);
-    let (ok, err) = slam(&args);
+    args
+}
+
+/// `slam run` with [`loop_args`]; it must succeed.
+fn run(backend: &str, assoc: &str, extra: &[&str]) {
+    let (ok, err) = slam(&loop_args(backend, assoc, extra));
     assert!(ok, "{backend}/{assoc} {extra:?}: {err}");
 }
 
@@ -116,22 +121,11 @@ fn a_resumed_fastslam_keeps_the_settings_it_was_saved_with() {
         (&["--p0", "1e-4", "--existence", "10,3.1,-1,0.9"][..], "--existence"),
         (&[][..], "--p0 0.0001"),
     ] {
-        let mut args = vec![
-            "run",
-            "--backend",
+        let args = loop_args(
             "fastslam2",
-            "--assoc",
             "ml-sampled",
-            "--particles",
-            "30",
-            "--scenario",
-            "loop",
-            "--seed",
-            "3",
-            "--resume",
-            text(&state),
-        ];
-        args.extend_from_slice(flags);
+            &[&["--resume", text(&state)], flags].concat(),
+        );
         let (ok, err) = slam(&args);
         assert!(!ok && err.contains(&format!("saved with {saved}")), "{flags:?}: {err}");
     }
