@@ -239,6 +239,46 @@ mod tests {
     }
 
     #[test]
+    fn measurement_distance_matches_finite_differences_off_the_axes() {
+        // Different ranges and bearings, correlated covariances, a turned pose: the predicted
+        // measurements (range, bearing) written out here, H by central differences of them,
+        // d^2 = D^T (H_a P_a H_a^T + H_b P_b H_b^T + 2 Q)^-1 D.
+        let model = RangeBearing::new(0.15, 0.05).unwrap();
+        let pose = Pose2::new(0.4, -0.3, 0.7);
+        let h = |l: &Point2| {
+            let (dx, dy) = (l.x - pose.x, l.y - pose.y);
+            Vector2::new(dx.hypot(dy), dy.atan2(dx) - pose.theta)
+        };
+        let jac = |l: &Point2| {
+            let e = 1e-6;
+            let mut m = Matrix2::zeros();
+            for k in 0..2 {
+                let mut plus = *l;
+                let mut minus = *l;
+                plus[k] += e;
+                minus[k] -= e;
+                m.set_column(k, &((h(&plus) - h(&minus)) / (2.0 * e)));
+            }
+            m
+        };
+        let a = LandmarkGaussian {
+            mean: Point2::new(2.9, 1.6),
+            covariance: Matrix2::new(0.02, 0.006, 0.006, 0.01),
+        };
+        let b = LandmarkGaussian {
+            mean: Point2::new(3.2, 1.9),
+            covariance: Matrix2::new(0.004, -0.001, -0.001, 0.009),
+        };
+        let d = h(&a.mean) - h(&b.mean);
+        let (ha, hb) = (jac(&a.mean), jac(&b.mean));
+        let s = ha * a.covariance * ha.transpose() + hb * b.covariance * hb.transpose() + 2.0 * model.noise();
+        let expected = d.dot(&(s.try_inverse().unwrap() * d));
+        let d2 = a.measurement_distance(&b, &model, &pose).unwrap();
+        assert!((d2 - expected).abs() < 1e-6 * expected, "{d2} vs {expected}");
+        assert!((b.measurement_distance(&a, &model, &pose).unwrap() - d2).abs() < 1e-12);
+    }
+
+    #[test]
     fn a_singular_innovation_covariance_is_refused_by_name() {
         let lm = LandmarkGaussian {
             mean: Point2::new(1.0, 0.0),
