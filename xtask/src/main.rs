@@ -9,6 +9,7 @@
 
 mod checks;
 mod results;
+mod settings;
 mod tables;
 
 use std::process::{Command, ExitCode};

@@ -3,9 +3,10 @@
 
 use std::collections::BTreeMap;
 
-use crate::results::{
-    BACKENDS, OTHER_DATASETS, Results, SEEDS, SIM_HYPOTHESES, UTIAS_DECISIONS, UTIAS_HYPOTHESES, UTIAS_SAMPLED,
-    UTIAS_UNKNOWN, VICTORIA_PARK, particles_of, sim_hypotheses_key, utias_hypotheses_key, utias_sampled_key,
+use crate::results::Results;
+use crate::settings::{
+    BACKENDS, OTHER_DATASETS, SEEDS, SIM_HYPOTHESES, UTIAS_DECISIONS, UTIAS_HYPOTHESES, UTIAS_SAMPLED, UTIAS_UNKNOWN,
+    VICTORIA_PARK, particles_of, sim_hypotheses_key, utias_hypotheses_key, utias_sampled_key,
     utias_sampled_reference_key, victoria_park_key,
 };
 
